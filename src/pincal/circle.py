@@ -1,0 +1,256 @@
+"""Planes and 3D circles fitted to measured points.
+
+Three circle fits, from the paper's to the most informed:
+
+- ``fit_circle_algebraic``: the paper's method. SVD plane of the centred
+  points, then the algebraic least-squares circle in that plane (Kasa's
+  linear form of the in-plane circle fit Shakarji gives as start value).
+- ``fit_circle_geometric``: orthogonal-distance fit of the 3D circle
+  (centre, normal, radius), started from the algebraic one.
+- ``fit_sweep``: uses the joint readings too. Point k lies at
+  ``c + r (cos(s q_k + φ) u + sin(s q_k + φ) v)``; linear in ``c``,
+  ``A = r(cos φ u + sin φ v)``, ``B = r(-sin φ u + cos φ v)`` for ``s = 1``,
+  then refined with the constraints and, optionally, the scale ``s``.
+
+Every fit orients its normal by the sweep direction: the joint turns the
+point right-handed about ``normal`` as its reading grows.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from .lines import Line, Plane
+
+__all__ = [
+    "CircleFit",
+    "fit_circle",
+    "fit_circle_algebraic",
+    "fit_circle_geometric",
+    "fit_plane",
+    "fit_sweep",
+]
+
+METHODS = ("algebraic", "geometric", "sweep")
+
+
+@dataclass(frozen=True, eq=False)
+class CircleFit:
+    """A circle fitted to one sweep.
+
+    Attributes:
+        center: (3,) centre [m].
+        normal: (3,) unit normal, right-handed with the sweep direction.
+        radius: Radius [m].
+        zero_direction: (3,) unit vector, centre to where the point sits at
+            joint reading 0 (other joints as locked in the sweep).
+        residuals: (N,) orthogonal distance of each point to the circle [m].
+        arc: Arc covered by the joint readings [rad].
+        scale: Fitted ratio of turned angle to joint reading (1 unless fitted).
+        method: ``"algebraic"``, ``"geometric"`` or ``"sweep"``.
+    """
+
+    center: np.ndarray
+    normal: np.ndarray
+    radius: float
+    zero_direction: np.ndarray
+    residuals: np.ndarray
+    arc: float
+    scale: float
+    method: str
+
+    @property
+    def axis(self) -> Line:
+        """The joint axis: the line through the centre along the normal."""
+        return Line.through(self.center, self.normal)
+
+    @property
+    def rms(self) -> float:
+        """RMS orthogonal residual [m]."""
+        return float(np.sqrt(np.mean(self.residuals**2)))
+
+    @property
+    def max_residual(self) -> float:
+        """Largest orthogonal residual [m]."""
+        return float(np.max(np.abs(self.residuals)))
+
+    def point_at(self, q: np.ndarray) -> np.ndarray:
+        """(N, 3) circle points at joint readings ``q`` (N,) [rad]."""
+        u = self.zero_direction
+        v = np.cross(self.normal, u)
+        ang = self.scale * np.asarray(q, dtype=float)[:, None]
+        return self.center + self.radius * (np.cos(ang) * u + np.sin(ang) * v)
+
+
+def fit_plane(points: np.ndarray) -> tuple[Plane, np.ndarray]:
+    """Least-squares plane through ``points`` (N, 3) [m] by SVD of the centred points.
+
+    Returns:
+        (plane, residuals (N,) signed distances [m]). The normal's sign is
+        arbitrary; callers orient it.
+    """
+    points = np.asarray(points, dtype=float)
+    centroid = points.mean(axis=0)
+    _, _, vt = np.linalg.svd(points - centroid, full_matrices=False)
+    normal = vt[2]
+    plane = Plane(normal, float(normal @ centroid))
+    return plane, plane.signed_distance(points)
+
+
+def _in_plane_basis(normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit vectors completing ``normal`` to a right-handed frame."""
+    helper = np.eye(3)[np.argmin(np.abs(normal))]
+    u = np.cross(normal, helper)
+    u /= np.linalg.norm(u)
+    return u, np.cross(normal, u)
+
+
+def _orthogonal_residuals(points, center, normal, radius) -> np.ndarray:
+    d = points - center
+    h = d @ normal
+    rho = np.linalg.norm(d - h[:, None] * normal, axis=1)
+    return np.hypot(h, rho - radius)
+
+
+def _orient_and_phase(points, q, center, normal):
+    """Flip ``normal`` to the sweep direction; return it with the zero direction."""
+    u, v = _in_plane_basis(normal)
+    d = points - center
+    ang = np.arctan2(d @ v, d @ u)
+    order = np.argsort(q)
+    turn = np.angle(np.exp(1j * np.diff(ang[order]))).sum()
+    if turn < 0:
+        normal, v, ang = -normal, -v, -ang
+    phase = np.angle(np.mean(np.exp(1j * (ang - q))))
+    return normal, np.cos(phase) * u + np.sin(phase) * v
+
+
+def _arc(q: np.ndarray) -> float:
+    return float(np.ptp(q))
+
+
+def fit_circle_algebraic(points: np.ndarray, q: np.ndarray) -> CircleFit:
+    """The paper's fit: SVD plane, then the algebraic circle in the plane.
+
+    Args:
+        points: (N, 3) measured points [m], N >= 3.
+        q: (N,) readings of the swept joint [rad] (orient the normal, set the phase).
+    """
+    points = np.asarray(points, dtype=float)
+    q = np.asarray(q, dtype=float)
+    plane, _ = fit_plane(points)
+    normal = plane.normal
+    u, v = _in_plane_basis(normal)
+    centroid = points.mean(axis=0)
+    x, y = (points - centroid) @ u, (points - centroid) @ v
+    # x² + y² + D x + E y + F = 0, linear least squares.
+    design = np.column_stack([x, y, np.ones_like(x)])
+    coef, *_ = np.linalg.lstsq(design, -(x * x + y * y), rcond=None)
+    cx, cy = -coef[0] / 2, -coef[1] / 2
+    radius = float(np.sqrt(max(cx * cx + cy * cy - coef[2], 0.0)))
+    center = centroid + cx * u + cy * v
+    normal, zero = _orient_and_phase(points, q, center, normal)
+    res = _orthogonal_residuals(points, center, normal, radius)
+    return CircleFit(center, normal, radius, zero, res, _arc(q), 1.0, "algebraic")
+
+
+def _normal_from_angles(theta: float, phi: float) -> np.ndarray:
+    return np.array([np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi), np.cos(theta)])
+
+
+def _local_normal(base: np.ndarray, wx: float, wy: float) -> np.ndarray:
+    """``base`` tilted by the small rotation (wx, wy) about its in-plane basis."""
+    u, v = _in_plane_basis(base)
+    n = base + wx * u + wy * v
+    return n / np.linalg.norm(n)
+
+
+def fit_circle_geometric(points: np.ndarray, q: np.ndarray) -> CircleFit:
+    """Orthogonal-distance 3D circle fit, started from the algebraic fit.
+
+    Args:
+        points: (N, 3) measured points [m], N >= 3.
+        q: (N,) readings of the swept joint [rad].
+    """
+    points = np.asarray(points, dtype=float)
+    q = np.asarray(q, dtype=float)
+    start = fit_circle_algebraic(points, q)
+    base, c0 = start.normal, start.center
+    scale = max(start.radius, 1e-9)
+
+    def residuals(x):
+        n = _local_normal(base, x[3], x[4])
+        return _orthogonal_residuals(points, c0 + x[:3] * scale, n, x[5] * scale) / scale
+
+    sol = least_squares(residuals, np.array([0, 0, 0, 0, 0, 1.0]), method="lm", xtol=1e-15, ftol=1e-15)
+    x = sol.x
+    center, normal, radius = c0 + x[:3] * scale, _local_normal(base, x[3], x[4]), float(x[5] * scale)
+    normal, zero = _orient_and_phase(points, q, center, normal)
+    res = _orthogonal_residuals(points, center, normal, radius)
+    return CircleFit(center, normal, radius, zero, res, _arc(q), 1.0, "geometric")
+
+
+def _sweep_linear(points: np.ndarray, q: np.ndarray):
+    """Least squares of ``p = c + cos q A + sin q B``: returns (c, A, B)."""
+    design = np.column_stack([np.ones_like(q), np.cos(q), np.sin(q)])
+    coef, *_ = np.linalg.lstsq(design, points, rcond=None)
+    return coef[0], coef[1], coef[2]
+
+
+def fit_sweep(points: np.ndarray, q: np.ndarray, fit_scale: bool = False) -> CircleFit:
+    """Circle fit that uses the joint readings: the point at reading q_k is on
+    the circle at angle ``s q_k + φ``.
+
+    Args:
+        points: (N, 3) measured points [m], N >= 3.
+        q: (N,) readings of the swept joint [rad].
+        fit_scale: Also fit the scale ``s`` (an encoder-scale or gear-ratio
+            error shows as ``s != 1``); otherwise ``s = 1``.
+    """
+    points = np.asarray(points, dtype=float)
+    q = np.asarray(q, dtype=float)
+    c, a, b = _sweep_linear(points, q)
+    normal = np.cross(a, b)
+    normal /= np.linalg.norm(normal)
+    radius0 = 0.5 * (np.linalg.norm(a) + np.linalg.norm(b))
+    u0 = a / np.linalg.norm(a)
+    v0 = np.cross(normal, u0)
+    scale_len = max(radius0, 1e-9)
+
+    def model(x):
+        # x: centre shift (3), small rotation of the (u, n) frame (3), radius, [scale]
+        from .kinematics import rotation_about
+
+        w = x[3:6]
+        angle = np.linalg.norm(w)
+        rot = rotation_about(w / angle, angle) if angle > 0 else np.eye(3)
+        u, v, n = rot @ u0, rot @ v0, rot @ normal
+        s = x[7] if fit_scale else 1.0
+        ang = s * q[:, None]
+        p = c + x[:3] * scale_len + x[6] * scale_len * (np.cos(ang) * u + np.sin(ang) * v)
+        return p, u, n, s
+
+    def residuals(x):
+        return ((model(x)[0] - points) / scale_len).ravel()
+
+    x0 = np.array([0, 0, 0, 0, 0, 0, radius0 / scale_len] + ([1.0] if fit_scale else []))
+    sol = least_squares(residuals, x0, method="lm", xtol=1e-15, ftol=1e-15)
+    _, u, n, s = model(sol.x)
+    center = c + sol.x[:3] * scale_len
+    radius = float(sol.x[6] * scale_len)
+    res = _orthogonal_residuals(points, center, n, radius)
+    return CircleFit(center, n, radius, u, res, _arc(q), float(s), "sweep")
+
+
+def fit_circle(points: np.ndarray, q: np.ndarray, method: str = "sweep") -> CircleFit:
+    """Fit one sweep with ``method`` in ``METHODS``."""
+    if method == "algebraic":
+        return fit_circle_algebraic(points, q)
+    if method == "geometric":
+        return fit_circle_geometric(points, q)
+    if method == "sweep":
+        return fit_sweep(points, q)
+    raise ValueError(f"unknown circle fit {method!r}; use one of {METHODS}")

@@ -1,0 +1,90 @@
+"""The pincal exception tree and warning class.
+
+Every error pincal raises on purpose is a :class:`PincalError`. Each subclass
+carries the offending data as attributes and builds its message from them, so
+that callers can react to the data and the CLI can print one line.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+class PincalError(Exception):
+    """Base class of every error pincal raises on purpose."""
+
+
+class PincalWarning(UserWarning):
+    """A result is usable but ill-conditioned; the message gives the number."""
+
+
+class MeasurementFileError(PincalError):
+    """A measurement file breaks the spec.
+
+    Attributes:
+        path: The file.
+        line: 1-based line number in the file, or ``None`` if the problem is
+            not tied to one line (e.g. a missing sweep).
+        reason: What is wrong, in words.
+    """
+
+    def __init__(self, path: str | Path, line: int | None, reason: str):
+        self.path = str(path)
+        self.line = line
+        self.reason = reason
+        where = f"{self.path}:{line}" if line is not None else self.path
+        super().__init__(f"{where}: {reason}")
+
+
+class MeasurementUnitsError(MeasurementFileError):
+    """The values are not in the spec's units (metres, radians)."""
+
+
+class DegenerateSweepError(PincalError):
+    """A sweep cannot define a joint axis.
+
+    Attributes:
+        joint: Name of the swept joint.
+        n_points: Number of points in the sweep.
+        arc_deg: Arc covered by the sweep's joint readings [deg].
+        reason: What makes it degenerate.
+    """
+
+    def __init__(self, joint: str, n_points: int, arc_deg: float, reason: str):
+        self.joint = joint
+        self.n_points = n_points
+        self.arc_deg = arc_deg
+        self.reason = reason
+        super().__init__(
+            f"sweep {joint!r} ({n_points} points over {arc_deg:.3g} deg): {reason}"
+        )
+
+
+class RobotModelError(PincalError):
+    """A robot description cannot be loaded or is not a supported chain.
+
+    Attributes:
+        source: Robot name or URDF path.
+        reason: What is wrong, in words.
+    """
+
+    def __init__(self, source: str | Path, reason: str):
+        self.source = str(source)
+        self.reason = reason
+        super().__init__(f"{self.source}: {reason}")
+
+
+class IdentificationError(PincalError):
+    """The measurements do not determine the kinematics (e.g. a point on an axis)."""
+
+
+class OutputExistsError(PincalError):
+    """An output path exists and ``force`` was not given.
+
+    Attributes:
+        path: The existing path.
+    """
+
+    def __init__(self, path: str | Path):
+        self.path = str(path)
+        super().__init__(f"{self.path}: exists; pass --force to replace it")

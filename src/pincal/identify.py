@@ -1,0 +1,241 @@
+"""The circle point pipeline: measurements -> circles -> axes -> DH frames -> Calibration.
+
+This is the one module that knows the order of the steps:
+
+1. fit the base plane and one circle per sweep (device frame);
+2. take each circle's axis as a line, and rotate it back about the axes
+   already found by the readings its upstream joints were locked at, so
+   that all axes are those of the robot at zero readings;
+3. put the measured point at zero readings the same way;
+4. walk the chain to DH frames (``dh.extract_chain``), with the base
+   heading of the nominal robot;
+5. carry each nominal link frame's offset from its DH frame onto the
+   identified DH frames: the corrected chain.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .circle import CircleFit, fit_circle, fit_plane
+from .dh import PARALLEL_THRESHOLD, DHChain, extract_chain, pair_kinds
+from .errors import DegenerateSweepError, IdentificationError, MeasurementFileError
+from .kinematics import SerialChain, rotation_about
+from .lines import Line, Plane
+from .measurements import Measurements
+from .robots import Robot
+
+__all__ = ["Calibration", "identify", "nominal_chain", "zero_configuration_axes"]
+
+
+@dataclass(frozen=True, eq=False)
+class Calibration:
+    """The identified kinematics of one robot.
+
+    Frames: "device" is the measuring device's; "base" is the identified base
+    frame B (on the base plane, at axis 1, nominal heading).
+
+    Attributes:
+        robot: The nominal robot.
+        measurements: The rows used.
+        circles: Per joint, the circle of its sweep (device frame).
+        locks: (n, n) readings of every joint during each sweep [rad].
+        axes: Per joint, its axis at zero readings (device frame).
+        base_plane: The base plane (device frame), normal towards the robot.
+        base_residuals: (M,) signed distances of the base points to it [m].
+        identified: DH frames of the identified robot (device frame).
+        nominal: DH frames of the nominal robot (its root frame), with the
+            identified measured point carried onto it.
+        chain: The corrected chain, in the base frame B.
+        point_in_last: (3,) measured point in the last chain joint frame [m].
+        method: Circle fit used (``circle.METHODS``).
+        refinement: Result of the joint refinement, or ``None``.
+    """
+
+    robot: Robot
+    measurements: Measurements
+    circles: tuple[CircleFit, ...]
+    locks: np.ndarray
+    axes: tuple[Line, ...]
+    base_plane: Plane
+    base_residuals: np.ndarray
+    identified: DHChain
+    nominal: DHChain
+    chain: SerialChain
+    point_in_last: np.ndarray
+    method: str
+    refinement: object | None = None
+
+    @property
+    def device_pose(self) -> np.ndarray:
+        """(4, 4) placement of the base frame B in the device frame."""
+        return self.identified.base
+
+    @property
+    def encoder_offsets(self) -> np.ndarray:
+        """(n,) identified minus nominal θ [rad]: the joint zero offsets.
+
+        Joint 1's is zero by the base heading convention; the last joint's
+        is relative to the measured point (its azimuth on the fixture is
+        unknown), so both are conventions, not measurements.
+        """
+        d = self.identified.params.theta - self.nominal.params.theta
+        return np.angle(np.exp(1j * d))
+
+    def predict(self, q: np.ndarray) -> np.ndarray:
+        """(N, 3) measured point at readings ``q`` (N, n), in the base frame [m]."""
+        return self.chain.points(q, self.point_in_last)
+
+    def predict_device(self, q: np.ndarray) -> np.ndarray:
+        """(N, 3) measured point at readings ``q`` (N, n), in the device frame [m]."""
+        pose = self.device_pose
+        return self.predict(q) @ pose[:3, :3].T + pose[:3, 3]
+
+
+def _sweep(meas: Measurements, j: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(points (N, 3), swept readings (N,), lock readings (n,)) of joint j's sweep."""
+    rows = meas.sweep_rows(j)
+    if len(rows) == 0:
+        raise MeasurementFileError(meas.source, None, f"no sweep of joint {meas.joint_names[j]!r}")
+    q = meas.q[rows]
+    return meas.points[rows], q[:, j], q[0]
+
+
+def _rotate_back(line: Line, axes: list[Line], lock: np.ndarray) -> Line:
+    """Undo the upstream joints' readings: ``lock`` (≥ len(axes),) [rad].
+
+    The line was seen with joints 0..k-1 at ``lock``; by the product of
+    exponentials it is ``A_0(q_0) … A_{k-1}(q_{k-1})`` applied to its zero-
+    reading self, ``A_i`` turning about zero-reading axis i.
+    """
+    for i, axis in enumerate(axes):
+        if lock[i] != 0.0:
+            line = line.rotated_about(axis, -lock[i])
+    return line
+
+
+def _rotate_point_back(point: np.ndarray, axes: list[Line], lock: np.ndarray) -> np.ndarray:
+    for i, axis in enumerate(axes):
+        if lock[i] != 0.0:
+            rot = rotation_about(axis.direction, -lock[i])
+            p = axis.point
+            point = rot @ (point - p) + p
+    return point
+
+
+def zero_configuration_axes(
+    circles: list[CircleFit], locks: np.ndarray
+) -> list[Line]:
+    """Joint axes at zero readings from circles measured at ``locks`` (n, n) [rad]."""
+    axes: list[Line] = []
+    for j, circle in enumerate(circles):
+        axes.append(_rotate_back(circle.axis, axes, locks[j]))
+    return axes
+
+
+def nominal_chain(robot: Robot) -> tuple[list[Line], np.ndarray]:
+    """Nominal joint axes at zero readings (root frame) and joint frames (n, 4, 4)."""
+    chain = robot.chain()
+    frames = chain.joint_frames(np.zeros((1, robot.n_joints)))[0]
+    directions = np.einsum("nij,nj->ni", frames[:, :3, :3], chain.axes)
+    return [Line.through(p, d) for p, d in zip(frames[:, :3, 3], directions)], frames
+
+
+def _oriented_plane(plane: Plane, toward: np.ndarray) -> Plane:
+    if plane.signed_distance(toward) < 0:
+        return Plane(-plane.normal, -plane.offset)
+    return plane
+
+
+def identify(
+    meas: Measurements,
+    robot: Robot,
+    method: str = "sweep",
+    parallel_threshold: float = PARALLEL_THRESHOLD,
+) -> Calibration:
+    """Identify the robot's kinematics from one measurement campaign.
+
+    Args:
+        meas: Measurements whose joints are ``robot``'s chain.
+        robot: The nominal robot (DH conventions, base heading, link frames).
+        method: Circle fit: ``"algebraic"`` (the paper's), ``"geometric"`` or
+            ``"sweep"`` (uses the joint readings; default).
+        parallel_threshold: Pairs of axes closer to parallel than this [rad]
+            use Hayati's parameters.
+
+    Raises:
+        DegenerateSweepError, IdentificationError, MeasurementFileError.
+    """
+    if tuple(meas.joint_names) != tuple(robot.joint_names):
+        raise IdentificationError(
+            f"measurement joints {list(meas.joint_names)} are not the chain {list(robot.joint_names)}"
+        )
+    n = robot.n_joints
+    circles, locks = [], np.zeros((n, n))
+    for j in range(n):
+        points, q, lock = _sweep(meas, j)
+        if len(points) < 3:
+            raise DegenerateSweepError(robot.joint_names[j], len(points), np.rad2deg(np.ptp(q)), "fewer than 3 points")
+        circles.append(fit_circle(points, q, method))
+        locks[j] = lock
+    base_rows = meas.base_rows()
+    plane, _ = fit_plane(meas.points[base_rows])
+    sweep_points = meas.points[meas.kind >= 0]
+    plane = _oriented_plane(plane, sweep_points.mean(axis=0))
+    residuals = plane.signed_distance(meas.points[base_rows])
+
+    axes = zero_configuration_axes(circles, locks)
+    last = circles[-1]
+    point_at_lock = last.center + last.radius * last.zero_direction
+    lock = locks[-1].copy()
+    lock[-1] = 0.0
+    point = _rotate_point_back(point_at_lock, axes, lock)
+    return assemble(robot, meas, circles, locks, axes, plane, residuals, point, method, parallel_threshold)
+
+
+def assemble(
+    robot: Robot,
+    meas: Measurements,
+    circles: list[CircleFit],
+    locks: np.ndarray,
+    axes: list[Line],
+    plane: Plane,
+    base_residuals: np.ndarray,
+    point: np.ndarray,
+    method: str,
+    parallel_threshold: float = PARALLEL_THRESHOLD,
+    refinement: object | None = None,
+) -> Calibration:
+    """A Calibration from zero-reading axes, base plane and point (device frame)."""
+    nom_axes, nom_frames = nominal_chain(robot)
+    kinds = [
+        "hayati" if "hayati" in pair else "dh"
+        for pair in zip(pair_kinds(nom_axes, parallel_threshold), pair_kinds(axes, parallel_threshold))
+    ]
+    root_plane = Plane(np.array([0.0, 0.0, 1.0]), 0.0)
+    # Nominal DH frames first, with a provisional point: frames 1..n do not depend on it.
+    provisional = nom_frames[-1][:3, 3] + nom_frames[-1][:3, 0] * 0.1
+    nominal = extract_chain(nom_axes, root_plane, provisional, kinds, x_base=np.array([1.0, 0.0, 0.0]))
+    identified = extract_chain(axes, plane, point, kinds, heading_angle=nominal.heading_angle)
+
+    # Corrected link frames, in the identified base frame B.
+    to_base = np.linalg.inv(identified.base)
+    links = []
+    for i in range(robot.n_joints):
+        offset = np.linalg.inv(nominal.frames[i]) @ nom_frames[i]
+        links.append(to_base @ identified.frames[i] @ offset)
+    links = np.array(links)
+    placements = [links[0]] + [np.linalg.inv(links[i - 1]) @ links[i] for i in range(1, robot.n_joints)]
+    chain = SerialChain(np.array(placements), robot.chain().axes)
+    point_base = to_base[:3, :3] @ point + to_base[:3, 3]
+    point_in_last = np.linalg.inv(links[-1])[:3] @ np.append(point_base, 1.0)
+
+    nominal_point = nom_frames[-1][:3, :3] @ point_in_last + nom_frames[-1][:3, 3]
+    nominal = extract_chain(nom_axes, root_plane, nominal_point, kinds, x_base=np.array([1.0, 0.0, 0.0]))
+    return Calibration(
+        robot=robot, measurements=meas, circles=tuple(circles), locks=locks, axes=tuple(axes),
+        base_plane=plane, base_residuals=base_residuals, identified=identified, nominal=nominal,
+        chain=chain, point_in_last=point_in_last, method=method, refinement=refinement,
+    )
