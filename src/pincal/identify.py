@@ -27,7 +27,15 @@ from .lines import Line, Plane
 from .measurements import Measurements
 from .robots import Robot
 
-__all__ = ["Calibration", "identify", "nominal_chain", "zero_configuration_axes"]
+__all__ = [
+    "Calibration",
+    "assemble",
+    "identify",
+    "nominal_chain",
+    "truth_chain",
+    "truth_points",
+    "zero_configuration_axes",
+]
 
 
 @dataclass(frozen=True, eq=False)
@@ -52,6 +60,7 @@ class Calibration:
         point_in_last: (3,) measured point in the last chain joint frame [m].
         method: Circle fit used (``circle.METHODS``).
         refinement: Result of the joint refinement, or ``None``.
+        rejected_lines: File lines of the points excluded as gross outliers.
     """
 
     robot: Robot
@@ -67,6 +76,7 @@ class Calibration:
     point_in_last: np.ndarray
     method: str
     refinement: object | None = None
+    rejected_lines: tuple[int, ...] = ()
 
     @property
     def device_pose(self) -> np.ndarray:
@@ -143,10 +153,19 @@ def nominal_chain(robot: Robot) -> tuple[list[Line], np.ndarray]:
     return [Line.through(p, d) for p, d in zip(frames[:, :3, 3], directions)], frames
 
 
-def _oriented_plane(plane: Plane, toward: np.ndarray) -> Plane:
-    if plane.signed_distance(toward) < 0:
-        return Plane(-plane.normal, -plane.offset)
-    return plane
+def _oriented_plane(plane: Plane, robot: Robot, axis1: Line, centroid: np.ndarray) -> Plane:
+    """The base plane with its normal on the robot's side.
+
+    The robot's side is where the nominal robot's axis 1 points relative to
+    its root z (up or down), unless axis 1 lies nearly in the plane; then it
+    is the side of the measured points.
+    """
+    nominal_axis1 = nominal_chain(robot)[0][0].direction
+    if abs(nominal_axis1[2]) > 0.1:
+        flip = np.sign(axis1.direction @ plane.normal) != np.sign(nominal_axis1[2])
+    else:
+        flip = plane.signed_distance(centroid) < 0
+    return Plane(-plane.normal, -plane.offset) if flip else plane
 
 
 def identify(
@@ -182,11 +201,10 @@ def identify(
         locks[j] = lock
     base_rows = meas.base_rows()
     plane, _ = fit_plane(meas.points[base_rows])
-    sweep_points = meas.points[meas.kind >= 0]
-    plane = _oriented_plane(plane, sweep_points.mean(axis=0))
+    axes = zero_configuration_axes(circles, locks)
+    plane = _oriented_plane(plane, robot, axes[0], meas.points[meas.kind >= 0].mean(axis=0))
     residuals = plane.signed_distance(meas.points[base_rows])
 
-    axes = zero_configuration_axes(circles, locks)
     last = circles[-1]
     point_at_lock = last.center + last.radius * last.zero_direction
     lock = locks[-1].copy()
@@ -239,3 +257,22 @@ def assemble(
         base_plane=plane, base_residuals=base_residuals, identified=identified, nominal=nominal,
         chain=chain, point_in_last=point_in_last, method=method, refinement=refinement,
     )
+
+
+def truth_chain(truth: Robot, point_in_last: np.ndarray, like: Calibration) -> DHChain:
+    """DH frames of a known robot (e.g. a simulation's truth) under the
+    conventions of ``like``: same pair kinds, base plane z = 0 of its root,
+    the nominal heading. Frames are in the truth's root frame."""
+    axes, frames = nominal_chain(truth)
+    point = frames[-1][:3, :3] @ point_in_last + frames[-1][:3, 3]
+    kinds = list(like.identified.params.kind[:-1])
+    root_plane = Plane(np.array([0.0, 0.0, 1.0]), 0.0)
+    return extract_chain(axes, root_plane, point, kinds, heading_angle=like.nominal.heading_angle)
+
+
+def truth_points(truth: Robot, point_in_last: np.ndarray, like: Calibration, q: np.ndarray) -> np.ndarray:
+    """(N, 3) a known robot's measured point at readings ``q`` (N, n), in its
+    base frame under ``like``'s conventions, comparable with ``like.predict(q)``."""
+    base_inv = np.linalg.inv(truth_chain(truth, point_in_last, like).base)
+    pts = truth.chain().points(q, point_in_last)
+    return pts @ base_inv[:3, :3].T + base_inv[:3, 3]

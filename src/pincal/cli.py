@@ -1,0 +1,246 @@
+"""The ``pincal`` command line: simulate, identify, demo, plan, view.
+
+Exit status: 0 on success; 2 on bad input (measurement file, URDF, options,
+existing output), with one line on stderr and no output left behind.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__
+from .errors import PincalError, PincalWarning
+
+__all__ = ["main"]
+
+EXIT_BAD_INPUT = 2
+
+
+def _floats(text: str) -> tuple[float, ...]:
+    try:
+        return tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from None
+
+
+def _add_robot(parser: argparse.ArgumentParser, required: bool = True) -> None:
+    group = parser.add_mutually_exclusive_group(required=required)
+    group.add_argument("--robot", metavar="NAME", help="kr5, or an example-robot-data arm: ur5, ur10, panda, ...")
+    group.add_argument("--urdf", metavar="PATH", type=Path, help="nominal URDF of the robot")
+    parser.add_argument("--tip", metavar="LINK", help="tip link of the chain (default: the arm's last link)")
+
+
+def _add_plan(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--points", type=int, default=36, help="points per sweep (default 36)")
+    parser.add_argument("--arc", type=float, metavar="DEG", help="arc of every sweep [deg] (default: widest the limits allow)")
+    parser.add_argument(
+        "--lock", default="zero", metavar="zero|random|DEG,...",
+        help="readings of the locked joints: zero, random (valid, seeded) or one value per joint [deg]",
+    )
+    parser.add_argument("--noise", type=float, default=0.01, metavar="MM", help="device noise per coordinate [mm] (default 0.01)")
+    parser.add_argument("--noise-kind", choices=("uniform", "gaussian"), default="uniform",
+                        help="uniform ±noise (as in the paper; default) or Gaussian σ = noise")
+    parser.add_argument("--base-points", type=int, default=12, help="points on the base plane (default 12)")
+    parser.add_argument("--poses", type=int, default=0, help="extra points at random configurations (default 0)")
+    parser.add_argument("--fixture", type=_floats, metavar="X,Y,Z", default=(50.0, 30.0, 80.0),
+                        help="measured point in the tip frame [mm] (default 50,30,80)")
+    parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+
+
+def _build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="pincal",
+        description="Kinematic calibration of serial revolute robots by circle point analysis "
+        "with dual-vector line geometry, on Pinocchio.",
+    )
+    parser.add_argument("--version", action="version", version=f"pincal {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser("simulate", help="simulate a perturbed robot and write its measurement file",
+                       description="Perturb the nominal robot (every chain joint placement moved by a random SE(3)), "
+                       "measure one sweep per joint, base-plane points and optional poses from a device placed "
+                       "anywhere, and write the measurement CSV (spec v1).")
+    _add_robot(p)
+    p.add_argument("--out", required=True, type=Path, metavar="MEAS.csv", help="measurement file to write")
+    _add_plan(p)
+    p.add_argument("--perturb-mm", type=float, default=1.0, help="joint placement translation error per axis [mm] (default 1)")
+    p.add_argument("--perturb-deg", type=float, default=0.1, help="joint placement rotation error per axis [deg] (default 0.1)")
+    p.add_argument("--truth", type=Path, metavar="DIR", help="also write the truth: DIR/truth.urdf and DIR/perturbation.json")
+    p.add_argument("--force", action="store_true", help="replace existing outputs")
+
+    p = sub.add_parser("identify", help="identify the kinematics from a measurement file",
+                       description="Fit the sweeps' circles, take their axes as dual-vector lines, walk the chain to "
+                       "DH frames, refine the whole model on all points, and write DIR/dh.csv, DIR/report.json and "
+                       "DIR/calibrated.urdf.")
+    p.add_argument("measurements", type=Path, metavar="MEAS.csv", help="measurement file (spec v1)")
+    _add_robot(p)
+    p.add_argument("--out", required=True, type=Path, metavar="DIR", help="output directory (must not exist unless --force)")
+    p.add_argument("--method", choices=("sweep", "geometric", "algebraic"), default="sweep",
+                   help="circle fit: sweep (uses the joint readings; default), geometric, or algebraic (the paper's)")
+    p.add_argument("--no-refine", action="store_true", help="the paper's method alone: no joint refinement")
+    p.add_argument("--noise", type=float, metavar="MM", help="device noise [mm] for the uncertainty (default: from the residuals)")
+    p.add_argument("--noise-kind", choices=("uniform", "gaussian"), default="uniform", help="noise model of --noise")
+    p.add_argument("--reject-outliers", dest="reject_outliers", action="store_true", default=True,
+                   help="find gross errors by a robust residual test and exclude them (default)")
+    p.add_argument("--keep-outliers", dest="reject_outliers", action="store_false", help="use every point")
+    p.add_argument("--plots", action="store_true", help="also write the figures as PNG files")
+    p.add_argument("--force", action="store_true", help="replace an existing output directory")
+
+    p = sub.add_parser("demo", help="the KUKA KR5 case of the paper's Table 2, end to end",
+                       description="Simulate the KR5 (as specified, and perturbed) at ±0.01 mm and ±0.1 mm, identify it "
+                       "and print specification / truth / identified side by side.")
+    p.add_argument("--points", type=int, default=360, help="points per sweep (default 360)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--out", type=Path, metavar="DIR", help="also write the perturbed case's outputs here")
+    p.add_argument("--force", action="store_true", help="replace an existing --out directory")
+
+    p = sub.add_parser("plan", help="predict the accuracy a measurement plan will reach",
+                       description="Before measuring: from the plan and the device noise, predict the calibrated "
+                       "robot's position error and name the weakest sweep.")
+    _add_robot(p)
+    _add_plan(p)
+
+    p = sub.add_parser("view", help="show nominal and calibrated robots side by side in meshcat",
+                       description="Both robots in one meshcat scene (127.0.0.1 only), or a self-contained HTML page.")
+    p.add_argument("nominal", type=Path, metavar="NOMINAL.urdf")
+    p.add_argument("calibrated", type=Path, metavar="CALIBRATED.urdf")
+    p.add_argument("--q", type=_floats, metavar="DEG,...", help="joint readings to show [deg] (default zero)")
+    p.add_argument("--offset", type=float, default=0.0, metavar="M", help="shift the nominal robot along y [m] (default 0: overlaid)")
+    p.add_argument("--html", type=Path, metavar="OUT.html", help="write a static page instead of serving")
+    p.add_argument("--animate", action="store_true", help="sweep each joint in turn")
+    return parser
+
+
+def _load(args):
+    from .robots import load_robot
+
+    return load_robot(args.robot if args.robot else args.urdf, tip=args.tip)
+
+
+def _lock(text: str, robot, seed: int) -> np.ndarray:
+    if text == "zero":
+        return np.clip(np.zeros(robot.n_joints), robot.lower, robot.upper)
+    if text == "random":
+        rng = np.random.default_rng(seed + 1000)
+        return rng.uniform(robot.lower, robot.upper) * 0.8
+    values = np.deg2rad(_floats(text))
+    if len(values) != robot.n_joints:
+        raise PincalError(f"--lock: {len(values)} values for {robot.n_joints} joints")
+    return values
+
+
+def _sweep_plan(args, robot):
+    from .simulate import SweepPlan
+
+    return SweepPlan(
+        points=args.points,
+        arc=None if args.arc is None else np.deg2rad(args.arc),
+        lock=tuple(_lock(args.lock, robot, args.seed)),
+        base_points=args.base_points,
+        poses=args.poses,
+        noise=args.noise * 1e-3,
+        noise_kind=args.noise_kind,
+        fixture=tuple(np.asarray(args.fixture) * 1e-3),
+    )
+
+
+def _cmd_simulate(args) -> int:
+    from .measurements import write_measurements
+    from .output import check_writable
+    from .simulate import perturb_robot, simulate
+
+    check_writable(args.out, args.force)
+    if args.truth is not None:
+        check_writable(args.truth, args.force)
+    robot = _load(args)
+    truth, perturbation = perturb_robot(
+        robot, args.perturb_mm * 1e-3, np.deg2rad(args.perturb_deg), seed=args.seed
+    )
+    campaign = simulate(truth, _sweep_plan(args, robot), seed=args.seed)
+    if args.truth is not None:
+        from .truth import write_truth
+
+        write_truth(args.truth, robot, truth, perturbation, campaign, force=args.force)
+    write_measurements(args.out, campaign.measurements)
+    print(f"wrote {args.out} ({len(campaign.measurements)} rows)")
+    return 0
+
+
+def _cmd_identify(args) -> int:
+    from .measurements import read_measurements
+    from .output import check_writable, staged_directory
+    from .pipeline import calibrate, write_outputs
+    from .report import table2
+
+    check_writable(args.out, args.force)
+    robot = _load(args)
+    meas = read_measurements(args.measurements, robot.joint_names, lower=robot.lower, upper=robot.upper)
+    cal = calibrate(
+        meas, robot, method=args.method, refine=not args.no_refine,
+        noise=None if args.noise is None else args.noise * 1e-3, noise_kind=args.noise_kind,
+        reject_outliers=args.reject_outliers,
+    )
+    with staged_directory(args.out, args.force) as tmp:
+        write_outputs(cal, tmp, plots=args.plots)
+    print(table2(robot.joint_names, {"nominal": cal.nominal, "identified": cal.identified}, reference="nominal"))
+    print(f"wrote {args.out}/dh.csv, report.json, calibrated.urdf")
+    return 0
+
+
+def _cmd_demo(args) -> int:
+    from .demo import run_demo
+
+    print(run_demo(points=args.points, seed=args.seed, out=args.out, force=args.force))
+    return 0
+
+
+def _cmd_plan(args) -> int:
+    from .plan import plan_calibration
+
+    robot = _load(args)
+    plan = _sweep_plan(args, robot)
+    result = plan_calibration(robot, plan, plan.noise, noise_kind=plan.noise_kind, seed=args.seed)
+    print(result.table())
+    return 0
+
+
+def _cmd_view(args) -> int:
+    from .viewer import run_view
+
+    return run_view(args) or 0
+
+
+_COMMANDS = {
+    "simulate": _cmd_simulate,
+    "identify": _cmd_identify,
+    "demo": _cmd_demo,
+    "plan": _cmd_plan,
+    "view": _cmd_view,
+}
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run ``pincal`` with ``argv`` (default: the process arguments); returns the exit status."""
+    args = _build_parser().parse_args(argv)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        warnings.simplefilter("always", PincalWarning)
+        warnings.showwarning = _show_warning
+        try:
+            return _COMMANDS[args.command](args)
+        except PincalError as exc:
+            print(f"pincal {args.command}: error: {exc}", file=sys.stderr)
+            return EXIT_BAD_INPUT
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    print(f"pincal: warning: {message}", file=sys.stderr)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

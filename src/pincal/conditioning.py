@@ -1,0 +1,45 @@
+"""Warnings for data that give a usable but ill-conditioned result.
+
+Each warning is a ``PincalWarning`` carrying the number that makes it so.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+
+from .errors import PincalWarning
+from .identify import Calibration
+
+__all__ = ["MIN_ARC_DEG", "MIN_POINTS", "MIN_POINT_RADIUS", "check_conditioning"]
+
+#: A sweep shorter than this arc [deg] determines its axis poorly.
+MIN_ARC_DEG = 30.0
+#: A sweep with fewer points than this is weakly determined.
+MIN_POINTS = 8
+#: The measured point closer than this to the last axis [m] fixes the last
+#: frame poorly; a sweep circle smaller than this too (a near-singular lock).
+MIN_POINT_RADIUS = 0.01
+
+
+def check_conditioning(cal: Calibration) -> list[str]:
+    """Warn (``PincalWarning``) about each ill-conditioned sweep; returns the messages."""
+    messages = []
+    names = cal.robot.joint_names
+    for name, circle in zip(names, cal.circles):
+        arc = np.rad2deg(circle.arc)
+        if arc < MIN_ARC_DEG:
+            messages.append(f"sweep {name!r} covers {arc:.1f} deg (< {MIN_ARC_DEG:g} deg): its axis is poorly determined")
+        n = len(circle.residuals)
+        if n < MIN_POINTS:
+            messages.append(f"sweep {name!r} has {n} points (< {MIN_POINTS}): its axis is weakly determined")
+        if circle.radius < MIN_POINT_RADIUS:
+            messages.append(
+                f"sweep {name!r} traces a circle of radius {circle.radius * 1e3:.2f} mm "
+                f"(< {MIN_POINT_RADIUS * 1e3:g} mm): the point is almost on that axis "
+                "(near-singular lock configuration or fixture)"
+            )
+    for message in messages:
+        warnings.warn(message, PincalWarning, stacklevel=3)
+    return messages

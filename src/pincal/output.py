@@ -1,0 +1,51 @@
+"""Output directories that appear complete or not at all.
+
+Files are written into a temporary sibling directory, which is renamed into
+place only when everything in it is written; an existing directory is
+replaced only with ``force``, and only after the new one is complete.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import tempfile
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Iterator
+
+from .errors import OutputExistsError
+
+__all__ = ["check_writable", "staged_directory"]
+
+
+def check_writable(path: str | Path, force: bool) -> Path:
+    """``path`` as a Path; raises OutputExistsError if it exists and not ``force``."""
+    path = Path(path)
+    if path.exists() and not force:
+        raise OutputExistsError(path)
+    return path
+
+
+@contextmanager
+def staged_directory(path: str | Path, force: bool = False) -> Iterator[Path]:
+    """Yield a temporary directory that becomes ``path`` on success.
+
+    On any exception the temporary directory is removed and ``path`` is
+    left as it was.
+    """
+    path = check_writable(path, force).absolute()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", dir=path.parent))
+    try:
+        yield tmp
+        if path.exists():
+            old = Path(tempfile.mkdtemp(prefix=f".{path.name}.old.", dir=path.parent))
+            os.replace(path, old / path.name)
+            os.replace(tmp, path)
+            shutil.rmtree(old)
+        else:
+            os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp)

@@ -1,0 +1,76 @@
+"""The whole calibration in one call, and its output files.
+
+``calibrate``: circle point identification (``identify.identify``), gross
+outliers found and excluded (``outliers``), ill-conditioning warned about
+(``conditioning``), then the joint refinement of the whole model
+(``refine``). ``write_outputs`` writes ``dh.csv``, ``report.json``,
+``calibrated.urdf`` and optionally the figures.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+
+from .conditioning import check_conditioning
+from .identify import Calibration, identify
+from .measurements import Measurements
+from .outliers import find_outliers
+from .report import dh_csv, report_dict, write_json
+from .robots import Robot
+from .urdf import write_calibrated_urdf
+
+__all__ = ["calibrate", "write_outputs"]
+
+
+def calibrate(
+    meas: Measurements,
+    robot: Robot,
+    method: str = "sweep",
+    refine: bool = True,
+    noise: float | None = None,
+    noise_kind: str = "uniform",
+    reject_outliers: bool = True,
+) -> Calibration:
+    """Identify ``robot`` from ``meas``.
+
+    Args:
+        meas: The measurements (device frame).
+        robot: The nominal robot.
+        method: Circle fit (``circle.METHODS``).
+        refine: Refine the whole model on every point (default); ``False``
+            gives the paper's circle point analysis alone.
+        noise: Device noise per coordinate [m] (half-width if uniform, σ if
+            Gaussian) for the uncertainty; ``None`` estimates it from the residuals.
+        noise_kind: ``"uniform"`` or ``"gaussian"``.
+        reject_outliers: Exclude the points the robust residual test flags.
+    """
+    cal = identify(meas, robot, method=method)
+    rejected: tuple[int, ...] = ()
+    if reject_outliers:
+        rows = find_outliers(cal)
+        if len(rows):
+            rejected = tuple(int(v) for v in meas.lines[rows])
+            keep = np.ones(len(meas), dtype=bool)
+            keep[rows] = False
+            cal = identify(meas.subset(keep), robot, method=method)
+    check_conditioning(cal)
+    if refine:
+        from .refine import refine as refine_model
+
+        cal = refine_model(cal, noise=noise, noise_kind=noise_kind)
+    return dataclasses.replace(cal, rejected_lines=rejected)
+
+
+def write_outputs(cal: Calibration, directory: str | Path, plots: bool = False) -> None:
+    """Write ``dh.csv``, ``report.json``, ``calibrated.urdf`` (and PNG figures) into ``directory``."""
+    directory = Path(directory)
+    (directory / "dh.csv").write_text(dh_csv(cal), encoding="utf-8")
+    write_json(report_dict(cal), directory / "report.json")
+    write_calibrated_urdf(cal, directory / "calibrated.urdf")
+    if plots:
+        from .plots import write_figures
+
+        write_figures(cal, directory)

@@ -1,0 +1,634 @@
+"""Nominal and calibrated robots side by side in one meshcat scene.
+
+One ``pinocchio.visualize.MeshcatVisualizer`` per robot on a shared
+``meshcat.Visualizer``, under the root nodes ``nominal`` and ``calibrated``,
+both at the same joint readings. With a ``Calibration``, four more layers
+(top-level scene nodes, each switchable in meshcat's "Scene" panel or with
+``SideBySide.set_layer_visible``), all in the identified base frame B, which
+is the calibrated URDF's root:
+
+- ``points``: the measured points, one child node per sweep and one for the
+  base plane (``points/base``);
+- ``circles``: the fitted circle of each sweep;
+- ``axes``: the identified joint axes as line segments through the joint
+  frames, moving with the readings;
+- ``frames``: the DH frames 1..n+1 as small triads (red x, green y, blue z),
+  moving with the readings (frame n+1 sits on the measured point).
+
+Colours. Meshcat ignores material colours on COLLADA (``.dae``) meshes, so a
+recoloured visual model would look the same for both robots. The view
+therefore draws each robot's **collision geometry** (STL meshes or
+primitives, which take colours): the nominal robot translucent blue
+(``NOMINAL_COLOR``), the calibrated one orange (``CALIBRATED_COLOR``). A URDF
+without collision geometry falls back to its visual geometry, with a
+``PincalWarning``. Calibration differences are millimetres, so overlaid
+robots look alike: ``offset`` [m] shifts the nominal robot along y to show
+both apart.
+
+Serving: a meshcat server in a child process, its web and ZeroMQ sockets
+bound to 127.0.0.1 only (meshcat 0.3.2's own server binds its web port to
+every interface). With ``html=...`` no server runs at all: the scene is
+recorded in memory and written as one self-contained page (three.js viewer
+and meshes inlined, about 2 MB for the KR5).
+
+meshcat is imported lazily; without it this module still imports, and the
+functions that need it raise ``ImportError`` with the install command.
+"""
+
+from __future__ import annotations
+
+import argparse
+import atexit
+import base64
+import contextlib
+import io
+import subprocess
+import sys
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Sequence, TextIO
+
+import numpy as np
+import pinocchio as pin
+from lxml import etree
+
+from .errors import PincalError, PincalWarning, RobotModelError
+from .robots import Robot, load_robot, parse_urdf_xml
+
+if TYPE_CHECKING:
+    from .identify import Calibration
+
+__all__ = [
+    "CALIBRATED_COLOR",
+    "LOCALHOST",
+    "NOMINAL_COLOR",
+    "SideBySide",
+    "run_view",
+    "show_side_by_side",
+]
+
+#: RGBA of the nominal robot: translucent blue.
+NOMINAL_COLOR = (0.30, 0.50, 1.00, 0.45)
+#: RGBA of the calibrated robot: opaque orange.
+CALIBRATED_COLOR = (1.00, 0.50, 0.00, 1.00)
+#: The only interface the meshcat server listens on.
+LOCALHOST = "127.0.0.1"
+
+#: Sweep colours (tab10 without its blue, orange and brown, which would read as a robot).
+_SWEEP_COLORS = (0x2CA02C, 0xD62728, 0x9467BD, 0xE377C2, 0xBCBD22, 0x17BECF, 0x000000, 0x8C8C8C)
+_BASE_COLOR = 0x7F7F7F
+_AXIS_COLOR = 0x202020
+_ROBOT_LAYERS = ("nominal", "calibrated")
+_CALIBRATION_LAYERS = ("points", "circles", "axes", "frames")
+
+_INSTALL_HINT = "the meshcat viewer needs meshcat: pip install 'meshcat==0.3.2' (or pip install pincal)"
+
+
+def _meshcat():
+    """The meshcat package, or ``ImportError`` with the install command."""
+    try:
+        with warnings.catch_warnings():
+            # meshcat 0.3.2 imports zmq.eventloop.ioloop, deprecated in pyzmq.
+            warnings.simplefilter("ignore", DeprecationWarning)
+            import meshcat
+            import meshcat.geometry  # noqa: F401
+            from pinocchio.visualize import MeshcatVisualizer  # noqa: F401
+    except ImportError as exc:
+        raise ImportError(f"{_INSTALL_HINT} ({exc})") from exc
+    return meshcat
+
+
+# --- Scene recording and the static page -------------------------------------------------------
+
+
+_PAGE = """<!DOCTYPE html>
+<html>
+<head><meta charset="utf-8"><title>{title}</title>
+<style>
+body {{ margin: 0; }}
+#meshcat-pane {{ width: 100vw; height: 100vh; overflow: hidden; }}
+#pincal-legend {{ position: fixed; left: 8px; bottom: 8px; font: 13px sans-serif;
+  background: rgba(255, 255, 255, 0.8); padding: 4px 8px; border-radius: 4px; }}
+</style></head>
+<body>
+<div id="meshcat-pane"></div>
+<div id="pincal-legend">{legend}</div>
+<script>
+{viewer_js}
+</script>
+<script>
+var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
+function pincalCommand(b64) {{
+  var raw = atob(b64), bytes = new Uint8Array(raw.length);
+  for (var i = 0; i < raw.length; i++) bytes[i] = raw.charCodeAt(i);
+  viewer.handle_command_bytearray(bytes);
+}}
+{commands}
+</script>
+</body>
+</html>
+"""
+
+
+class _SceneRecorder:
+    """A meshcat window that keeps the scene tree, optionally forwarding to a live one.
+
+    It renders the scene as a self-contained page whose commands run
+    synchronously, in order (meshcat's own static page ``fetch``es each one).
+    """
+
+    def __init__(self, forward=None, title: str = "pincal view", legend: str = ""):
+        from meshcat.servers.tree import SceneTree
+
+        self.forward = forward
+        self.title = title
+        self.legend = legend
+        self._tree = SceneTree()
+
+    @property
+    def web_url(self) -> str | None:
+        return None if self.forward is None else self.forward.web_url
+
+    def send(self, command) -> None:
+        import umsgpack
+        from meshcat.servers.tree import SceneTree, find_node
+
+        lowered = command.lower()
+        packed = umsgpack.packb(lowered)
+        path = [p for p in lowered["path"].split("/") if p]
+        kind = lowered["type"]
+        if kind == "delete":
+            if path:
+                find_node(self._tree, path[:-1]).pop(path[-1], None)
+            else:
+                self._tree = SceneTree()
+        else:
+            node = find_node(self._tree, path)
+            if kind == "set_object":
+                node.object, node.properties = packed, []
+            elif kind == "set_transform":
+                node.transform = packed
+            elif kind == "set_property":
+                node.properties.append(packed)
+            elif kind == "set_animation":
+                node.animation = packed
+        if self.forward is not None:
+            self.forward.send(command)
+
+    def get_scene(self) -> str:
+        """The static page of the scene as recorded."""
+        from meshcat.servers.tree import walk
+        from meshcat.servers.zmqserver import VIEWER_ROOT
+
+        blobs = []
+        for node in walk(self._tree):
+            blobs += [node.object] if node.object is not None else []
+            blobs += node.properties
+            blobs += [node.transform] if node.transform is not None else []
+            blobs += [node.animation] if node.animation is not None else []
+        commands = "\n".join(f'pincalCommand("{base64.b64encode(b).decode("ascii")}");' for b in blobs)
+        viewer_js = (Path(VIEWER_ROOT) / "main.min.js").read_text(encoding="utf-8")
+        return _PAGE.format(title=self.title, legend=self.legend, viewer_js=viewer_js, commands=commands)
+
+    def open(self):
+        if self.forward is None:
+            raise PincalError("no meshcat server runs for this view (it was made for a static page)")
+        return self.forward.open()
+
+    def wait(self):
+        return None if self.forward is None else self.forward.wait()
+
+    def get_image(self):
+        if self.forward is None:
+            raise PincalError("no meshcat server runs for this view (it was made for a static page)")
+        return self.forward.get_image()
+
+
+def _serve_localhost() -> None:
+    """Child process: a meshcat server whose sockets listen on 127.0.0.1 only."""
+    warnings.simplefilter("ignore", DeprecationWarning)
+    import tornado.web
+    from meshcat.servers import zmqserver as zs
+
+    class LocalApplication(tornado.web.Application):
+        def listen(self, port, address=None, **kwargs):
+            return super().listen(port, address=LOCALHOST, **kwargs)
+
+    class LocalBridge(zs.ZMQWebSocketBridge):
+        def make_app(self):
+            return LocalApplication([
+                (r"/static/(.*)", zs.StaticFileHandlerNoCache,
+                 {"path": zs.VIEWER_ROOT, "default_filename": zs.VIEWER_HTML}),
+                (r"/", zs.WebSocketHandler, {"bridge": self}),
+            ])
+
+    bridge = LocalBridge(host=LOCALHOST)
+    sys.stdout.write(f"zmq_url={bridge.zmq_url}\nweb_url={bridge.web_url}\n")
+    sys.stdout.flush()
+    bridge.run()
+
+
+class _LocalServer:
+    """The meshcat server child process (127.0.0.1 only) and a window connected to it."""
+
+    def __init__(self):
+        meshcat = _meshcat()
+        code = "from pincal.viewer import _serve_localhost; _serve_localhost()"
+        self.process = subprocess.Popen(
+            [sys.executable, "-u", "-c", code],
+            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, start_new_session=True,
+        )
+        atexit.register(self.close)
+        urls = {}
+        while len(urls) < 2:
+            line = self.process.stdout.readline().decode("utf-8").strip()
+            if not line and self.process.poll() is not None:
+                raise PincalError(f"the meshcat server exited with status {self.process.returncode}")
+            key, _, value = line.partition("=")
+            if key in ("zmq_url", "web_url"):
+                urls[key] = value
+        with contextlib.redirect_stdout(io.StringIO()):  # ViewerWindow prints its URL
+            self.window = meshcat.visualizer.ViewerWindow(urls["zmq_url"], False, [])
+        self.web_url = urls["web_url"]
+
+    def close(self) -> None:
+        if self.process.poll() is None:
+            self.process.kill()
+            self.process.wait()
+
+
+# --- Geometry of the two robots ----------------------------------------------------------------
+
+
+def _geometry(robot: Robot, package_dirs: Sequence[str]) -> pin.GeometryModel:
+    """The robot's collision geometry (its visual geometry if it has none)."""
+    xml = etree.tostring(parse_urdf_xml(robot.urdf_path), encoding="unicode")
+    dirs = [str(d) for d in package_dirs]
+    try:
+        geom = pin.buildGeomFromUrdfString(robot.model, xml, pin.GeometryType.COLLISION, package_dirs=dirs)
+        if geom.ngeoms == 0:
+            geom = pin.buildGeomFromUrdfString(robot.model, xml, pin.GeometryType.VISUAL, package_dirs=dirs)
+            warnings.warn(
+                f"{robot.urdf_path}: no collision geometry; showing the visual meshes, whose "
+                "colours meshcat ignores if they are .dae files (use --offset to tell the robots apart)",
+                PincalWarning, stacklevel=3,
+            )
+    except (RuntimeError, ValueError) as exc:
+        raise RobotModelError(robot.urdf_path, f"cannot load its geometry: {exc}") from None
+    return geom
+
+
+def _rgb(color: Sequence[float]) -> int:
+    return int(color[0] * 255) << 16 | int(color[1] * 255) << 8 | int(color[2] * 255)
+
+
+def _translation(x: float, y: float, z: float) -> np.ndarray:
+    out = np.eye(4)
+    out[:3, 3] = (x, y, z)
+    return out
+
+
+def _robot_size(robot: Robot) -> float:
+    """Distance [m] from the root to the farthest joint frame at zero readings (at least 0.3)."""
+    frames = robot.chain().joint_frames(np.zeros((1, robot.n_joints)))[0]
+    return max(0.3, float(np.linalg.norm(frames[:, :3, 3], axis=1).max()))
+
+
+def _circle_points(center: np.ndarray, normal: np.ndarray, radius: float, count: int = 96) -> np.ndarray:
+    helper = np.eye(3)[np.argmin(np.abs(normal))]
+    u = np.cross(normal, helper)
+    u /= np.linalg.norm(u)
+    v = np.cross(normal, u)
+    t = 2 * np.pi * np.arange(count) / count
+    return center + radius * (np.cos(t)[:, None] * u + np.sin(t)[:, None] * v)
+
+
+# --- The view ----------------------------------------------------------------------------------
+
+
+@dataclass(eq=False)
+class SideBySide:
+    """A meshcat scene with a nominal and a calibrated robot (see the module docstring).
+
+    Attributes:
+        viewer: The shared ``meshcat.Visualizer``.
+        nominal: ``MeshcatVisualizer`` of the nominal robot (root node ``nominal``).
+        calibrated: ``MeshcatVisualizer`` of the calibrated robot (root node ``calibrated``).
+        nominal_robot, calibrated_robot: The two robots (same chain joints).
+        calibration: The calibration drawn as layers, or ``None``.
+        offset: Shift of the nominal robot along y [m].
+        q: (n,) readings shown [rad].
+        server: The local meshcat server, or ``None`` for a recorded (static) scene.
+    """
+
+    viewer: object
+    nominal: object
+    calibrated: object
+    nominal_robot: Robot
+    calibrated_robot: Robot
+    calibration: "Calibration | None"
+    offset: float
+    q: np.ndarray
+    server: _LocalServer | None = None
+
+    @property
+    def layer_names(self) -> tuple[str, ...]:
+        """Top-level scene nodes the user can switch off."""
+        return _ROBOT_LAYERS + (_CALIBRATION_LAYERS if self.calibration is not None else ())
+
+    @property
+    def url(self) -> str | None:
+        """The web address of the live scene (127.0.0.1), or ``None`` if not served."""
+        return None if self.server is None else self.server.web_url
+
+    def set_layer_visible(self, name: str, visible: bool) -> None:
+        """Show or hide one layer (``layer_names``)."""
+        if name not in self.layer_names:
+            raise ValueError(f"unknown layer {name!r}; layers: {', '.join(self.layer_names)}")
+        self.viewer[name].set_property("visible", bool(visible))
+
+    def _check_q(self, q) -> np.ndarray:
+        q = np.asarray(q, dtype=float)
+        n = self.nominal_robot.n_joints
+        if q.shape != (n,):
+            raise ValueError(f"expected {n} joint readings, got an array of shape {q.shape}")
+        return q
+
+    def _moving_transforms(self, q: np.ndarray) -> dict[str, np.ndarray]:
+        """Scene path -> (4, 4) transform of every node that moves with the readings."""
+        out: dict[str, np.ndarray] = {}
+        for viz, robot in ((self.nominal, self.nominal_robot), (self.calibrated, self.calibrated_robot)):
+            pin.forwardKinematics(viz.model, viz.data, robot.full_configuration(q))
+            pin.updateGeometryPlacements(viz.model, viz.data, viz.visual_model, viz.visual_data)
+            for k, obj in enumerate(viz.visual_model.geometryObjects):
+                transform = viz.visual_data.oMg[k].homogeneous.copy()
+                transform[:3, :3] = transform[:3, :3] * np.asarray(obj.meshScale)[None, :]
+                out[viz.getViewerNodeName(obj, pin.GeometryType.VISUAL)] = transform
+        cal = self.calibration
+        if cal is not None:
+            joint_frames = cal.chain.joint_frames(q[None])[0]
+            for name, frame in zip(cal.robot.joint_names, joint_frames):
+                out[f"axes/{name}"] = frame
+            for k, frame in enumerate(cal.identified.params.transforms(q), start=1):
+                out[f"frames/frame_{k}"] = frame
+        return out
+
+    def display(self, q) -> None:
+        """Put both robots (and the axes and DH frames) at readings ``q`` (n,) [rad]."""
+        self.q = self._check_q(q)
+        for path, transform in self._moving_transforms(self.q).items():
+            self.viewer[path].set_transform(transform)
+
+    def animate(self, qs, dt: float = 1 / 30, repetitions: int = 1) -> None:
+        """Play readings ``qs`` (N, n) [rad], ``dt`` [s] apart, as a meshcat animation.
+
+        The animation is part of the scene: the live page and the static
+        page both play it, with meshcat's play / pause / time controls.
+        The still pose stays that of the last ``display``.
+        """
+        from meshcat.animation import Animation
+
+        qs = np.atleast_2d(np.asarray(qs, dtype=float))
+        for q in qs:
+            self._check_q(q)
+        fps = 1.0 / dt
+        anim = Animation(default_framerate=fps)
+        for i, q in enumerate(qs):
+            with anim.at_frame(self.viewer, i) as frame:
+                for path, transform in self._moving_transforms(q).items():
+                    scale = np.linalg.norm(transform[:3, :3], axis=0)
+                    unscaled = transform.copy()
+                    unscaled[:3, :3] /= scale[None, :]
+                    frame[path].set_transform(unscaled)
+                    if not np.allclose(scale, 1.0):
+                        frame[path].set_property("scale", "vector3", list(scale))
+        self.viewer.set_animation(anim, play=True, repetitions=repetitions)
+
+    def static_html(self) -> str:
+        """The scene as one self-contained HTML page (viewer and meshes inlined)."""
+        return self.viewer.static_html()
+
+    def save_html(self, path: str | Path) -> Path:
+        """Write ``static_html()`` to ``path``; returns the path."""
+        path = Path(path)
+        path.write_text(self.static_html(), encoding="utf-8")
+        return path
+
+    def jupyter_cell(self, height: int = 480):
+        """An ``IPython.display.HTML`` iframe holding the static page (no server needed)."""
+        from IPython.display import HTML
+
+        page = self.static_html().replace("&", "&amp;").replace('"', "&quot;")
+        return HTML(
+            f'<div style="height: {height}px; width: 100%; resize: both; overflow: hidden">'
+            f'<iframe srcdoc="{page}" style="width: 100%; height: 100%; border: none"></iframe></div>'
+        )
+
+    def close(self) -> None:
+        """Stop the meshcat server, if one runs."""
+        if self.server is not None:
+            self.server.close()
+
+
+def _draw_calibration(viewer, cal: "Calibration") -> None:
+    import meshcat.geometry as mg
+
+    to_base = np.linalg.inv(cal.device_pose)
+
+    def in_base(points: np.ndarray) -> np.ndarray:
+        return points @ to_base[:3, :3].T + to_base[:3, 3]
+
+    meas = cal.measurements
+    names = cal.robot.joint_names
+    reach = float(np.ptp(in_base(meas.points), axis=0).max())
+    point_size = max(0.004, 0.012 * reach)
+    for j, (name, circle) in enumerate(zip(names, cal.circles)):
+        color = _SWEEP_COLORS[j % len(_SWEEP_COLORS)]
+        points = in_base(meas.points[meas.sweep_rows(j)])
+        viewer[f"points/{name}"].set_object(
+            mg.PointsGeometry(points.T.astype(np.float32)),
+            mg.PointsMaterial(size=point_size, color=color),
+        )
+        ring = _circle_points(to_base[:3, :3] @ circle.center + to_base[:3, 3],
+                              to_base[:3, :3] @ circle.normal, circle.radius)
+        viewer[f"circles/{name}"].set_object(
+            mg.LineLoop(mg.PointsGeometry(ring.T.astype(np.float32)), mg.LineBasicMaterial(color=color))
+        )
+    base_points = in_base(meas.points[meas.base_rows()])
+    if len(base_points):
+        viewer["points/base"].set_object(
+            mg.PointsGeometry(base_points.T.astype(np.float32)),
+            mg.PointsMaterial(size=point_size, color=_BASE_COLOR),
+        )
+    half = 0.25 * max(reach, 0.4)
+    for name, axis in zip(names, cal.chain.axes):
+        segment = np.array([-half * axis, half * axis], dtype=np.float32)
+        viewer[f"axes/{name}"].set_object(
+            mg.LineSegments(mg.PointsGeometry(segment.T), mg.LineBasicMaterial(color=_AXIS_COLOR))
+        )
+    for k in range(1, len(names) + 2):
+        viewer[f"frames/frame_{k}"].set_object(mg.triad(0.08 * max(reach, 0.5)))
+
+
+def show_side_by_side(
+    nominal_urdf: str | Path | Robot,
+    calibrated_urdf: str | Path | Robot,
+    package_dirs: Sequence[str] | None = None,
+    calibration: "Calibration | None" = None,
+    q: Sequence[float] | None = None,
+    offset: float = 0.0,
+    html: str | Path | None = None,
+    open: bool = False,
+) -> SideBySide:
+    """Both robots in one meshcat scene.
+
+    Args:
+        nominal_urdf: The nominal robot: a URDF path, a robot name or a ``Robot``.
+        calibrated_urdf: The calibrated robot (e.g. ``urdf.write_calibrated_urdf``'s
+            output), with the same chain joints.
+        package_dirs: Folders where ``package://`` mesh URIs resolve, searched
+            before each robot's own (``Robot.package_dirs``).
+        calibration: Draw its measured points, circles, axes and DH frames.
+        q: (n,) readings to show [rad]; default zero (clipped into the limits).
+        offset: Shift of the nominal robot along y [m]; 0 overlays the robots.
+        html: Record the scene and write it as a static page to this path;
+            no server is started. ``None``: serve it on 127.0.0.1.
+        open: Open the live page in a web browser (serving only).
+
+    Raises:
+        RobotModelError: unreadable URDF, missing meshes, different chains.
+        ImportError: meshcat is not installed (with the install command).
+    """
+    meshcat = _meshcat()
+    from pinocchio.visualize import MeshcatVisualizer
+
+    robots = [r if isinstance(r, Robot) else load_robot(r) for r in (nominal_urdf, calibrated_urdf)]
+    nominal_robot, calibrated_robot = robots
+    if nominal_robot.joint_names != calibrated_robot.joint_names:
+        raise RobotModelError(
+            calibrated_robot.urdf_path,
+            f"chain joints {list(calibrated_robot.joint_names)} differ from the nominal "
+            f"robot's {list(nominal_robot.joint_names)}",
+        )
+    legend = (
+        '<b style="color:#4d80ff">nominal</b> (translucent) vs '
+        '<b style="color:#ff8000">calibrated</b>'
+        + (f" &middot; nominal shifted {offset:+.3g} m along y" if offset else "")
+        + " &middot; collision meshes"
+    )
+    server = None
+    if html is None:
+        server = _LocalServer()
+        window = _SceneRecorder(server.window, legend=legend)
+    else:
+        window = _SceneRecorder(legend=legend)
+    viewer = meshcat.Visualizer(window=window)
+    viewer["/Background"].set_property("top_color", [1.0, 1.0, 1.0])
+    viewer["/Background"].set_property("bottom_color", [0.85, 0.87, 0.9])
+
+    vizs = []
+    for robot, root, color in (
+        (nominal_robot, "nominal", NOMINAL_COLOR),
+        (calibrated_robot, "calibrated", CALIBRATED_COLOR),
+    ):
+        dirs = [*(package_dirs or ()), *robot.package_dirs]
+        geom = _geometry(robot, dirs)
+        viz = MeshcatVisualizer(robot.model, None, geom)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)  # e.g. "no get_image" checks
+            viz.initViewer(viewer=viewer)
+        viz.loadViewerModel(rootNodeName=root, visual_color=list(color), collision_color=list(color))
+        vizs.append(viz)
+    viewer["nominal"].set_transform(_translation(0.0, offset, 0.0))
+    if calibration is not None:
+        _draw_calibration(viewer, calibration)
+
+    # Camera: both robots in view, from the front-left and a little above.
+    size = _robot_size(nominal_robot)
+    target = np.array([0.0, offset / 2, 0.4 * size])
+    eye = target + (1.6 * size + 0.8 * abs(offset)) * np.array([1.0, -0.9, 0.55])
+    viewer["/Cameras/default"].set_transform(_translation(*target))
+    # The camera's position is in three.js axes (y up) relative to its node.
+    rel = eye - target
+    viewer["/Cameras/default/rotated/<object>"].set_property("position", [rel[0], rel[2], -rel[1]])
+
+    if q is None:
+        q0 = np.clip(np.zeros(nominal_robot.n_joints), nominal_robot.lower, nominal_robot.upper)
+    else:
+        q0 = np.asarray(q, dtype=float)
+    view = SideBySide(viewer, vizs[0], vizs[1], nominal_robot, calibrated_robot, calibration,
+                      float(offset), q0, server)
+    view.display(q0)
+    if html is not None:
+        view.save_html(html)
+    elif open:
+        view.viewer.open()
+    return view
+
+
+def demo_motion(robot: Robot, steps: int = 60) -> np.ndarray:
+    """(n·steps, n) readings [rad]: each joint in turn swings over half its range and back."""
+    n = robot.n_joints
+    mid = np.clip(np.zeros(n), robot.lower, robot.upper)
+    amplitude = 0.25 * np.minimum(robot.upper - robot.lower, 2 * np.pi)
+    s = np.sin(np.linspace(0, 2 * np.pi, steps, endpoint=False))
+    out = []
+    for j in range(n):
+        q = np.tile(mid, (steps, 1))
+        q[:, j] = np.clip(mid[j] + amplitude[j] * s, robot.lower[j], robot.upper[j])
+        out.append(q)
+    return np.vstack(out)
+
+
+def run_view(args: argparse.Namespace, out: TextIO | None = None) -> int:
+    """``pincal view``: the CLI's entry point; returns the exit status.
+
+    ``args`` attributes (missing optional ones count as not given):
+        nominal, calibrated: the two URDF paths.
+        q: joint readings [deg] (sequence of n floats), or ``None`` for zero.
+        offset: shift of the nominal robot along y [m].
+        html: write the static page there instead of serving, or ``None``.
+        animate: add the demo motion (each joint swings in turn).
+        measurements: a measurement file; it is identified against the
+            nominal robot and drawn as the points / circles / axes / frames layers.
+        open: open the live page in the default browser.
+
+    Serving blocks until Ctrl-C.
+    """
+    out = sys.stdout if out is None else out
+    nominal = load_robot(args.nominal)
+    calibration = None
+    measurements = getattr(args, "measurements", None)
+    if measurements is not None:
+        from .identify import identify
+        from .measurements import read_measurements
+
+        meas = read_measurements(measurements, nominal.joint_names, lower=nominal.lower, upper=nominal.upper)
+        calibration = identify(meas, nominal)
+    q = getattr(args, "q", None)
+    if q is not None:
+        if len(q) != nominal.n_joints:
+            raise PincalError(f"--q: {len(q)} values for {nominal.n_joints} joints")
+        q = np.deg2rad(np.asarray(q, dtype=float))
+    html = getattr(args, "html", None)
+    view = show_side_by_side(
+        nominal, args.calibrated, calibration=calibration, q=q,
+        offset=float(getattr(args, "offset", 0.0) or 0.0), html=None if html is None else Path(html),
+        open=bool(getattr(args, "open", False)) and html is None,
+    )
+    if getattr(args, "animate", False):
+        view.animate(demo_motion(nominal), dt=1 / 30, repetitions=1)
+    if html is not None:
+        view.save_html(html)
+        out.write(f"wrote {html}\n")
+        return 0
+    out.write(f"meshcat: {view.url} (127.0.0.1 only; layers: {', '.join(view.layer_names)}); Ctrl-C to stop\n")
+    out.flush()
+    try:
+        view.server.process.wait()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        view.close()
+    return 0

@@ -1,0 +1,94 @@
+"""Shared fixtures: robots loaded once, random DH chains as URDFs, Pinocchio oracles."""
+
+from __future__ import annotations
+
+import functools
+import warnings
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from pincal.robots import Robot, load_robot
+
+warnings.filterwarnings("ignore", category=DeprecationWarning, module="zmq")
+
+
+@functools.lru_cache(maxsize=None)
+def robot(name: str) -> Robot:
+    """A nominal robot, loaded once per test session."""
+    return load_robot(name)
+
+
+def dh_urdf(params: np.ndarray, name: str = "random_dh") -> str:
+    """URDF text of a revolute chain from classic DH rows (d, θ, a, α) [m, rad]:
+    joint i's frame is previous · Rz(θ) Tz(d) Tx(a) Rx(α), axis z."""
+    links = ["<link name='link_0'/>"]
+    joints = []
+    for i, (d, theta, a, alpha) in enumerate(params):
+        m = pin.SE3(pin.utils.rotate("z", theta), np.array([0, 0, d])) * pin.SE3(
+            pin.utils.rotate("x", alpha), np.array([a, 0, 0])
+        ) if i else pin.SE3(pin.utils.rotate("z", theta), np.array([0, 0, d]))
+        rpy = pin.rpy.matrixToRpy(m.rotation)
+        xyz = m.translation
+        links.append(f"<link name='link_{i + 1}'/>")
+        joints.append(
+            f"<joint name='j{i + 1}' type='revolute'><parent link='link_{i}'/><child link='link_{i + 1}'/>"
+            f"<origin xyz='{' '.join(repr(float(v)) for v in xyz)}' rpy='{' '.join(repr(float(v)) for v in rpy)}'/>"
+            "<axis xyz='0 0 1'/><limit lower='-3.1' upper='3.1' effort='1' velocity='1'/></joint>"
+        )
+    return f"<?xml version='1.0'?>\n<robot name='{name}'>\n" + "\n".join(links + joints) + "\n</robot>\n"
+
+
+def random_dh_params(rng: np.random.Generator, n: int = 6) -> np.ndarray:
+    """(n, 4) DH rows mixing parallel (α = 0), intersecting (a = 0) and skew pairs."""
+    rows = []
+    for i in range(n):
+        kind = ("parallel", "intersecting", "skew")[i % 3] if i else "skew"
+        d = rng.uniform(-0.3, 0.3)
+        theta = rng.uniform(-np.pi, np.pi)
+        a = 0.0 if kind == "intersecting" else rng.uniform(0.1, 0.5)
+        alpha = 0.0 if kind == "parallel" else rng.choice([-1, 1]) * rng.uniform(0.3, 2.8)
+        rows.append((d if i else 0.3, theta, a, alpha))
+    return np.array(rows)
+
+
+@pytest.fixture
+def random_chain(tmp_path):
+    """Factory: a Robot built from random DH rows, written as a URDF in tmp_path."""
+
+    def make(seed: int, n: int = 6) -> Robot:
+        path = tmp_path / f"random_dh_{seed}.urdf"
+        path.write_text(dh_urdf(random_dh_params(np.random.default_rng(seed), n)))
+        return load_robot(path)
+
+    return make
+
+
+def pinocchio_points(robot: Robot, q: np.ndarray, point_in_last: np.ndarray) -> np.ndarray:
+    """(N, 3) root-frame measured point from Pinocchio's forward kinematics (the oracle)."""
+    model = robot.model
+    data = model.createData()
+    out = []
+    for qi in np.atleast_2d(q):
+        pin.forwardKinematics(model, data, robot.full_configuration(qi))
+        out.append(data.oMi[robot.joint_ids[-1]].act(point_in_last))
+    return np.array(out)
+
+
+def pinocchio_axes(robot: Robot, q: np.ndarray | None = None):
+    """Joint axes (directions (n, 3), points (n, 3)) from Pinocchio's joint Jacobian (world frame)."""
+    model = robot.model
+    data = model.createData()
+    qi = np.zeros(robot.n_joints) if q is None else q
+    full = robot.full_configuration(qi)
+    pin.computeJointJacobians(model, data, full)
+    jac = pin.getJointJacobian(model, data, robot.joint_ids[-1], pin.ReferenceFrame.WORLD)
+    dirs, points = [], []
+    for jid in robot.joint_ids:
+        col = jac[:, model.joints[jid].idx_v]
+        w, v = col[3:], col[:3]
+        # World-frame twist of a revolute joint: v = -w x p = p x w; closest point p = w x v / |w|^2.
+        dirs.append(w / np.linalg.norm(w))
+        points.append(np.cross(w, v) / (w @ w))
+    return np.array(dirs), np.array(points)

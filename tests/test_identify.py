@@ -1,0 +1,110 @@
+"""Circle point identification against Pinocchio's truth (the oracle)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import pinocchio_axes, pinocchio_points, robot
+
+from pincal.circle import fit_circle
+from pincal.identify import identify, truth_chain
+from pincal.simulate import SweepPlan, perturb_robot, simulate
+
+
+def _truth_base_points(truth, campaign, cal, q):
+    """Pinocchio FK of the truth, in the truth's base frame (the documented convention)."""
+    base = truth_chain(truth, campaign.point_in_last, cal).base
+    pts = pinocchio_points(truth, q, campaign.point_in_last)
+    inv = np.linalg.inv(base)
+    return pts @ inv[:3, :3].T + inv[:3, 3]
+
+
+def _compare_frames(cal, truth, campaign):
+    """Max difference of the identified DH frames from the truth's, each in its own base frame."""
+    ref = truth_chain(truth, campaign.point_in_last, cal)
+    ours = np.linalg.inv(cal.identified.base) @ cal.identified.frames
+    theirs = np.linalg.inv(ref.base) @ ref.frames
+    return np.abs(ours[:, :3, 3] - theirs[:, :3, 3]).max(), np.abs(ours[:, :3, :3] - theirs[:, :3, :3]).max()
+
+
+@pytest.mark.parametrize("method", ["algebraic", "geometric", "sweep"])
+@pytest.mark.parametrize("locks", ["zero", "random"])
+def test_noise_free_kr5_frames_equal_truth(method, locks):
+    nominal = robot("kr5")
+    truth, _ = perturb_robot(nominal, seed=3)
+    lock = None if locks == "zero" else tuple(np.random.default_rng(4).uniform(nominal.lower, nominal.upper) * 0.8)
+    campaign = simulate(truth, SweepPlan(noise=0.0, lock=lock), seed=5)
+    cal = identify(campaign.measurements, nominal, method=method)
+    dp, dr = _compare_frames(cal, truth, campaign)
+    assert dp < 1e-9 and dr < 1e-9
+    q = np.random.default_rng(6).uniform(nominal.lower, nominal.upper, (200, 6))
+    err = np.linalg.norm(cal.predict(q) - _truth_base_points(truth, campaign, cal, q), axis=1)
+    assert err.max() < 1e-9
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_noise_free_random_dh_chains(random_chain, seed):
+    nominal = random_chain(seed)
+    truth, _ = perturb_robot(nominal, seed=seed + 10)
+    lock = tuple(np.random.default_rng(seed).uniform(-1, 1, nominal.n_joints))
+    campaign = simulate(truth, SweepPlan(noise=0.0, lock=lock, points=12), seed=seed)
+    cal = identify(campaign.measurements, nominal)
+    dp, dr = _compare_frames(cal, truth, campaign)
+    assert dp < 1e-9 and dr < 1e-9
+    # Every kind of consecutive pair occurs across these chains.
+    assert set(cal.nominal.params.kind) >= {"dh", "point"}
+
+
+def test_random_chains_cover_parallel_intersecting_skew(random_chain):
+    from pincal.lines import Relation, relation
+
+    seen = set()
+    for seed in range(6):
+        nominal = random_chain(seed)
+        dirs, points = pinocchio_axes(nominal)
+        from pincal.lines import Line
+
+        lines = [Line.through(p, d) for p, d in zip(points, dirs)]
+        seen |= {relation(u, v) for u, v in zip(lines[:-1], lines[1:])}
+    assert {Relation.PARALLEL, Relation.INTERSECTING, Relation.SKEW} <= seen
+
+
+@pytest.mark.parametrize("name", ["kr5", "ur5", "panda"])
+def test_fitted_axes_agree_with_pinocchio_within_noise(name):
+    """Each sweep's axis, against the truth's joint axis at the sweep's locks
+    (Pinocchio's joint Jacobian), within a tolerance derived from the noise."""
+    nominal = robot(name)
+    truth, _ = perturb_robot(nominal, seed=1)
+    noise = 1e-4
+    sigma = noise / np.sqrt(3)
+    lock = np.clip(np.full(nominal.n_joints, 0.3), nominal.lower, nominal.upper)
+    campaign = simulate(truth, SweepPlan(noise=noise, lock=tuple(lock)), seed=2)
+    meas, pose = campaign.measurements, campaign.device_pose
+    dirs, points = pinocchio_axes(truth, lock)
+    for j in range(nominal.n_joints):
+        rows = meas.sweep_rows(j)
+        q = meas.q[rows, j]
+        fit = fit_circle(meas.points[rows], q, "sweep")
+        # Truth axis in the device frame.
+        d = pose[:3, :3].T @ dirs[j]
+        p = pose[:3, :3].T @ (points[j] - pose[:3, 3])
+        # Least-squares spread of the points about the centre fixes the tolerances.
+        spread = np.sqrt(np.mean(np.sum((meas.points[rows] - fit.center) ** 2, axis=1) - (((meas.points[rows] - fit.center) @ fit.normal) ** 2)))
+        n = len(rows)
+        tilt_tol = 6 * sigma * np.sqrt(2) / (spread * np.sqrt(n))
+        angle = np.arccos(np.clip(fit.normal @ d, -1, 1))
+        assert angle < tilt_tol, (name, j, angle, tilt_tol)
+        offset = np.linalg.norm(np.cross(fit.center - p, d))
+        assert offset < 6 * sigma * np.sqrt(2 / n) + tilt_tol * 0.1, (name, j, offset)
+
+
+def test_noise_scales_error():
+    """Identification error grows with the noise, about linearly (an independent check that noise matters)."""
+    nominal = robot("kr5")
+    errs = []
+    for noise in (1e-5, 1e-4):
+        campaign = simulate(nominal, SweepPlan(noise=noise), seed=8)
+        cal = identify(campaign.measurements, nominal)
+        dp, _ = _compare_frames(cal, nominal, campaign)
+        errs.append(dp)
+    assert 3 < errs[1] / errs[0] < 30
