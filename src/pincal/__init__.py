@@ -20,7 +20,7 @@ from .errors import (
 )
 from .identify import Calibration, identify
 from .lines import Line, Plane
-from .measurements import Measurements, write_measurements  # TEMP
+from .measurements import Measurements, read_measurements, write_measurements
 from .pipeline import calibrate, write_outputs
 from .robots import Robot, load_robot
 from .simulate import SweepPlan, perturb_robot, simulate

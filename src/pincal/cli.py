@@ -185,6 +185,9 @@ def _cmd_identify(args) -> int:
         noise=None if args.noise is None else args.noise * 1e-3, noise_kind=args.noise_kind,
         reject_outliers=args.reject_outliers,
     )
+    if cal.rejected_lines:
+        lines = ", ".join(str(v) for v in cal.rejected_lines)
+        print(f"rejected {len(cal.rejected_lines)} outlier(s) at {args.measurements} lines {lines}")
     with staged_directory(args.out, args.force) as tmp:
         write_outputs(cal, tmp, plots=args.plots)
     print(table2(robot.joint_names, {"nominal": cal.nominal, "identified": cal.identified}, reference="nominal"))
@@ -200,9 +203,9 @@ def _cmd_demo(args) -> int:
 
 
 def _cmd_plan(args) -> int:
+    robot = _load(args)
     from .plan import plan_calibration
 
-    robot = _load(args)
     plan = _sweep_plan(args, robot)
     result = plan_calibration(robot, plan, plan.noise, noise_kind=plan.noise_kind, seed=args.seed)
     print(result.table())

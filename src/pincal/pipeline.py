@@ -17,7 +17,7 @@ import numpy as np
 from .conditioning import check_conditioning
 from .identify import Calibration, identify
 from .measurements import Measurements
-from .outliers import find_outliers
+from .outliers import find_outliers, find_pose_outliers
 from .report import dh_csv, report_dict, write_json
 from .robots import Robot
 from .urdf import write_calibrated_urdf
@@ -47,21 +47,32 @@ def calibrate(
         noise_kind: ``"uniform"`` or ``"gaussian"``.
         reject_outliers: Exclude the points the robust residual test flags.
     """
-    cal = identify(meas, robot, method=method)
-    rejected: tuple[int, ...] = ()
+    rejected = np.zeros(0, dtype=int)
     if reject_outliers:
-        rows = find_outliers(cal)
-        if len(rows):
-            rejected = tuple(int(v) for v in meas.lines[rows])
-            keep = np.ones(len(meas), dtype=bool)
-            keep[rows] = False
-            cal = identify(meas.subset(keep), robot, method=method)
+        rejected = find_outliers(meas)
+    cal = identify(_without(meas, rejected), robot, method=method)
+    if reject_outliers:
+        kept = np.setdiff1d(np.arange(len(meas)), rejected)
+        used = meas.subset(kept)
+        poses = find_pose_outliers(used, cal.predict_device(np.nan_to_num(used.q)))
+        if len(poses):
+            rejected = np.union1d(rejected, kept[poses])
+            cal = identify(_without(meas, rejected), robot, method=method)
+    rejected_lines = tuple(int(v) for v in meas.lines[rejected])
     check_conditioning(cal)
     if refine:
         from .refine import refine as refine_model
 
         cal = refine_model(cal, noise=noise, noise_kind=noise_kind)
-    return dataclasses.replace(cal, rejected_lines=rejected)
+    return dataclasses.replace(cal, rejected_lines=rejected_lines)
+
+
+def _without(meas: Measurements, rows: np.ndarray) -> Measurements:
+    if len(rows) == 0:
+        return meas
+    keep = np.ones(len(meas), dtype=bool)
+    keep[rows] = False
+    return meas.subset(keep)
 
 
 def write_outputs(cal: Calibration, directory: str | Path, plots: bool = False) -> None:

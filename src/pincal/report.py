@@ -14,6 +14,7 @@ import numpy as np
 
 from .dh import PARALLEL_THRESHOLD, DHChain, DHParameters
 from .identify import Calibration
+from .outliers import THRESHOLD as OUTLIER_THRESHOLD
 
 __all__ = ["dh_csv", "report_dict", "table2", "write_json"]
 
@@ -103,6 +104,10 @@ def report_dict(cal: Calibration) -> dict:
             "points": int(len(cal.base_residuals)),
             "rms_m": float(np.sqrt(np.mean(cal.base_residuals**2))),
             "max_residual_m": float(np.max(np.abs(cal.base_residuals))),
+        },
+        "rejected_outliers": {
+            "test": "robust residual test, threshold %g robust noise scales" % OUTLIER_THRESHOLD,
+            "lines": list(cal.rejected_lines),
         },
         "near_parallel_pairs": [
             [names[i], names[i + 1]] for i, k in enumerate(kinds) if k == "hayati"
