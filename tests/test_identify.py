@@ -108,3 +108,21 @@ def test_noise_scales_error():
         dp, _ = _compare_frames(cal, nominal, campaign)
         errs.append(dp)
     assert 3 < errs[1] / errs[0] < 30
+
+
+def test_heading_point_sets_base_heading():
+    """With a measured reference point, the base x axis points at its projection on the base plane."""
+    nominal = robot("kr5")
+    truth, _ = perturb_robot(nominal, seed=3)
+    campaign = simulate(truth, SweepPlan(noise=0.0), seed=5)
+    pose = campaign.device_pose
+    reference_root = np.array([1.5, 0.7, 0.2])
+    reference = pose[:3, :3].T @ (reference_root - pose[:3, 3])
+    cal = identify(campaign.measurements, nominal, heading_point=reference)
+    base = cal.identified.base
+    rel = reference - base[:3, 3]
+    rel -= (rel @ base[:3, 2]) * base[:3, 2]
+    np.testing.assert_allclose(base[:3, 0], rel / np.linalg.norm(rel), atol=1e-12)
+    # The default heading differs from this one.
+    default = identify(campaign.measurements, nominal)
+    assert np.linalg.norm(default.identified.base[:3, 0] - base[:3, 0]) > 1e-3

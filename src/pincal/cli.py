@@ -88,6 +88,9 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--reject-outliers", dest="reject_outliers", action="store_true", default=True,
                    help="find gross errors by a robust residual test and exclude them (default)")
     p.add_argument("--keep-outliers", dest="reject_outliers", action="store_false", help="use every point")
+    p.add_argument("--heading-point", type=_floats, metavar="X,Y,Z",
+                   help="measured reference point [m, device frame]: the base x axis points at it "
+                   "(default: the nominal robot's heading at zero readings)")
     p.add_argument("--plots", action="store_true", help="also write the figures as PNG files")
     p.add_argument("--force", action="store_true", help="replace an existing output directory")
 
@@ -184,6 +187,7 @@ def _cmd_identify(args) -> int:
         meas, robot, method=args.method, refine=not args.no_refine,
         noise=None if args.noise is None else args.noise * 1e-3, noise_kind=args.noise_kind,
         reject_outliers=args.reject_outliers,
+        heading_point=None if args.heading_point is None else np.array(args.heading_point),
     )
     if cal.rejected_lines:
         lines = ", ".join(str(v) for v in cal.rejected_lines)

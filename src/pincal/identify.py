@@ -61,6 +61,8 @@ class Calibration:
         method: Circle fit used (``circle.METHODS``).
         refinement: Result of the joint refinement, or ``None``.
         rejected_lines: File lines of the points excluded as gross outliers.
+        heading_point: (3,) device-frame point the base x axis points at
+            (projected on the base plane), or ``None`` for the nominal heading.
     """
 
     robot: Robot
@@ -77,6 +79,7 @@ class Calibration:
     method: str
     refinement: object | None = None
     rejected_lines: tuple[int, ...] = ()
+    heading_point: np.ndarray | None = None
 
     @property
     def device_pose(self) -> np.ndarray:
@@ -173,6 +176,7 @@ def identify(
     robot: Robot,
     method: str = "sweep",
     parallel_threshold: float = PARALLEL_THRESHOLD,
+    heading_point: np.ndarray | None = None,
 ) -> Calibration:
     """Identify the robot's kinematics from one measurement campaign.
 
@@ -183,6 +187,9 @@ def identify(
             ``"sweep"`` (uses the joint readings; default).
         parallel_threshold: Pairs of axes closer to parallel than this [rad]
             use Hayati's parameters.
+        heading_point: (3,) a measured reference point [m, device frame]:
+            the base frame's x axis points at its projection on the base
+            plane. Default: the nominal robot's heading at zero readings.
 
     Raises:
         DegenerateSweepError, IdentificationError, MeasurementFileError.
@@ -210,7 +217,8 @@ def identify(
     lock = locks[-1].copy()
     lock[-1] = 0.0
     point = _rotate_point_back(point_at_lock, axes, lock)
-    return assemble(robot, meas, circles, locks, axes, plane, residuals, point, method, parallel_threshold)
+    return assemble(robot, meas, circles, locks, axes, plane, residuals, point, method, parallel_threshold,
+                    heading_point=heading_point)
 
 
 def assemble(
@@ -225,8 +233,13 @@ def assemble(
     method: str,
     parallel_threshold: float = PARALLEL_THRESHOLD,
     refinement: object | None = None,
+    *,
+    heading_point: np.ndarray | None = None,
 ) -> Calibration:
-    """A Calibration from zero-reading axes, base plane and point (device frame)."""
+    """A Calibration from zero-reading axes, base plane and point (device frame).
+
+    ``heading_point`` as in ``identify``.
+    """
     nom_axes, nom_frames = nominal_chain(robot)
     kinds = [
         "hayati" if "hayati" in pair else "dh"
@@ -236,7 +249,12 @@ def assemble(
     # Nominal DH frames first, with a provisional point: frames 1..n do not depend on it.
     provisional = nom_frames[-1][:3, 3] + nom_frames[-1][:3, 0] * 0.1
     nominal = extract_chain(nom_axes, root_plane, provisional, kinds, x_base=np.array([1.0, 0.0, 0.0]))
-    identified = extract_chain(axes, plane, point, kinds, heading_angle=nominal.heading_angle)
+    if heading_point is None:
+        identified = extract_chain(axes, plane, point, kinds, heading_angle=nominal.heading_angle)
+    else:
+        heading_point = np.asarray(heading_point, dtype=float)
+        origin = axes[0].meet_plane(plane)
+        identified = extract_chain(axes, plane, point, kinds, x_base=heading_point - origin)
 
     # Corrected link frames, in the identified base frame B.
     to_base = np.linalg.inv(identified.base)
@@ -256,6 +274,7 @@ def assemble(
         robot=robot, measurements=meas, circles=tuple(circles), locks=locks, axes=tuple(axes),
         base_plane=plane, base_residuals=base_residuals, identified=identified, nominal=nominal,
         chain=chain, point_in_last=point_in_last, method=method, refinement=refinement,
+        heading_point=heading_point,
     )
 
 

@@ -33,6 +33,7 @@ def calibrate(
     noise: float | None = None,
     noise_kind: str = "uniform",
     reject_outliers: bool = True,
+    heading_point: np.ndarray | None = None,
 ) -> Calibration:
     """Identify ``robot`` from ``meas``.
 
@@ -46,18 +47,20 @@ def calibrate(
             Gaussian) for the uncertainty; ``None`` estimates it from the residuals.
         noise_kind: ``"uniform"`` or ``"gaussian"``.
         reject_outliers: Exclude the points the robust residual test flags.
+        heading_point: (3,) measured reference point for the base heading
+            [m, device frame] (``identify.identify``); default: nominal heading.
     """
     rejected = np.zeros(0, dtype=int)
     if reject_outliers:
         rejected = find_outliers(meas)
-    cal = identify(_without(meas, rejected), robot, method=method)
+    cal = identify(_without(meas, rejected), robot, method=method, heading_point=heading_point)
     if reject_outliers:
         kept = np.setdiff1d(np.arange(len(meas)), rejected)
         used = meas.subset(kept)
         poses = find_pose_outliers(used, cal.predict_device(np.nan_to_num(used.q)))
         if len(poses):
             rejected = np.union1d(rejected, kept[poses])
-            cal = identify(_without(meas, rejected), robot, method=method)
+            cal = identify(_without(meas, rejected), robot, method=method, heading_point=heading_point)
     rejected_lines = tuple(int(v) for v in meas.lines[rejected])
     check_conditioning(cal)
     if refine:
