@@ -71,3 +71,23 @@ def test_near_singular_lock():
     found = [float(re.search(r"radius ([0-9.]+) mm", m).group(1)) for m in messages if "'joint_a4'" in m and "radius" in m]
     # The warning reports the measured circle: the true radius give or take the ±0.01 mm noise.
     assert len(found) == 1 and abs(found[0] - radius[best] * 1e3) < 0.05, (radius[best], messages)
+
+
+def test_encoder_scale_error_is_reported():
+    """A joint whose encoder reads 0.3 % short: the sweep model sees the slope."""
+    from dataclasses import replace
+
+    nominal = robot("kr5")
+    campaign = simulate(nominal, SweepPlan(noise=1e-5, points=72), seed=0)
+    meas = campaign.measurements
+    q = meas.q.copy()
+    rows = meas.sweep_rows(2)
+    q[rows, 2] = q[rows, 2] / 1.003  # the joint turns 1.003 times what it reads
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        cal = calibrate(replace(meas, q=q), nominal, refine=False)
+    messages = [str(w.message) for w in caught if issubclass(w.category, PincalWarning)]
+    scales = cal.joint_scales()
+    assert abs(scales[2, 0] - 1.003) < 5 * scales[2, 1]
+    assert all(abs(scales[j, 0] - 1) < 5 * scales[j, 1] for j in (0, 1, 3, 4, 5))
+    assert len(messages) == 1 and "'joint_a3' turns 1.003" in messages[0]

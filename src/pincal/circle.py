@@ -32,6 +32,7 @@ __all__ = [
     "fit_circle_geometric",
     "fit_plane",
     "fit_sweep",
+    "joint_scale",
 ]
 
 METHODS = ("algebraic", "geometric", "sweep")
@@ -193,16 +194,29 @@ def fit_circle_geometric(points: np.ndarray, q: np.ndarray) -> CircleFit:
     return CircleFit(center, normal, radius, zero, res, _arc(q), 1.0, "geometric")
 
 
-def _sweep_linear(points: np.ndarray, q: np.ndarray):
-    """Least squares of ``p = c + cos q A + sin q B``: returns (c, A, B)."""
+def _sweep_moments(points: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Sufficient statistics of ``p = c + cos q A + sin q B``: (G = DᵀD, H = DᵀP), (3, 3) each."""
     design = np.column_stack([np.ones_like(q), np.cos(q), np.sin(q)])
-    coef, *_ = np.linalg.lstsq(design, points, rcond=None)
-    return coef[0], coef[1], coef[2]
+    return design.T @ design, design.T @ points
+
+
+def _sweep_model(x, c0, u0, v0, n0, scale_len):
+    """(c, u, v, n, r) of the constrained sweep model for parameters ``x`` (7,)."""
+    from .kinematics import rotation_about
+
+    w = x[3:6]
+    angle = np.linalg.norm(w)
+    rot = rotation_about(w / angle, angle) if angle > 0 else np.eye(3)
+    return c0 + x[:3] * scale_len, rot @ u0, rot @ v0, rot @ n0, x[6] * scale_len
 
 
 def fit_sweep(points: np.ndarray, q: np.ndarray, fit_scale: bool = False) -> CircleFit:
     """Circle fit that uses the joint readings: the point at reading q_k is on
     the circle at angle ``s q_k + φ``.
+
+    With ``s = 1`` the least-squares cost depends on the data only through
+    ``DᵀD`` and ``DᵀP`` (D = [1, cos q, sin q]), so the constrained fit costs
+    one pass over the points whatever their number.
 
     Args:
         points: (N, 3) measured points [m], N >= 3.
@@ -212,37 +226,81 @@ def fit_sweep(points: np.ndarray, q: np.ndarray, fit_scale: bool = False) -> Cir
     """
     points = np.asarray(points, dtype=float)
     q = np.asarray(q, dtype=float)
-    c, a, b = _sweep_linear(points, q)
+    gram, cross = _sweep_moments(points, q)
+    lin = np.linalg.solve(gram, cross)
+    c, a, b = lin
     normal = np.cross(a, b)
     normal /= np.linalg.norm(normal)
     radius0 = 0.5 * (np.linalg.norm(a) + np.linalg.norm(b))
     u0 = a / np.linalg.norm(a)
     v0 = np.cross(normal, u0)
     scale_len = max(radius0, 1e-9)
+    x0 = np.array([0, 0, 0, 0, 0, 0, radius0 / scale_len])
 
-    def model(x):
-        # x: centre shift (3), small rotation of the (u, n) frame (3), radius, [scale]
-        from .kinematics import rotation_about
+    if fit_scale:
+        def residuals(x):
+            cc, u, v, _, r = _sweep_model(x[:7], c, u0, v0, normal, scale_len)
+            ang = x[7] * q[:, None]
+            return ((cc + r * (np.cos(ang) * u + np.sin(ang) * v) - points) / scale_len).ravel()
 
-        w = x[3:6]
-        angle = np.linalg.norm(w)
-        rot = rotation_about(w / angle, angle) if angle > 0 else np.eye(3)
-        u, v, n = rot @ u0, rot @ v0, rot @ normal
-        s = x[7] if fit_scale else 1.0
-        ang = s * q[:, None]
-        p = c + x[:3] * scale_len + x[6] * scale_len * (np.cos(ang) * u + np.sin(ang) * v)
-        return p, u, n, s
+        x0 = np.append(x0, 1.0)
+    else:
+        chol = np.linalg.cholesky(gram)
+        target = np.linalg.solve(chol, cross)
 
-    def residuals(x):
-        return ((model(x)[0] - points) / scale_len).ravel()
+        def residuals(x):
+            cc, u, v, _, r = _sweep_model(x, c, u0, v0, normal, scale_len)
+            return ((chol.T @ np.array([cc, r * u, r * v]) - target) / scale_len).ravel()
 
-    x0 = np.array([0, 0, 0, 0, 0, 0, radius0 / scale_len] + ([1.0] if fit_scale else []))
     sol = least_squares(residuals, x0, method="lm", xtol=1e-15, ftol=1e-15)
-    _, u, n, s = model(sol.x)
-    center = c + sol.x[:3] * scale_len
-    radius = float(sol.x[6] * scale_len)
-    res = _orthogonal_residuals(points, center, n, radius)
-    return CircleFit(center, n, radius, u, res, _arc(q), float(s), "sweep")
+    center, u, _, n, radius = _sweep_model(sol.x[:7], c, u0, v0, normal, scale_len)
+    s = float(sol.x[7]) if fit_scale else 1.0
+    res = _orthogonal_residuals(points, center, n, float(radius))
+    return CircleFit(center, n, float(radius), u, res, _arc(q), s, "sweep")
+
+
+def joint_scale(points: np.ndarray, q: np.ndarray, fit: CircleFit) -> tuple[float, float]:
+    """Ratio of turned angle to joint reading, and its standard deviation.
+
+    One Gauss-Newton step from ``fit`` (which assumes ratio 1) on all the
+    sweep model's parameters at once: centre, frame rotation, radius and the
+    ratio ``s``. A gear-ratio or encoder-scale error shows as ``s != 1``.
+
+    Args:
+        points: (N, 3) measured points [m].
+        q: (N,) readings of the swept joint [rad].
+        fit: A circle fit of these points.
+
+    Returns:
+        (s, σ_s), σ_s from the residuals' scatter (NaN with too few points).
+    """
+    points = np.asarray(points, dtype=float)
+    q = np.asarray(q, dtype=float)
+    u, n = fit.zero_direction, fit.normal
+    v = np.cross(n, u)
+    cos, sin = np.cos(q)[:, None], np.sin(q)[:, None]
+    radial = cos * u + sin * v
+    tangent = -sin * u + cos * v
+    arm = fit.radius * radial
+    model = fit.center + arm
+    resid = points - model
+    # Columns: centre (3), small rotation w (3: d(arm) = w × arm), radius (1), scale (1).
+    jac = np.empty((len(q), 3, 8))
+    jac[:, :, :3] = np.eye(3)
+    from .kinematics import skew
+
+    jac[:, :, 3:6] = -skew(arm)
+    jac[:, :, 6] = radial
+    jac[:, :, 7] = fit.radius * q[:, None] * tangent
+    jac = jac.reshape(-1, 8)
+    normal_matrix = jac.T @ jac
+    step = np.linalg.lstsq(normal_matrix, jac.T @ resid.ravel(), rcond=None)[0]
+    dof = jac.shape[0] - 8
+    if dof <= 0:
+        return 1.0 + float(step[7]), float("nan")
+    sigma2 = float(np.sum((resid.ravel() - jac @ step) ** 2)) / dof
+    cov = np.linalg.pinv(normal_matrix) * sigma2
+    return 1.0 + float(step[7]), float(np.sqrt(cov[7, 7]))
 
 
 def fit_circle(points: np.ndarray, q: np.ndarray, method: str = "sweep") -> CircleFit:

@@ -12,7 +12,7 @@ import numpy as np
 from .errors import PincalWarning
 from .identify import Calibration
 
-__all__ = ["MIN_ARC_DEG", "MIN_POINTS", "MIN_POINT_RADIUS", "check_conditioning"]
+__all__ = ["MIN_ARC_DEG", "MIN_POINTS", "MIN_POINT_RADIUS", "MIN_SCALE_ERROR", "SCALE_SIGMAS", "check_conditioning"]
 
 #: A sweep shorter than this arc [deg] determines its axis poorly.
 MIN_ARC_DEG = 30.0
@@ -21,6 +21,10 @@ MIN_POINTS = 8
 #: The measured point closer than this to the last axis [m] fixes the last
 #: frame poorly; a sweep circle smaller than this too (a near-singular lock).
 MIN_POINT_RADIUS = 0.01
+#: A joint whose turned angle differs from its reading by more than this
+#: many σ and this ratio has a scale error.
+SCALE_SIGMAS = 5.0
+MIN_SCALE_ERROR = 1e-4
 
 
 def check_conditioning(cal: Calibration) -> list[str]:
@@ -39,6 +43,12 @@ def check_conditioning(cal: Calibration) -> list[str]:
                 f"sweep {name!r} traces a circle of radius {circle.radius * 1e3:.2f} mm "
                 f"(< {MIN_POINT_RADIUS * 1e3:g} mm): the point is almost on that axis "
                 "(near-singular lock configuration or fixture)"
+            )
+    for name, (scale, std) in zip(names, cal.joint_scales()):
+        if abs(scale - 1.0) > max(SCALE_SIGMAS * std, MIN_SCALE_ERROR):
+            messages.append(
+                f"joint {name!r} turns {scale:.5f} times its reading (± {std:.1e}): "
+                "an encoder-scale or gear-ratio error, which the geometric model cannot absorb"
             )
     for message in messages:
         warnings.warn(message, PincalWarning, stacklevel=3)

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .circle import CircleFit, fit_circle, fit_plane
+from .circle import CircleFit, fit_circle, fit_plane, joint_scale
 from .dh import PARALLEL_THRESHOLD, DHChain, extract_chain, pair_kinds
 from .errors import DegenerateSweepError, IdentificationError, MeasurementFileError
 from .kinematics import SerialChain, rotation_about
@@ -96,6 +96,18 @@ class Calibration:
         """
         d = self.identified.params.theta - self.nominal.params.theta
         return np.angle(np.exp(1j * d))
+
+    def joint_scales(self) -> np.ndarray:
+        """(n, 2) per sweep: ratio of turned angle to joint reading and its σ.
+
+        1 for a correct joint; a gear-ratio or encoder-scale error shows as
+        a ratio away from 1 by many σ.
+        """
+        out = []
+        for j, circle in enumerate(self.circles):
+            points, q, _ = _sweep(self.measurements, j)
+            out.append(joint_scale(points, q, circle))
+        return np.array(out)
 
     def predict(self, q: np.ndarray) -> np.ndarray:
         """(N, 3) measured point at readings ``q`` (N, n), in the base frame [m]."""

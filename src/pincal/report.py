@@ -80,6 +80,7 @@ def report_dict(cal: Calibration) -> dict:
     """Everything ``report.json`` holds, as plain JSON types (SI units)."""
     names = cal.robot.joint_names
     sweeps = []
+    scales = cal.joint_scales()
     for j, circle in enumerate(cal.circles):
         sweeps.append({
             "joint": names[j],
@@ -88,7 +89,8 @@ def report_dict(cal: Calibration) -> dict:
             "radius_m": float(circle.radius),
             "fit_rms_m": circle.rms,
             "max_residual_m": circle.max_residual,
-            "joint_scale": float(circle.scale),
+            "joint_scale": float(scales[j, 0]),
+            "joint_scale_std": float(scales[j, 1]),
             "lock_rad": [float(v) for v in cal.locks[j]],
         })
     p = cal.identified.params
