@@ -116,6 +116,9 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--offset", type=float, default=0.0, metavar="M", help="shift the nominal robot along y [m] (default 0: overlaid)")
     p.add_argument("--html", type=Path, metavar="OUT.html", help="write a static page instead of serving")
     p.add_argument("--animate", action="store_true", help="sweep each joint in turn")
+    p.add_argument("--measurements", type=Path, metavar="MEAS.csv",
+                   help="also identify this file against the nominal robot and show its points, circles, axes and DH frames")
+    p.add_argument("--open", action="store_true", help="open the live page in a web browser")
     return parser
 
 

@@ -40,7 +40,6 @@ from __future__ import annotations
 import argparse
 import atexit
 import base64
-import contextlib
 import io
 import subprocess
 import sys
@@ -64,6 +63,7 @@ __all__ = [
     "LOCALHOST",
     "NOMINAL_COLOR",
     "SideBySide",
+    "demo_motion",
     "run_view",
     "show_side_by_side",
 ]
@@ -75,7 +75,8 @@ CALIBRATED_COLOR = (1.00, 0.50, 0.00, 1.00)
 #: The only interface the meshcat server listens on.
 LOCALHOST = "127.0.0.1"
 
-#: Sweep colours (tab10 without its blue, orange and brown, which would read as a robot).
+#: Sweep colours (tab10 without its blue, orange and brown, which would read as a robot;
+#: the same as ``plots.SWEEP_COLORS``).
 _SWEEP_COLORS = (0x2CA02C, 0xD62728, 0x9467BD, 0xE377C2, 0xBCBD22, 0x17BECF, 0x000000, 0x8C8C8C)
 _BASE_COLOR = 0x7F7F7F
 _AXIS_COLOR = 0x202020
@@ -113,7 +114,7 @@ body {{ margin: 0; }}
 </style></head>
 <body>
 <div id="meshcat-pane"></div>
-<div id="pincal-legend">{legend}</div>
+{legend}
 <script>
 {viewer_js}
 </script>
@@ -189,7 +190,8 @@ class _SceneRecorder:
             blobs += [node.animation] if node.animation is not None else []
         commands = "\n".join(f'pincalCommand("{base64.b64encode(b).decode("ascii")}");' for b in blobs)
         viewer_js = (Path(VIEWER_ROOT) / "main.min.js").read_text(encoding="utf-8")
-        return _PAGE.format(title=self.title, legend=self.legend, viewer_js=viewer_js, commands=commands)
+        legend = f'<div id="pincal-legend">{self.legend}</div>' if self.legend else ""
+        return _PAGE.format(title=self.title, legend=legend, viewer_js=viewer_js, commands=commands)
 
     def open(self):
         if self.forward is None:
@@ -248,14 +250,22 @@ class _LocalServer:
             key, _, value = line.partition("=")
             if key in ("zmq_url", "web_url"):
                 urls[key] = value
-        with contextlib.redirect_stdout(io.StringIO()):  # ViewerWindow prints its URL
-            self.window = meshcat.visualizer.ViewerWindow(urls["zmq_url"], False, [])
+        # A ViewerWindow on the known URLs, without its __init__, which prints the
+        # URL and asks the server for it over a socket it then leaves open.
+        window = meshcat.visualizer.ViewerWindow.__new__(meshcat.visualizer.ViewerWindow)
+        window.server_proc, window.zmq_url, window.web_url = None, urls["zmq_url"], urls["web_url"]
+        window.connect_zmq()
+        self.window = window
         self.web_url = urls["web_url"]
 
     def close(self) -> None:
         if self.process.poll() is None:
             self.process.kill()
             self.process.wait()
+        if self.process.stdout is not None:
+            self.process.stdout.close()
+        if getattr(self, "window", None) is not None:
+            self.window.zmq_socket.close(linger=0)
 
 
 # --- Geometry of the two robots ----------------------------------------------------------------
@@ -279,8 +289,54 @@ def _geometry(robot: Robot, package_dirs: Sequence[str]) -> pin.GeometryModel:
     return geom
 
 
+_STL_FACET = np.dtype([("normal", "<f4", (3,)), ("vertices", "<f4", (3, 3)), ("attribute", "<u2")])
+
+
+def _stl_with_normals(path: str | Path) -> bytes:
+    """A binary STL's bytes with its facet normals computed where the file leaves them zero.
+
+    three.js shades an STL by its facet normals; some exporters write zeros
+    (the UR5's collision meshes), which meshcat draws black whatever the
+    colour. ASCII STL and well-formed binaries come back unchanged.
+    """
+    raw = Path(path).read_bytes()
+    if len(raw) < 84:
+        return raw
+    count = int.from_bytes(raw[80:84], "little")
+    if len(raw) != 84 + _STL_FACET.itemsize * count:
+        return raw  # ASCII
+    facets = np.frombuffer(raw, dtype=_STL_FACET, count=count, offset=84).copy()
+    missing = ~np.any(facets["normal"], axis=1)
+    if not missing.any():
+        return raw
+    v = facets["vertices"][missing].astype(float)
+    normal = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
+    length = np.linalg.norm(normal, axis=1, keepdims=True)
+    facets["normal"][missing] = np.divide(normal, length, out=np.zeros_like(normal), where=length > 0)
+    return raw[:84] + facets.tobytes()
+
+
+def _visualizer_class():
+    """``MeshcatVisualizer`` drawing STL meshes with their facet normals (``_stl_with_normals``)."""
+    from pinocchio.visualize import MeshcatVisualizer
+
+    class Visualizer(MeshcatVisualizer):
+        def loadMeshFromFile(self, geometry_object):
+            if Path(geometry_object.meshPath).suffix.lower() == ".stl":
+                import meshcat.geometry as mg
+
+                return mg.StlMeshGeometry.from_stream(io.BytesIO(_stl_with_normals(geometry_object.meshPath)))
+            return super().loadMeshFromFile(geometry_object)
+
+    return Visualizer
+
+
 def _rgb(color: Sequence[float]) -> int:
     return int(color[0] * 255) << 16 | int(color[1] * 255) << 8 | int(color[2] * 255)
+
+
+def _rgb_hex(color: int) -> str:
+    return f"#{color:06x}"
 
 
 def _translation(x: float, y: float, z: float) -> np.ndarray:
@@ -431,6 +487,15 @@ class SideBySide:
             self.server.close()
 
 
+def _point_cloud(points: np.ndarray, color: int, size: float):
+    """Meshcat points (N, 3) [m] of one colour (meshcat colours points per vertex)."""
+    import meshcat.geometry as mg
+
+    rgb = np.array([(color >> 16) & 255, (color >> 8) & 255, color & 255], dtype=np.float32) / 255
+    colors = np.tile(rgb[:, None], (1, len(points)))
+    return mg.Points(mg.PointsGeometry(points.T.astype(np.float32), colors), mg.PointsMaterial(size=size))
+
+
 def _draw_calibration(viewer, cal: "Calibration") -> None:
     import meshcat.geometry as mg
 
@@ -442,14 +507,11 @@ def _draw_calibration(viewer, cal: "Calibration") -> None:
     meas = cal.measurements
     names = cal.robot.joint_names
     reach = float(np.ptp(in_base(meas.points), axis=0).max())
-    point_size = max(0.004, 0.012 * reach)
+    point_size = max(0.004, 0.006 * reach)
     for j, (name, circle) in enumerate(zip(names, cal.circles)):
         color = _SWEEP_COLORS[j % len(_SWEEP_COLORS)]
         points = in_base(meas.points[meas.sweep_rows(j)])
-        viewer[f"points/{name}"].set_object(
-            mg.PointsGeometry(points.T.astype(np.float32)),
-            mg.PointsMaterial(size=point_size, color=color),
-        )
+        viewer[f"points/{name}"].set_object(_point_cloud(points, color, point_size))
         ring = _circle_points(to_base[:3, :3] @ circle.center + to_base[:3, 3],
                               to_base[:3, :3] @ circle.normal, circle.radius)
         viewer[f"circles/{name}"].set_object(
@@ -457,10 +519,7 @@ def _draw_calibration(viewer, cal: "Calibration") -> None:
         )
     base_points = in_base(meas.points[meas.base_rows()])
     if len(base_points):
-        viewer["points/base"].set_object(
-            mg.PointsGeometry(base_points.T.astype(np.float32)),
-            mg.PointsMaterial(size=point_size, color=_BASE_COLOR),
-        )
+        viewer["points/base"].set_object(_point_cloud(base_points, _BASE_COLOR, point_size))
     half = 0.25 * max(reach, 0.4)
     for name, axis in zip(names, cal.chain.axes):
         segment = np.array([-half * axis, half * axis], dtype=np.float32)
@@ -500,9 +559,7 @@ def show_side_by_side(
         RobotModelError: unreadable URDF, missing meshes, different chains.
         ImportError: meshcat is not installed (with the install command).
     """
-    meshcat = _meshcat()
-    from pinocchio.visualize import MeshcatVisualizer
-
+    _meshcat()  # fail early, with the install command
     robots = [r if isinstance(r, Robot) else load_robot(r) for r in (nominal_urdf, calibrated_urdf)]
     nominal_robot, calibrated_robot = robots
     if nominal_robot.joint_names != calibrated_robot.joint_names:
@@ -512,17 +569,30 @@ def show_side_by_side(
             f"robot's {list(nominal_robot.joint_names)}",
         )
     legend = (
-        '<b style="color:#4d80ff">nominal</b> (translucent) vs '
-        '<b style="color:#ff8000">calibrated</b>'
+        f'<b style="color:{_rgb_hex(_rgb(NOMINAL_COLOR))}">nominal</b> (translucent) vs '
+        f'<b style="color:{_rgb_hex(_rgb(CALIBRATED_COLOR))}">calibrated</b>'
         + (f" &middot; nominal shifted {offset:+.3g} m along y" if offset else "")
         + " &middot; collision meshes"
     )
-    server = None
-    if html is None:
-        server = _LocalServer()
-        window = _SceneRecorder(server.window, legend=legend)
-    else:
-        window = _SceneRecorder(legend=legend)
+    server = _LocalServer() if html is None else None
+    try:
+        view = _build(nominal_robot, calibrated_robot, package_dirs, calibration, q, offset, legend, server)
+    except BaseException:
+        if server is not None:
+            server.close()
+        raise
+    if html is not None:
+        view.save_html(html)
+    elif open:
+        view.viewer.open()
+    return view
+
+
+def _build(nominal_robot, calibrated_robot, package_dirs, calibration, q, offset, legend, server) -> SideBySide:
+    """The scene of ``show_side_by_side`` on a recording window (forwarding to ``server`` if any)."""
+    meshcat = _meshcat()
+    visualizer = _visualizer_class()
+    window = _SceneRecorder(None if server is None else server.window, legend=legend)
     viewer = meshcat.Visualizer(window=window)
     viewer["/Background"].set_property("top_color", [1.0, 1.0, 1.0])
     viewer["/Background"].set_property("bottom_color", [0.85, 0.87, 0.9])
@@ -534,7 +604,7 @@ def show_side_by_side(
     ):
         dirs = [*(package_dirs or ()), *robot.package_dirs]
         geom = _geometry(robot, dirs)
-        viz = MeshcatVisualizer(robot.model, None, geom)
+        viz = visualizer(robot.model, None, geom)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)  # e.g. "no get_image" checks
             viz.initViewer(viewer=viewer)
@@ -547,7 +617,7 @@ def show_side_by_side(
     # Camera: both robots in view, from the front-left and a little above.
     size = _robot_size(nominal_robot)
     target = np.array([0.0, offset / 2, 0.4 * size])
-    eye = target + (1.6 * size + 0.8 * abs(offset)) * np.array([1.0, -0.9, 0.55])
+    eye = target + (1.0 * size + 0.6 * abs(offset)) * np.array([1.0, -0.9, 0.55])
     viewer["/Cameras/default"].set_transform(_translation(*target))
     # The camera's position is in three.js axes (y up) relative to its node.
     rel = eye - target
@@ -560,10 +630,6 @@ def show_side_by_side(
     view = SideBySide(viewer, vizs[0], vizs[1], nominal_robot, calibrated_robot, calibration,
                       float(offset), q0, server)
     view.display(q0)
-    if html is not None:
-        view.save_html(html)
-    elif open:
-        view.viewer.open()
     return view
 
 
@@ -619,8 +685,9 @@ def run_view(args: argparse.Namespace, out: TextIO | None = None) -> int:
     )
     if getattr(args, "animate", False):
         view.animate(demo_motion(nominal), dt=1 / 30, repetitions=1)
+        if html is not None:
+            view.save_html(html)  # again, with the animation
     if html is not None:
-        view.save_html(html)
         out.write(f"wrote {html}\n")
         return 0
     out.write(f"meshcat: {view.url} (127.0.0.1 only; layers: {', '.join(view.layer_names)}); Ctrl-C to stop\n")

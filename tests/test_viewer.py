@@ -1,0 +1,279 @@
+"""The meshcat side-by-side view: scene content, poses against Pinocchio, static page, server.
+
+The scene is read back from the static page itself (its commands decoded),
+so these tests check what a browser receives. Poses are checked against
+Pinocchio's forward kinematics and joint Jacobians of the reloaded
+calibrated URDF, not against the viewer's own arithmetic.
+"""
+
+from __future__ import annotations
+
+import argparse
+import base64
+import io
+import re
+import sys
+import urllib.request
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from conftest import pinocchio_axes, robot
+from pincal import plots, viewer
+from pincal.errors import RobotModelError
+from pincal.identify import identify
+from pincal.robots import load_robot
+from pincal.simulate import SweepPlan, perturb_robot, simulate
+from pincal.urdf import MEASURED_POINT, write_calibrated_urdf
+
+umsgpack = pytest.importorskip("umsgpack")
+
+LAYERS = {"nominal", "calibrated", "points", "circles", "axes", "frames"}
+Q = np.deg2rad([10.0, -30.0, 30.0, 20.0, 40.0, -15.0])
+
+
+@pytest.fixture(scope="module")
+def kr5_case(tmp_path_factory):
+    """(nominal robot, calibration, calibrated URDF path) of a perturbed KR5."""
+    nominal = robot("kr5")
+    real, _ = perturb_robot(nominal, seed=4)
+    campaign = simulate(real, SweepPlan(points=24, noise=1e-5), seed=5)
+    cal = identify(campaign.measurements, nominal)
+    path = tmp_path_factory.mktemp("view") / "kr5_calibrated.urdf"
+    write_calibrated_urdf(cal, path)
+    return nominal, cal, path
+
+
+@pytest.fixture(scope="module")
+def static_view(kr5_case, tmp_path_factory):
+    nominal, cal, path = kr5_case
+    html = tmp_path_factory.mktemp("page") / "view.html"
+    view = viewer.show_side_by_side(nominal, path, calibration=cal, q=Q, offset=0.7, html=html)
+    return view, html
+
+
+def decode_page(page: str) -> list[dict]:
+    """The meshcat commands of a static page, in order."""
+    blobs = re.findall(r'pincalCommand\("([A-Za-z0-9+/=]+)"\)', page)
+    return [umsgpack.unpackb(base64.b64decode(b)) for b in blobs]
+
+
+def objects(commands: list[dict]) -> dict[str, dict]:
+    return {c["path"]: c["object"] for c in commands if c["type"] == "set_object"}
+
+
+def transforms(commands: list[dict]) -> dict[str, np.ndarray]:
+    return {
+        c["path"]: np.array(c["matrix"], dtype=float).reshape(4, 4).T
+        for c in commands if c["type"] == "set_transform"
+    }
+
+
+def test_page_holds_both_robots_and_every_layer(static_view):
+    view, html = static_view
+    page = html.read_text(encoding="utf-8")
+    assert page.startswith("<!DOCTYPE html>") and "MeshCat.Viewer" in page
+    assert "http://" not in page.split("<script>")[0]  # nothing fetched from elsewhere
+    assert set(view.layer_names) == LAYERS
+    paths = objects(decode_page(page))
+    tops = {p.split("/")[2] for p in paths}
+    assert LAYERS <= tops
+    nominal_meshes = [p for p in paths if p.startswith("/meshcat/nominal/visuals/")]
+    calibrated_meshes = [p for p in paths if p.startswith("/meshcat/calibrated/visuals/")]
+    assert len(nominal_meshes) == len(calibrated_meshes) == 7  # base_link and link_1..6
+    for joint in robot("kr5").joint_names:
+        for layer in ("points", "circles", "axes"):
+            assert f"/meshcat/{layer}/{joint}" in paths
+    assert "/meshcat/points/base" in paths
+    assert {f"/meshcat/frames/frame_{k}" for k in range(1, 8)} <= set(paths)
+
+
+def test_robots_are_coloured_stl_meshes(static_view):
+    """Meshcat ignores colours on .dae meshes: both robots must be STL, each in its colour."""
+    _, html = static_view
+    objs = objects(decode_page(html.read_text(encoding="utf-8")))
+    for root, rgba in (("nominal", viewer.NOMINAL_COLOR), ("calibrated", viewer.CALIBRATED_COLOR)):
+        meshes = [o for p, o in objs.items() if p.startswith(f"/meshcat/{root}/visuals/")]
+        for obj in meshes:
+            assert all(g.get("format") == "stl" for g in obj["geometries"])
+            (material,) = obj["materials"]
+            assert material["color"] == viewer._rgb(rgba)
+            assert material.get("transparent", False) == (rgba[3] < 1)
+            assert material.get("opacity", 1.0) == pytest.approx(rgba[3])
+    assert viewer.NOMINAL_COLOR[3] < 1 and viewer.CALIBRATED_COLOR[3] == 1
+
+
+def test_robots_and_layers_sit_where_pinocchio_puts_them(static_view, kr5_case):
+    """Link meshes, axes and the measured-point frame at Q, against the reloaded URDFs."""
+    view, html = static_view
+    nominal, cal, path = kr5_case
+    calibrated = load_robot(path)
+    tf = transforms(decode_page(html.read_text(encoding="utf-8")))
+    assert np.allclose(tf["/meshcat/nominal"], viewer._translation(0, 0.7, 0))
+
+    for rob, root in ((nominal, "nominal"), (calibrated, "calibrated")):
+        data = rob.model.createData()
+        pin.framesForwardKinematics(rob.model, data, rob.full_configuration(Q))
+        link = rob.model.getFrameId("link_6", pin.FrameType.BODY)
+        shown = tf[f"/meshcat/{root}/visuals/link_6_0"]
+        assert np.allclose(shown, data.oMf[link].homogeneous, atol=1e-12)
+
+    # Axes layer: each segment lies on Pinocchio's joint axis of the calibrated model.
+    directions, points = pinocchio_axes(calibrated, Q)
+    for name, d, p, local in zip(cal.robot.joint_names, directions, points, cal.chain.axes):
+        frame = tf[f"/meshcat/axes/{name}"]
+        along = frame[:3, :3] @ local
+        assert abs(abs(along @ d) - 1) < 1e-12
+        assert np.linalg.norm(np.cross(frame[:3, 3] - p, d)) < 1e-9
+
+    # The last DH frame is on the measured point, which the calibrated URDF carries as a frame.
+    data = calibrated.model.createData()
+    pin.framesForwardKinematics(calibrated.model, data, calibrated.full_configuration(Q))
+    point = data.oMf[calibrated.model.getFrameId(MEASURED_POINT)].translation
+    assert np.allclose(tf["/meshcat/frames/frame_7"][:3, 3], point, atol=1e-9)
+    assert np.allclose(cal.predict(Q[None])[0], point, atol=1e-9)
+
+
+def test_measured_points_are_drawn_in_the_base_frame(static_view, kr5_case):
+    _, html = static_view
+    _, cal, _ = kr5_case
+    objs = objects(decode_page(html.read_text(encoding="utf-8")))
+    geom = objs["/meshcat/points/joint_a2"]["geometries"][0]["data"]["attributes"]["position"]
+    shown = np.frombuffer(geom["array"].data, dtype=np.float32).reshape(-1, 3)
+    meas = cal.measurements
+    q = meas.q[meas.sweep_rows(1)]
+    assert shown.shape == (len(q), 3)
+    # The calibration predicts its own sweep points to the noise (10 µm), float32 aside.
+    assert np.abs(shown - cal.predict(q)).max() < 1e-4
+
+
+def test_layers_switch_off_and_displays_move(kr5_case, tmp_path):
+    nominal, cal, path = kr5_case
+    view = viewer.show_side_by_side(nominal, path, calibration=cal, html=tmp_path / "v.html")
+    for name in view.layer_names:
+        view.set_layer_visible(name, False)
+    view.set_layer_visible("points", True)
+    with pytest.raises(ValueError, match="unknown layer"):
+        view.set_layer_visible("nope", False)
+    view.display(Q)
+    with pytest.raises(ValueError, match="6 joint readings"):
+        view.display(np.zeros(5))
+    commands = decode_page(view.static_html())
+    visible = {c["path"]: c["value"] for c in commands if c["type"] == "set_property" and c["property"] == "visible"}
+    assert visible["/meshcat/points"] is True
+    assert all(visible[f"/meshcat/{n}"] is False for n in LAYERS - {"points"})
+    assert np.allclose(view.q, Q)
+
+
+def test_animation_moves_robots_and_axes_together(kr5_case, tmp_path):
+    nominal, cal, path = kr5_case
+    view = viewer.show_side_by_side(nominal, path, calibration=cal, html=tmp_path / "v.html")
+    qs = viewer.demo_motion(nominal, steps=10)
+    assert qs.shape == (60, 6)
+    assert np.all(qs >= nominal.lower) and np.all(qs <= nominal.upper)
+    view.animate(qs, dt=0.05)
+    (anim,) = [c for c in decode_page(view.static_html()) if c["type"] == "set_animation"]
+    clips = {a["path"]: a["clip"] for a in anim["animations"]}
+    for node in ("/meshcat/nominal/visuals/link_3_0", "/meshcat/calibrated/visuals/link_3_0",
+                 "/meshcat/axes/joint_a3", "/meshcat/frames/frame_4"):
+        tracks = {t["name"]: t for t in clips[node]["tracks"]}
+        assert len(tracks[".position"]["keys"]) == len(qs)
+        assert clips[node]["fps"] == pytest.approx(20)
+
+
+def test_mismatched_chains_are_refused(kr5_case, tmp_path):
+    nominal, _, _ = kr5_case
+    with pytest.raises(RobotModelError, match="chain joints"):
+        viewer.show_side_by_side(nominal, robot("ur5"), html=tmp_path / "v.html")
+    assert not (tmp_path / "v.html").exists()
+
+
+def test_missing_meshcat_gives_the_install_command(monkeypatch):
+    monkeypatch.setitem(sys.modules, "meshcat", None)
+    with pytest.raises(ImportError, match="pip install"):
+        viewer._meshcat()
+
+
+def test_sweep_colours_match_the_plots():
+    assert [viewer._rgb_hex(c) for c in viewer._SWEEP_COLORS] == list(plots.SWEEP_COLORS)
+
+
+def test_run_view_writes_the_page(kr5_case, tmp_path, capsys):
+    nominal, _, path = kr5_case
+    out = tmp_path / "cli.html"
+    args = argparse.Namespace(
+        nominal=nominal.urdf_path, calibrated=path, q=(0, -30, 30, 0, 40, 0),
+        offset=0.5, html=out, animate=True, measurements=None,
+    )
+    assert viewer.run_view(args) == 0
+    assert f"wrote {out}" in capsys.readouterr().out
+    commands = decode_page(out.read_text(encoding="utf-8"))
+    assert any(c["type"] == "set_animation" for c in commands)
+    with pytest.raises(Exception, match="2 values for 6 joints"):
+        viewer.run_view(argparse.Namespace(nominal=nominal.urdf_path, calibrated=path, q=(1, 2), html=out))
+
+
+def _listening(port: int) -> set[str]:
+    """Local addresses listening on ``port`` (Linux /proc/net/tcp*)."""
+    found = set()
+    for table in ("/proc/net/tcp", "/proc/net/tcp6"):
+        try:
+            lines = Path(table).read_text().splitlines()[1:]
+        except OSError:
+            continue
+        for line in lines:
+            local, state = line.split()[1], line.split()[3]
+            address, hexport = local.rsplit(":", 1)
+            if state == "0A" and int(hexport, 16) == port:
+                found.add(address)
+    return found
+
+
+@pytest.mark.skipif(not Path("/proc/net/tcp").exists(), reason="needs Linux /proc/net/tcp to see the sockets")
+def test_server_listens_on_localhost_only(kr5_case):
+    nominal, cal, path = kr5_case
+    view = viewer.show_side_by_side(nominal, path, calibration=cal, offset=0.5)
+    try:
+        assert view.url.startswith(f"http://{viewer.LOCALHOST}:")
+        web_port = int(view.url.split(":")[2].split("/")[0])
+        zmq_port = int(view.server.window.zmq_url.rsplit(":", 1)[1])
+        for port in (web_port, zmq_port):
+            assert _listening(port) == {"0100007F"}  # 127.0.0.1, nothing else
+        with urllib.request.urlopen(view.url, timeout=10) as response:
+            assert b"MeshCat" in response.read()
+        view.display(Q)  # forwarded to the server, recorded for the static page
+        assert len(decode_page(view.static_html())) > 50
+    finally:
+        view.close()
+    assert view.server.process.poll() is not None
+
+
+def test_pincal_view_command_writes_the_page(kr5_case, tmp_path):
+    """Through the CLI's own parser: ``pincal view NOMINAL CALIBRATED --q ... --offset ... --html ...``."""
+    cli = pytest.importorskip("pincal.cli")
+    nominal, _, path = kr5_case
+    out = tmp_path / "view.html"
+    status = cli.main(["view", str(nominal.urdf_path), str(path), "--q", "0,-30,30,0,40,0",
+                       "--offset", "0.5", "--html", str(out)])
+    assert status == 0
+    tf = transforms(decode_page(out.read_text(encoding="utf-8")))
+    assert np.allclose(tf["/meshcat/nominal"], viewer._translation(0, 0.5, 0))
+
+
+def test_run_view_draws_a_measurement_file(kr5_case, tmp_path):
+    """``--measurements MEAS.csv``: the file is identified and drawn as the calibration layers."""
+    from pincal.measurements import write_measurements
+
+    nominal, cal, path = kr5_case
+    meas = tmp_path / "meas.csv"
+    write_measurements(meas, cal.measurements)
+    out = tmp_path / "view.html"
+    args = argparse.Namespace(nominal=nominal.urdf_path, calibrated=path, html=out, measurements=meas)
+    log = io.StringIO()
+    assert viewer.run_view(args, out=log) == 0
+    assert f"wrote {out}" in log.getvalue()
+    paths = objects(decode_page(out.read_text(encoding="utf-8")))
+    assert {p.split("/")[2] for p in paths} == LAYERS
+    assert np.allclose(transforms(decode_page(out.read_text(encoding="utf-8")))["/meshcat/nominal"], np.eye(4))
