@@ -185,7 +185,9 @@ def _cmd_identify(args) -> int:
 
     check_writable(args.out, args.force)
     robot = _load(args)
-    meas = read_measurements(args.measurements, robot.joint_names, lower=robot.lower, upper=robot.upper)
+    meas = read_measurements(
+        args.measurements, robot.joint_names, lower=robot.lower, upper=robot.upper, reach=robot.reach
+    )
     cal = calibrate(
         meas, robot, method=args.method, refine=not args.no_refine,
         noise=None if args.noise is None else args.noise * 1e-3, noise_kind=args.noise_kind,

@@ -78,6 +78,13 @@ class Robot:
         """(n,) index of each chain joint in the model's configuration vector."""
         return np.array([self.model.joints[j].idx_q for j in self.joint_ids])
 
+    @property
+    def reach(self) -> float:
+        """Upper bound of the tip's distance from the root [m]: the chain's
+        link lengths added up, tip offset included."""
+        lengths = np.linalg.norm(self.chain().placements[:, :3, 3], axis=1).sum()
+        return float(lengths + np.linalg.norm(self.tip_placement().translation))
+
     def full_configuration(self, q: np.ndarray) -> np.ndarray:
         """Model configuration (nq,) with the chain at ``q`` (n,) [rad], the rest neutral."""
         full = pin.neutral(self.model)

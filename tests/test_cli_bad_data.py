@@ -1,0 +1,30 @@
+"""Every bad measurement file: exit status 2, one line naming the file, nothing written."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from pincal.cli import main
+
+BAD = sorted((Path(__file__).parent / "data" / "bad").glob("*.csv"))
+
+
+def test_corpus_is_there():
+    assert len(BAD) >= 20
+
+
+@pytest.mark.parametrize("path", BAD, ids=[p.stem for p in BAD])
+def test_bad_file_exits_2_with_one_line(path, tmp_path, capsys):
+    out = tmp_path / "out"
+    before = path.read_bytes()
+    status = main(["identify", str(path), "--robot", "kr5", "--out", str(out)])
+    captured = capsys.readouterr()
+    assert status == 2
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1, captured.err
+    assert str(path) in lines[0] and "Traceback" not in captured.err
+    assert not out.exists()
+    assert list(tmp_path.iterdir()) == []
+    assert path.read_bytes() == before  # the input is never modified
