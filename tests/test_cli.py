@@ -110,3 +110,22 @@ def test_top_level_help_lists_commands(capsys):
     text = capsys.readouterr().out
     for command in ("simulate", "identify", "demo", "plan", "view"):
         assert command in text
+
+
+@pytest.mark.parametrize("content,cause", [
+    (None, "no such URDF"),
+    ("<robot name='x'><link name='a'></robot>", "malformed XML"),
+    ("<robot name='r'><link name='l0'/><link name='l1'/><joint name='j1' type='prismatic'><parent link='l0'/>"
+     "<child link='l1'/><axis xyz='0 0 1'/><limit lower='0' upper='1' effort='1' velocity='1'/></joint></robot>",
+     "revolute"),
+])
+def test_bad_urdf_is_one_line(kr5_files, tmp_path, capsys, content, cause):
+    meas, _ = kr5_files
+    urdf = tmp_path / "robot.urdf"
+    if content is not None:
+        urdf.write_text(content)
+    out = tmp_path / "out"
+    assert main(["identify", str(meas), "--urdf", str(urdf), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and cause in err[0] and str(urdf) in err[0]
+    assert not out.exists()
