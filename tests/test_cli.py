@@ -28,7 +28,7 @@ def test_simulate_writes_measurements_and_truth(kr5_files):
     header = next(line for line in lines if not line.startswith("#"))
     assert header == "sweep,joint_a1,joint_a2,joint_a3,joint_a4,joint_a5,joint_a6,x,y,z"
     assert sum(line.startswith("joint_a3,") for line in lines) == 36
-    assert sum(line.startswith("base,") for line in lines) == 12
+    assert sum(line.startswith("base,") for line in lines) == 36
     data = json.loads((truth / "perturbation.json").read_text())
     assert set(data["perturbation"]["twists"]) == {f"joint_a{i}" for i in range(1, 7)}
     assert (truth / "truth.urdf").is_file()

@@ -90,4 +90,8 @@ def test_encoder_scale_error_is_reported():
     scales = cal.joint_scales()
     assert abs(scales[2, 0] - 1.003) < 5 * scales[2, 1]
     assert all(abs(scales[j, 0] - 1) < 5 * scales[j, 1] for j in (0, 1, 3, 4, 5))
-    assert len(messages) == 1 and "'joint_a3' turns 1.003" in messages[0]
+    import re
+
+    assert len(messages) == 1 and "'joint_a3' turns" in messages[0]
+    reported = float(re.search(r"turns ([0-9.]+) times", messages[0]).group(1))
+    assert abs(reported - 1.003) < 5 * scales[2, 1] + 1e-5

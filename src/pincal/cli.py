@@ -45,7 +45,7 @@ def _add_plan(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--noise", type=float, default=0.01, metavar="MM", help="device noise per coordinate [mm] (default 0.01)")
     parser.add_argument("--noise-kind", choices=("uniform", "gaussian"), default="uniform",
                         help="uniform ±noise (as in the paper; default) or Gaussian σ = noise")
-    parser.add_argument("--base-points", type=int, default=12, help="points on the base plane (default 12)")
+    parser.add_argument("--base-points", type=int, default=36, help="points on the base plane (default 36)")
     parser.add_argument("--poses", type=int, default=0, help="extra points at random configurations (default 0)")
     parser.add_argument("--fixture", type=_floats, metavar="X,Y,Z", default=(50.0, 30.0, 80.0),
                         help="measured point in the tip frame [mm] (default 50,30,80)")
@@ -199,7 +199,10 @@ def _cmd_identify(args) -> int:
         print(f"rejected {len(cal.rejected_lines)} outlier(s) at {args.measurements} lines {lines}")
     with staged_directory(args.out, args.force) as tmp:
         write_outputs(cal, tmp, plots=args.plots)
-    print(table2(robot.joint_names, {"nominal": cal.nominal, "identified": cal.identified}, reference="nominal"))
+    std = cal.refinement.parameter_std() if cal.refinement is not None else None
+    print(table2(robot.joint_names, {"nominal": cal.nominal, "identified": cal.identified}, reference="nominal", std=std))
+    if cal.refinement is not None:
+        print(cal.refinement.summary())
     print(f"wrote {args.out}/dh.csv, report.json, calibrated.urdf")
     return 0
 

@@ -43,7 +43,7 @@ def run_demo(points: int = 360, seed: int = 0, out: Path | None = None, force: b
     held_out = random_configurations(robot, 1000, np.random.default_rng(seed + 99))
     text = [
         f"pincal demo: KUKA KR5 arc, {points} points a sweep over the widest arcs the limits allow,",
-        "other joints locked at zero, 12 base-plane points, device at a random pose 2-4 m away.",
+        "other joints locked at zero, 36 base-plane points, device at a random pose 2-4 m away.",
         "Identified = circle point analysis (joint-aware circle fits) + joint refinement.",
         "Errors are against the truth; the paper's Table 2 at ±0.1 mm: "
         "|Δb| <= %.3f mm, |Δa| <= %.3f mm, |Δα| <= %.3f°." % PAPER_TABLE2_01MM,
@@ -65,13 +65,14 @@ def run_demo(points: int = 360, seed: int = 0, out: Path | None = None, force: b
                 "",
                 f"== KR5 {truth_name}, noise uniform ±{noise * 1e3:g} mm ==",
                 table2(robot.joint_names, {"spec": cal.nominal, "truth": reference, "identified": cal.identified},
-                       reference="truth"),
+                       reference="truth", std=cal.refinement.parameter_std()),
                 f"largest errors: |Δb| {db:.4f} mm, |Δa| {da:.4f} mm, |Δα| {dal:.4f}°"
                 + (
                     "  (paper: %.3f mm, %.3f mm, %.3f°)" % PAPER_TABLE2_01MM if noise == 1e-4 else ""
                 ),
                 f"position error at 1000 held-out poses: nominal RMS {_rms(nominal) * 1e3:.3f} mm, "
-                f"calibrated RMS {_rms(calibrated) * 1e3:.4f} mm (max {calibrated.max() * 1e3:.4f} mm)",
+                f"calibrated RMS {_rms(calibrated) * 1e3:.4f} mm (max {calibrated.max() * 1e3:.4f} mm); "
+                f"predicted RMS {cal.refinement.predicted_position_error(held_out).rms * 1e3:.4f} mm",
             ]
             if out is not None and truth is perturbed and noise == 1e-4:
                 from .output import staged_directory

@@ -139,15 +139,20 @@ def table2(
     names: tuple[str, ...],
     columns: dict[str, DHChain],
     reference: str | None = None,
+    std: dict[str, np.ndarray] | None = None,
 ) -> str:
     """A Table-2-style comparison: b, θ, a, α (and β on Hayati rows) per joint
     for each chain in ``columns`` (title -> chain), in mm and degrees; with
-    ``reference``, the difference of the last column from it."""
+    ``reference``, the difference of the last column from it; with ``std``
+    (``Refinement.parameter_std()``: base row first), the last column's
+    standard deviations."""
     titles = list(columns)
     lines = []
     head = f"{'joint':<22}{'par':>5}" + "".join(f"{t:>14}" for t in titles)
     if reference:
         head += f"{'Δ vs ' + reference:>16}"
+    if std is not None:
+        head += f"{'± σ':>12}"
     lines.append(head)
     lines.append("-" * len(head))
     last = columns[titles[-1]].params
@@ -166,5 +171,7 @@ def table2(
                 if p not in _LENGTHS:
                     diff = _wrap(diff)
                 row += f"{diff * scale:>16.4f}"
+            if std is not None:
+                row += f"{std[p][i + 1] * scale:>12.4f}"
             lines.append(row)
     return "\n".join(lines)

@@ -127,7 +127,7 @@ class SweepPlan:
     points: int = 36
     arc: float | None = None
     lock: tuple[float, ...] | None = None
-    base_points: int = 12
+    base_points: int = 36
     base_radius: tuple[float, float] = (0.25, 0.6)
     poses: int = 0
     noise: float = 1e-5

@@ -1,0 +1,239 @@
+"""Accuracy benchmark: nominal model, the paper's method, pincal, and pincal's own prediction.
+
+For each robot (kr5, ur5, panda), device noise (uniform ±0.01 and ±0.1 mm),
+sweep arcs (the widest the limits allow, and 90°), locks of the other joints
+(zero, and a random valid configuration) and seed:
+
+1. perturb the nominal robot (every joint placement by up to ±1 mm, ±0.1°
+   per axis): the truth;
+2. simulate one campaign of the truth;
+3. measure the position error of the measured point at 1000 held-out random
+   configurations, in the base frame (each model in its own, under the same
+   conventions: ``identify.truth_points``), of
+   (a) the nominal model,
+   (b) the paper's method as written: algebraic circle fits, no refinement,
+   (c) pincal by default: joint-aware circle fits, then the joint refinement,
+   (d) pincal's predicted error, from the refinement's covariance and the
+       stated device noise;
+4. report per case the RMS and max over poses (averaged over seeds: RMS as
+   the root of the mean square, max as the mean), (b)/(c), and (c)/(d).
+
+A supplement shows two things the grid does not: the KR5 with the default
+12 base points (the planner's weakest link on that robot), and a fixture
+only 2 cm off the last axis (small circles near the wrist).
+
+Run: ``python benchmarks/accuracy.py [--seeds N] [--jobs J] [--out FILE]``
+(several minutes); the stored output is ``benchmarks/results/accuracy.txt``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import itertools
+import os
+import sys
+import time
+import warnings
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+from pincal.errors import PincalWarning
+from pincal.identify import identify, truth_points
+from pincal.refine import refine
+from pincal.robots import load_robot
+from pincal.simulate import SweepPlan, perturb_robot, simulate
+
+ROBOTS = ("kr5", "ur5", "panda")
+NOISES = (1e-5, 1e-4)  # uniform half-width per coordinate [m]
+ARCS = (None, np.deg2rad(90.0))
+LOCKS = ("zero", "random")
+HELD_OUT = 1000
+#: The grid's plan: 36 points a sweep and as many on the base plane (the
+#: planner's advice for the KR5, whose 12 default base points are its weakest link).
+PLAN = SweepPlan(points=36, base_points=36)
+SMALL_FIXTURE = (0.02, 0.0, 0.03)  # [m] in the tip frame: 2 cm off the last axis
+
+_ROBOTS: dict = {}
+
+
+def _robot(name):
+    if name not in _ROBOTS:
+        _ROBOTS[name] = load_robot(name)
+    return _ROBOTS[name]
+
+
+@dataclasses.dataclass(frozen=True)
+class Case:
+    robot: str
+    noise: float
+    arc: float | None
+    lock: str
+    plan: SweepPlan = PLAN
+    label: str = ""
+
+
+@dataclasses.dataclass(frozen=True)
+class Run:
+    """Errors of one seed [m]: (rms, max) of nominal, paper, pincal, predicted."""
+
+    nominal: tuple[float, float]
+    paper: tuple[float, float]
+    pincal: tuple[float, float]
+    predicted: tuple[float, float]
+    converged: bool
+    iterations: int
+
+
+def _errors(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
+    e = np.linalg.norm(a - b, axis=1)
+    return float(np.sqrt(np.mean(e**2))), float(e.max())
+
+
+def run_case(case: Case, seed: int) -> Run:
+    nominal = _robot(case.robot)
+    rng = np.random.default_rng(seed)
+    truth, _ = perturb_robot(nominal, seed=seed)
+    lock = None
+    if case.lock == "random":
+        lock = tuple(rng.uniform(nominal.lower, nominal.upper))
+    plan = dataclasses.replace(case.plan, noise=case.noise, noise_kind="uniform", arc=case.arc, lock=lock)
+    campaign = simulate(truth, plan, seed=10_000 + seed)
+    meas, point = campaign.measurements, campaign.point_in_last
+    q = rng.uniform(nominal.lower, nominal.upper, (HELD_OUT, nominal.n_joints))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PincalWarning)
+        paper = identify(meas, nominal, method="algebraic")
+        ours = refine(identify(meas, nominal, method="sweep"), noise=case.noise, noise_kind="uniform")
+    ref = ours.refinement
+    predicted = ref.predicted_position_error(q)
+    return Run(
+        nominal=_errors(truth_points(nominal, point, ours, q), truth_points(truth, point, ours, q)),
+        paper=_errors(paper.predict(q), truth_points(truth, point, paper, q)),
+        pincal=_errors(ours.predict(q), truth_points(truth, point, ours, q)),
+        predicted=(predicted.rms, predicted.expected_max),
+        converged=ref.converged,
+        iterations=ref.iterations,
+    )
+
+
+def _run_all(cases, seeds, jobs):
+    tasks = [(c, s) for c in cases for s in range(seeds)]
+    if jobs > 1:
+        with ProcessPoolExecutor(jobs) as pool:
+            results = list(pool.map(run_case, *zip(*tasks), chunksize=4))
+    else:
+        results = [run_case(c, s) for c, s in tasks]
+    out = {}
+    for (c, _), r in zip(tasks, results):
+        out.setdefault(c, []).append(r)
+    return out
+
+
+def _aggregate(runs, field):
+    values = np.array([getattr(r, field) for r in runs])
+    return float(np.sqrt(np.mean(values[:, 0] ** 2))), float(np.mean(values[:, 1]))
+
+
+def _own_ratio(runs) -> float:
+    """(c)/(d): each seed's RMS error over its own prediction, root mean square over seeds
+    (1 when the prediction is right: E[rms²] is the predicted rms²)."""
+    return float(np.sqrt(np.mean([(r.pincal[0] / r.predicted[0]) ** 2 for r in runs])))
+
+
+def _table(results: dict, title: str) -> list[str]:
+    head = (
+        f"{'robot':<6}{'noise':>8}{'arc':>6}{'lock':>8} |"
+        f"{'nominal':>17} |{'(b) paper':>17} |{'(c) pincal':>17} |{'(d) predicted':>17} |"
+        f"{'b/c':>6}{'c/d':>7}  conv"
+    )
+    sub = f"{'':<6}{'[mm]':>8}{'':>6}{'':>8} |" + ("      rms      max |" * 4)
+    lines = [title, head, sub, "-" * len(head)]
+    for case, runs in results.items():
+        cols = [_aggregate(runs, f) for f in ("nominal", "paper", "pincal", "predicted")]
+        conv = sum(r.converged for r in runs)
+        arc = "full" if case.arc is None else f"{np.rad2deg(case.arc):.0f}"
+        lines.append(
+            f"{case.robot:<6}{'±' + format(case.noise * 1e3, 'g'):>8}{arc:>6}{case.lock:>8} |"
+            + "".join(f"{rms * 1e3:>9.4f}{mx * 1e3:>8.4f} |" for rms, mx in cols)
+            + f"{cols[1][0] / cols[2][0]:>6.2f}{_own_ratio(runs):>7.3f}  {conv}/{len(runs)}"
+            + (f"  {case.label}" if case.label else "")
+        )
+    return lines
+
+
+def _summary(results: dict) -> list[str]:
+    ratios = {c: _own_ratio(r) for c, r in results.items()}
+    gains = {c: _aggregate(r, "paper")[0] / _aggregate(r, "pincal")[0] for c, r in results.items()}
+    worst_runs = [
+        (r.pincal[0] / r.paper[0]) for runs in results.values() for r in runs
+    ]
+    values = np.array(list(ratios.values()))
+    lines = [
+        "summary:",
+        f"  c/d (pincal over its prediction), over cases: mean {values.mean():.3f}, "
+        f"min {values.min():.3f}, max {values.max():.3f}",
+        f"  b/c (paper over pincal), over cases: min {min(gains.values()):.2f}, max {max(gains.values()):.2f}",
+    ]
+    for arc in ARCS:
+        sel = [g for c, g in gains.items() if c.arc == arc]
+        name = "full arcs" if arc is None else f"{np.rad2deg(arc):.0f} deg arcs"
+        if sel:
+            lines.append(f"  b/c on {name}: mean {np.mean(sel):.2f} (min {min(sel):.2f})")
+    lines.append(
+        f"  single seeds where pincal's RMS exceeds the paper's: {sum(w > 1 for w in worst_runs)} of {len(worst_runs)} "
+        f"(worst: {max(worst_runs):.2f} times the paper's)"
+    )
+    kr5 = [c for c in results if c.robot == "kr5" and c.noise == 1e-4 and c.arc is None]
+    for c in kr5:
+        rms = _aggregate(results[c], "pincal")[0]
+        nom = _aggregate(results[c], "nominal")[0]
+        lines.append(
+            f"  kr5, ±0.1 mm, full arcs, locks {c.lock}: calibrated RMS {rms * 1e3:.4f} mm (nominal {nom * 1e3:.3f} mm)"
+        )
+    return lines
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=int, default=40, help="seeds per case (default 40)")
+    parser.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
+    parser.add_argument("--out", type=Path, help="also write the output here")
+    args = parser.parse_args(argv)
+    start = time.perf_counter()
+    grid = [Case(r, n, a, lock) for r, n, a, lock in itertools.product(ROBOTS, NOISES, ARCS, LOCKS)]
+    results = _run_all(grid, args.seeds, args.jobs)
+    default_base = dataclasses.replace(PLAN, base_points=12)
+    small = dataclasses.replace(PLAN, fixture=SMALL_FIXTURE)
+    extra = [Case("kr5", 1e-4, None, lock, default_base, "12 base points") for lock in LOCKS]
+    extra += [Case(r, 1e-4, a, "zero", small, "fixture 2 cm off the last axis") for r in ROBOTS for a in ARCS]
+    extras = _run_all(extra, args.seeds, args.jobs)
+    lines = [
+        "pincal accuracy benchmark (benchmarks/accuracy.py)",
+        f"plan: {PLAN.points} points a sweep, {PLAN.base_points} base points, no poses; "
+        f"uniform noise per coordinate; {args.seeds} seeds a case (a new perturbed truth, lock, "
+        f"device pose and noise each); errors at {HELD_OUT} held-out random configurations, base frame.",
+        "rms: root mean square over poses (root of the mean over seeds of its square); max: largest over poses "
+        "(mean over seeds). (a) nominal model, (b) paper's method (algebraic circles, no refinement), "
+        "(c) pincal default (sweep circles + joint refinement), (d) predicted by pincal from its covariance.",
+        "b/c: (b) rms over (c) rms. c/d: each seed's (c) rms over its own (d), root mean square over seeds "
+        "(1 for an estimator at the predicted limit). conv: seeds whose refinement converged.",
+        "",
+    ]
+    lines += _table(results, "grid")
+    lines += [""] + _summary(results) + [""]
+    lines += _table(extras, "supplement (±0.1 mm)")
+    lines += ["", f"({time.perf_counter() - start:.0f} s)"]
+    text = "\n".join(lines) + "\n"
+    print(text, end="")
+    if args.out:
+        tmp = args.out.with_name(f".{args.out.name}.tmp{os.getpid()}")
+        tmp.write_text(text, encoding="utf-8")
+        os.replace(tmp, args.out)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

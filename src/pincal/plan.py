@@ -1,0 +1,180 @@
+"""Measurement planning: the accuracy a campaign will reach, before anyone measures.
+
+The covariance of the joint refinement depends on the measurement plan
+(which readings, how many points, where the base points lie) and on the
+device noise, not on the measured values: it is ``σ² (JᵀJ)⁻¹`` with ``J``
+the Jacobian of the residuals, which is known at the nominal robot. So
+``plan_calibration`` simulates the plan noise-free on the nominal robot,
+builds the Fisher information of the refinement there, and predicts from it
+what the calibration will reach: the position error of the calibrated robot
+over its workspace, the standard deviation of every DH parameter, and which
+group of rows (a sweep, the base points, the poses) is the weakest link,
+i.e. the one whose loss of half its information raises the error most.
+
+Everything scales with the device noise: halving it halves every predicted
+error, so ``PlanResult.required_noise`` answers "what device accuracy do I
+need?" directly.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+
+from .identify import identify
+from .refine import (
+    NOISE_KINDS,
+    AxisModel,
+    ErrorPrediction,
+    FixedParameter,
+    SweepImpact,
+    _fit,
+    _std_table,
+)
+from .robots import Robot
+from .simulate import SweepPlan, simulate
+
+__all__ = ["PlanResult", "plan_calibration"]
+
+
+@dataclass(frozen=True, eq=False)
+class PlanResult:
+    """What a measurement plan will reach, predicted from its Fisher information.
+
+    Attributes:
+        robot: Name of the nominal robot.
+        joint_names: (n,) chain joint names.
+        plan: The plan (its own ``noise`` ignored; see ``noise``).
+        noise: Device noise per coordinate [m]: half-width (uniform) or σ (Gaussian).
+        noise_kind: ``"uniform"`` or ``"gaussian"``.
+        sigma: σ per coordinate [m].
+        error: Predicted position error of the calibrated robot at ``n_eval``
+            random configurations inside the limits (base frame).
+        parameter_std: Std of each DH parameter, ``{"b", "theta", "a",
+            "alpha", "beta"}`` → (n + 1,) [m, rad], row 0 the base tilt.
+        impacts: Per group of rows, the predicted RMS error with half its information.
+        unidentified: Parameters the plan cannot determine (empty for a sound plan).
+        rows: Measured rows the plan takes.
+    """
+
+    robot: str
+    joint_names: tuple[str, ...]
+    plan: SweepPlan
+    noise: float
+    noise_kind: str
+    sigma: float
+    error: ErrorPrediction
+    parameter_std: dict[str, np.ndarray]
+    impacts: tuple[SweepImpact, ...]
+    unidentified: tuple[FixedParameter, ...]
+    rows: int
+
+    @property
+    def predicted_rms(self) -> float:
+        """Predicted RMS position error [m]."""
+        return self.error.rms
+
+    @property
+    def predicted_max(self) -> float:
+        """Expected largest position error over the evaluated configurations [m]."""
+        return self.error.expected_max
+
+    @property
+    def weakest(self) -> SweepImpact:
+        """The group whose loss of half its information raises the error most."""
+        return max(self.impacts, key=lambda s: s.increase)
+
+    def required_noise(self, target_rms: float) -> float:
+        """Device noise [m] (same kind as ``noise``) for a predicted RMS error of ``target_rms`` [m]."""
+        if not np.isfinite(self.error.rms) or self.error.rms <= 0:
+            return float("nan")
+        return self.noise * target_rms / self.error.rms
+
+    def table(self) -> str:
+        """A printable report (mm and degrees)."""
+        p = self.plan
+        arc = "the widest arcs the limits allow" if p.arc is None else f"{np.rad2deg(p.arc):.4g} deg arcs"
+        lock = "zero" if p.lock is None else "(" + ", ".join(f"{np.rad2deg(v):.4g}" for v in p.lock) + ") deg"
+        if self.noise_kind == "uniform":
+            kind = f"uniform ±{self.noise * 1e3:.4g} mm"
+        else:
+            kind = f"Gaussian σ {self.noise * 1e3:.4g} mm"
+        lines = [
+            f"pincal plan: {self.robot}: {p.points} points a sweep over {arc}, other joints locked at {lock}; "
+            f"{p.base_points} base points, {p.poses} poses ({self.rows} rows)",
+            f"device noise: {kind} per coordinate (σ {self.sigma * 1e3:.4g} mm)",
+            f"predicted calibrated position error over {len(self.error.per_pose)} random configurations: "
+            f"RMS {self.error.rms * 1e3:.4g} mm, expected max {self.error.expected_max * 1e3:.4g} mm",
+        ]
+        if self.unidentified:
+            for f in self.unidentified:
+                lines.append(f"UNIDENTIFIED {f.name}: {f.reason}")
+        else:
+            w = self.weakest
+            lines.append(
+                f"weakest: {w.group} (half its information raises the RMS error by {w.increase * 100:.1f} %)"
+            )
+            lines.append(f"{'group':<22}{'rows':>6}{'RMS if halved [mm]':>20}{'increase':>10}")
+            for s in self.impacts:
+                lines.append(f"{s.group:<22}{s.rows:>6}{s.rms_halved * 1e3:>20.4g}{s.increase * 100:>9.1f}%")
+            for target in (0.1e-3, 0.05e-3, 0.01e-3):
+                lines.append(
+                    f"for a predicted RMS error of {target * 1e3:g} mm: device noise "
+                    f"{'±' if self.noise_kind == 'uniform' else 'σ '}{self.required_noise(target) * 1e3:.3g} mm"
+                )
+        lines += _std_table(self.parameter_std, self.joint_names)
+        return "\n".join(lines)
+
+
+def plan_calibration(
+    robot: Robot,
+    plan: SweepPlan,
+    noise: float,
+    noise_kind: str = "uniform",
+    seed: int | None = 0,
+    n_eval: int = 1000,
+) -> PlanResult:
+    """Predict what calibrating ``robot`` with ``plan`` will reach at device noise ``noise``.
+
+    Args:
+        robot: The nominal robot (the truth is close enough to it for the
+            prediction: the information changes to first order only).
+        plan: What to measure (its ``noise`` is replaced by ``noise``).
+        noise: Device noise per coordinate [m]: half-width (uniform) or σ (Gaussian).
+        noise_kind: ``"uniform"`` or ``"gaussian"``.
+        seed: Seed of the simulated base points, poses and configurations evaluated.
+        n_eval: Random configurations the position error is predicted at.
+
+    Raises:
+        DegenerateSweepError, IdentificationError: the plan cannot identify the robot at all.
+    """
+    if noise_kind not in NOISE_KINDS:
+        raise ValueError(f"unknown noise kind {noise_kind!r}; use one of {NOISE_KINDS}")
+    if not noise > 0:
+        raise ValueError(f"device noise must be positive, got {noise!r} m")
+    clean = dataclasses.replace(plan, noise=0.0, noise_kind=noise_kind)
+    campaign = simulate(robot, clean, seed=seed, device_pose=np.eye(4))
+    cal = identify(campaign.measurements, robot, method="sweep")
+    fit = _fit(
+        AxisModel.from_calibration(cal), campaign.measurements, noise, noise_kind,
+        tuple(cal.identified.params.kind[:-1]), cal.nominal.heading_angle, robot.lower, robot.upper,
+        iterate=False,
+    )
+    rng = np.random.default_rng(seed)
+    q_eval = rng.uniform(robot.lower, robot.upper, (n_eval, robot.n_joints))
+    unc = dataclasses.replace(fit.uncertainty, evaluation=q_eval)
+    return PlanResult(
+        robot=robot.name,
+        joint_names=tuple(robot.joint_names),
+        plan=dataclasses.replace(plan, noise=noise, noise_kind=noise_kind),
+        noise=float(noise),
+        noise_kind=noise_kind,
+        sigma=fit.sigma,
+        error=unc.predict_error(),
+        parameter_std=unc.parameter_std(),
+        impacts=unc.impacts(),
+        unidentified=tuple(f for f in fit.fixed if f.kind == "unidentified"),
+        rows=len(campaign.measurements),
+    )
