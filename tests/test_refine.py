@@ -11,10 +11,11 @@ import numpy as np
 import pytest
 from conftest import pinocchio_points, robot
 
+from pincal.axis_model import AxisModel
 from pincal.errors import PincalWarning
 from pincal.identify import identify, truth_chain, truth_points
 from pincal.measurements import POSE
-from pincal.refine import AxisModel, Refinement, _Problem, noise_sigma, refine
+from pincal.refine import Refinement, _Problem, noise_sigma, refine
 from pincal.simulate import SweepPlan, perturb_robot, simulate
 
 

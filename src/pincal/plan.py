@@ -23,18 +23,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .axis_model import AxisModel
 from .identify import identify
-from .refine import (
-    NOISE_KINDS,
-    AxisModel,
-    ErrorPrediction,
-    FixedParameter,
-    SweepImpact,
-    _fit,
-    _std_table,
-)
+from .refine import NOISE_KINDS, FixedParameter, _fit
 from .robots import Robot
 from .simulate import SweepPlan, simulate
+from .uncertainty import ErrorPrediction, SweepImpact, _std_table
 
 __all__ = ["PlanResult", "plan_calibration"]
 

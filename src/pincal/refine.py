@@ -1,43 +1,25 @@
-"""Least-squares refinement of the whole kinematic model on every point, and its uncertainty.
+"""Least-squares refinement of the whole kinematic model on every point.
 
 The circle point analysis fits each sweep alone. ``refine`` fits one model
-of the whole robot to every measured row at once (sweep, pose and base rows
-alike), started from the circle point result, and reports how well the data
-determine it: the covariance of the fitted parameters, the standard deviation
-of every DH parameter, and the predicted position error of the calibrated
-robot over its workspace.
+of the whole robot (``axis_model.AxisModel``: the zero-reading axes, the
+measured point and the base plane) to every measured row at once (sweep,
+pose and base rows alike), started from the circle point result, and reports
+how well the data determine it (``uncertainty``): the covariance of the
+fitted parameters, the standard deviation of every DH parameter, and the
+predicted position error of the calibrated robot over its workspace.
 
-The model (product of exponentials on the zero-reading axes, device frame):
+A sweep or pose row has the 3 residuals ``x(q) - x_measured``; a base row
+has 1, its signed distance ``n · (x - c_B)`` to the base plane: the in-plane
+position of a base point is unknown and carries no information. Every
+residual has the same variance σ² (device noise per coordinate), so the fit
+is unweighted.
 
-    x(q) = T_1(q_1) T_2(q_2) … T_n(q_n) p
-
-where ``T_i(θ)`` turns by ``θ`` right-handed about joint i's axis at zero
-readings (the line through ``c_i`` along ``ω_i``) and ``p`` is the measured
-point at zero readings. A sweep or pose row has the 3 residuals
-``x(q) - x_measured``; a base row has 1, its signed distance ``n · (x - c_B)``
-to the base plane (normal ``n`` through ``c_B``): the in-plane position of a
-base point is unknown and carries no information. Every residual has the same
-variance σ² (device noise per coordinate), so the fit is unweighted.
-
-Parameters (4n + 6), local coordinates about the current model, in this order:
-
-- per joint i: ``axis tilt u``, ``axis tilt v`` [rad], a rotation of the
-  axis by ``t_u u_i + t_v v_i`` about its anchor ``c_i``; ``axis shift u``,
-  ``axis shift v`` [m], a move of the anchor by ``s_u u_i + s_v v_i``. The
-  basis ``(u_i, v_i, ω_i)`` is right-handed, ``u_i`` from
-  ``perpendicular_basis(ω_i)``;
-- ``point: x, y, z`` [m], the measured point at zero readings (device frame);
-- ``base plane: tilt u, tilt v`` [rad] about its anchor, ``offset`` [m] along
-  its normal.
-
-A line has four degrees of freedom, so this parameterisation has no gauge of
-its own: the freedoms a per-link SE(3) parameterisation would have to fix
-(each link frame's position along and rotation about its own joint axis, and
-the base frame's position in the plane and heading, which no measurement
-sees) are not parameters here. They are listed in ``Refinement.fixed`` as
-``gauge`` and ``convention`` entries, with what fixes them. The joint zero
-offsets are not separate parameters either: they are where the axes and the
-point sit at zero readings, and come out as the DH θ's.
+The model's parameters have no gauge of their own: the freedoms a per-link
+SE(3) parameterisation would have to fix (each link frame's position along
+and rotation about its own joint axis, and the base frame's position in the
+plane and heading, which no measurement sees) are not parameters here. They
+are listed in ``Refinement.fixed`` as ``gauge`` and ``convention`` entries,
+with what fixes them.
 
 Directions the data do not determine (e.g. the tilt of the base plane about
 the line of collinear base points) are found from the information matrix
@@ -47,9 +29,8 @@ move gets an infinite standard deviation instead of an arbitrary value.
 
 The solver is Levenberg–Marquardt (Marquardt's scaling, Nielsen's damping
 update) on the normal equations ``JᵀJ δ = -Jᵀr``; it stops when the
-Gauss–Newton step left is below ``STEP_TOLERANCE`` standard deviations. The
-Jacobian is analytic (a loop over joints, none over points); tests check it
-against finite differences. A million-row file never forms its Jacobian:
+Gauss–Newton step left is below ``STEP_TOLERANCE`` standard deviations.
+A million-row file never forms its Jacobian:
 
 - a sweep (all joints but one locked) is reduced once to sufficient
   statistics: its points and Jacobian rows are affine in
@@ -58,31 +39,25 @@ against finite differences. A million-row file never forms its Jacobian:
 - other point rows (poses) are accumulated in chunks of ``CHUNK_ROWS``; with
   more than one chunk of them, a warm start on one evenly spread chunk comes
   first, so that the passes over all of them are few (two, typically).
-
-The covariance ``σ² (JᵀJ)⁻¹`` gives the standard deviation of every DH
-parameter (central differences of the map axes → DH parameters, the one
-``identify.assemble`` applies) and the predicted position error of the
-calibrated point in the identified base frame B, the frame in which the
-calibrated robot is compared with the truth (``identify.truth_points``).
 """
 
 from __future__ import annotations
 
 import dataclasses
-import functools
 import warnings
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.linalg import qr
 
-from .dh import extract_chain
+from .axis_model import AxisModel, parameter_names, perpendicular_basis
 from .errors import IdentificationError, PincalWarning
 from .identify import Calibration, assemble
-from .kinematics import rotation_about
-from .lines import Line, Plane
 from .measurements import BASE, POSE, Measurements
+from .uncertainty import ErrorPrediction, SweepImpact, _scaled, _std_table, _Uncertainty
 
+# AxisModel, parameter_names, perpendicular_basis (axis_model) and
+# ErrorPrediction, SweepImpact (uncertainty) are re-exported.
 __all__ = [
     "AxisModel",
     "CHUNK_ROWS",
@@ -104,17 +79,10 @@ NOISE_KINDS = ("uniform", "gaussian")
 #: A direction whose Jacobi-scaled singular value is below this fraction of
 #: the largest is not determined by the data.
 RANK_TOLERANCE = 1e-7
-#: Central-difference step for the DH and base-frame maps [rad] or [m].
-_STEP = 1e-6
-#: A derived quantity moving less than this per unit of an unidentified
-#: direction does not depend on it.
-_SENSITIVITY_TOLERANCE = 1e-6
-#: Workspace sample for predictions when none is given.
-_WORKSPACE_SAMPLES = 1000
-#: Monte Carlo draws for the expected maximum error.
-_MAX_DRAWS = 400
-
-_DH_FIELDS = ("b", "theta", "a", "alpha", "beta")
+#: Convergence: the Gauss–Newton step left is below this many standard deviations.
+STEP_TOLERANCE = 1e-2
+#: ... or it would change the residuals by less than this RMS [m] (noise-free data).
+_RESIDUAL_FLOOR = 1e-14
 
 
 def noise_sigma(noise: float, noise_kind: str = "uniform") -> float:
@@ -125,219 +93,6 @@ def noise_sigma(noise: float, noise_kind: str = "uniform") -> float:
     if noise_kind == "gaussian":
         return float(noise)
     raise ValueError(f"unknown noise kind {noise_kind!r}; use one of {NOISE_KINDS}")
-
-
-def perpendicular_basis(direction: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(u, v): unit vectors with ``(u, v, direction)`` right-handed orthonormal."""
-    d = np.asarray(direction, dtype=float)
-    helper = np.eye(3)[np.argmin(np.abs(d))]
-    u = np.cross(helper, d)
-    u /= np.linalg.norm(u)
-    return u, np.cross(d, u)
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``a × b`` for (3,) or (N, 3) arrays, broadcast."""
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
-
-
-def _apply(rot: np.ndarray, vec: np.ndarray) -> np.ndarray:
-    """(3, N) rotations ``rot`` (3, 3, N) applied to the constant vector ``vec`` (3,)."""
-    return rot[:, 0] * vec[0] + rot[:, 1] * vec[1] + rot[:, 2] * vec[2]
-
-
-def _cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``a × b`` for component-major (3, N) arrays."""
-    return np.stack([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
-
-
-def _turn(axis: np.ndarray, cos: np.ndarray, sin: np.ndarray, vec: np.ndarray) -> np.ndarray:
-    """(N, 3) vectors ``vec`` (N, 3) turned about the unit ``axis`` (3,) by angles given as cos, sin (N,)."""
-    along = (vec @ axis)[:, None] * axis
-    return (vec - along) * cos[:, None] + _cross(axis, vec) * sin[:, None] + along
-
-
-@dataclass(frozen=True, eq=False)
-class AxisModel:
-    """A revolute chain as its joint axes at zero readings, the measured point and the base plane.
-
-    All in the device frame. See the module docstring for the model and its
-    local parameters (``retract``, ``point_jacobian``).
-
-    Attributes:
-        directions: (n, 3) unit axis directions, oriented as the joints turn.
-        anchors: (n, 3) a point on each axis [m]: the axis tilts about it.
-        point: (3,) measured point at zero readings [m].
-        plane_normal: (3,) unit normal of the base plane, towards the robot.
-        plane_anchor: (3,) a point on the base plane [m]: the plane tilts about it.
-    """
-
-    directions: np.ndarray
-    anchors: np.ndarray
-    point: np.ndarray
-    plane_normal: np.ndarray
-    plane_anchor: np.ndarray
-
-    @classmethod
-    def from_calibration(cls, cal: Calibration) -> "AxisModel":
-        """The model of a calibration: its zero-reading axes, point and base plane.
-
-        Anchors: on each axis, the centre of its sweep's circle carried back
-        to zero readings (where the data hold the axis best); on the plane,
-        the point nearest the base points' centroid.
-        """
-        point = np.array(cal.identified.frames[-1][:3, 3], dtype=float)
-        directions = np.array([a.direction for a in cal.axes], dtype=float)
-        anchors = []
-        for j, (axis, circle) in enumerate(zip(cal.axes, cal.circles)):
-            centre = np.asarray(circle.center, dtype=float)
-            for i in range(j):
-                if cal.locks[j][i] != 0.0:
-                    rot = rotation_about(cal.axes[i].direction, -cal.locks[j][i])
-                    foot = cal.axes[i].point
-                    centre = rot @ (centre - foot) + foot
-            anchors.append(axis.project(centre))
-        anchors = np.array(anchors)
-        plane = cal.base_plane
-        base = cal.measurements.points[cal.measurements.base_rows()]
-        centroid = base.mean(axis=0) if len(base) else plane.offset * plane.normal
-        anchor = centroid - plane.signed_distance(centroid) * plane.normal
-        return cls(directions, anchors, point, np.array(plane.normal, dtype=float), anchor)
-
-    @property
-    def n_joints(self) -> int:
-        return len(self.directions)
-
-    @property
-    def n_params(self) -> int:
-        return 4 * self.n_joints + 6
-
-    def axes(self) -> list[Line]:
-        """The zero-reading axes as lines (device frame)."""
-        return [Line.through(c, d) for c, d in zip(self.anchors, self.directions)]
-
-    def plane(self) -> Plane:
-        """The base plane (device frame), normal towards the robot."""
-        return Plane(self.plane_normal.copy(), float(self.plane_normal @ self.plane_anchor))
-
-    def bases(self) -> np.ndarray:
-        """(n + 1, 2, 3) the (u, v) basis of each axis, then of the plane normal."""
-        dirs = list(self.directions) + [self.plane_normal]
-        return np.array([perpendicular_basis(d) for d in dirs])
-
-    def retract(self, delta: np.ndarray) -> "AxisModel":
-        """The model moved by the local parameters ``delta`` (4n + 6,) [rad, m]."""
-        delta = np.asarray(delta, dtype=float)
-        n = self.n_joints
-        basis = self.bases()
-        directions, anchors = self.directions.copy(), self.anchors.copy()
-        for i in range(n):
-            tu, tv, su, sv = delta[4 * i: 4 * i + 4]
-            u, v = basis[i]
-            w = tu * u + tv * v
-            angle = np.linalg.norm(w)
-            if angle > 0:
-                directions[i] = rotation_about(w / angle, angle) @ directions[i]
-            directions[i] /= np.linalg.norm(directions[i])
-            anchors[i] = anchors[i] + su * u + sv * v
-        point = self.point + delta[4 * n: 4 * n + 3]
-        tu, tv, offset = delta[4 * n + 3:]
-        u, v = basis[n]
-        w = tu * u + tv * v
-        angle = np.linalg.norm(w)
-        normal = rotation_about(w / angle, angle) @ self.plane_normal if angle > 0 else self.plane_normal.copy()
-        normal /= np.linalg.norm(normal)
-        return AxisModel(directions, anchors, point, normal, self.plane_anchor + offset * self.plane_normal)
-
-    def predict(self, q: np.ndarray) -> np.ndarray:
-        """(N, 3) measured point at readings ``q`` (N, n) [rad], device frame [m]."""
-        q = np.atleast_2d(np.asarray(q, dtype=float))
-        cos, sin = np.cos(q), np.sin(q)
-        y = np.broadcast_to(self.point, (len(q), 3))
-        for i in range(self.n_joints - 1, -1, -1):
-            c = self.anchors[i]
-            y = _turn(self.directions[i], cos[:, i], sin[:, i], y - c) + c
-        return np.array(y)
-
-    def point_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Measured point and its Jacobian at readings ``q`` (N, n) [rad].
-
-        Returns:
-            (x (N, 3) [m], J (N, 3, 4n + 6) = ∂x/∂delta [m/rad, 1]); the
-            plane columns are zero.
-
-        Axis i moved by the small rigid motion ``ε(y) = w × (y - c_i) + s``
-        changes ``T_i`` into ``ε ∘ T_i - R_i ε`` to first order; carried to
-        the current configuration, ``∂x = (G_{<i} - G_{≤i}) w × (x - a_i) +
-        (G_{<i} - G_{≤i}) s``, with ``G_{<i}`` the rotation of the joints
-        before i and ``a_i`` the anchor where those joints have moved it.
-        """
-        x, jac = self._columns(q)
-        return x.T.copy(), np.transpose(jac, (2, 1, 0))
-
-    def _columns(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """As ``point_jacobian``, component-major for speed: x (3, N), J (4n + 6, 3, N).
-
-        Rotations are (3, 3, N) arrays, so that every operation runs on
-        contiguous rows of N numbers.
-        """
-        q = np.atleast_2d(np.asarray(q, dtype=float))
-        n_rows, n = len(q), self.n_joints
-        cos, sin = np.cos(q.T), np.sin(q.T)
-        basis = self.bases()
-        jac = np.zeros((self.n_params, 3, n_rows))
-        rot, shift = None, None  # G_{<i} (3, 3, N) and the translation (3, N)
-        moved = []
-        for i in range(n):
-            w, c = self.directions[i], self.anchors[i]
-            u, v = basis[i]
-            ci, si = cos[i], sin[i]
-            if rot is None:
-                big_u, big_v, anchor = u[:, None], v[:, None], np.repeat(c[:, None], n_rows, axis=1)
-            else:
-                big_u, big_v, anchor = _apply(rot, u), _apply(rot, v), _apply(rot, c) + shift
-            # (G_{<i} - G_{≤i}) u and v, with R_i u = cos u + sin v, R_i v = cos v - sin u.
-            d_u = (1.0 - ci) * big_u - si * big_v
-            d_v = (1.0 - ci) * big_v + si * big_u
-            jac[4 * i + 2], jac[4 * i + 3] = d_u, d_v
-            moved.append(anchor)
-            # G_{≤i} = G_{<i} R_i, R_i = cos I + (1 - cos) w wᵀ + sin [w]×.
-            skew_w = np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
-            if rot is None:
-                rot = (np.eye(3)[:, :, None] * ci + np.outer(w, w)[:, :, None] * (1.0 - ci)
-                       + skew_w[:, :, None] * si)
-            else:
-                rot_w = _apply(rot, w)
-                rot_k = np.stack([_apply(rot, skew_w[:, b]) for b in range(3)], axis=1)
-                rot = rot * ci + (rot_w * (1.0 - ci))[:, None, :] * w[None, :, None] + rot_k * si
-            shift = anchor - _apply(rot, c)
-        x = _apply(rot, self.point) + shift
-        for i, anchor in enumerate(moved):
-            arm = x - anchor
-            jac[4 * i], jac[4 * i + 1] = _cross_rows(jac[4 * i + 2], arm), _cross_rows(jac[4 * i + 3], arm)
-        jac[4 * n: 4 * n + 3] = np.moveaxis(rot, 1, 0)
-        return x, jac
-
-    def base_jacobian(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Signed distances (M,) [m] of base ``points`` (M, 3) to the plane, and
-        their Jacobian (M, 3) with respect to the plane's parameters (tilt u,
-        tilt v, offset), the last 3 of the model's; the others do not enter."""
-        d = np.asarray(points, dtype=float) - self.plane_anchor
-        u, v = perpendicular_basis(self.plane_normal)
-        # Tilt by t about e turns n into n + t e × n: u × n = -v, v × n = u.
-        jac = np.column_stack([-(d @ v), d @ u, -np.ones(len(d))])
-        return d @ self.plane_normal, jac
-
-
-def parameter_names(joint_names: tuple[str, ...]) -> tuple[str, ...]:
-    """The 4n + 6 names of ``AxisModel``'s local parameters, in order."""
-    names = []
-    for j in joint_names:
-        names += [f"{j}: axis tilt u", f"{j}: axis tilt v", f"{j}: axis shift u", f"{j}: axis shift v"]
-    names += ["point: x", "point: y", "point: z", "base plane: tilt u", "base plane: tilt v", "base plane: offset"]
-    return tuple(names)
 
 
 @dataclass(frozen=True)
@@ -357,40 +112,6 @@ class FixedParameter:
     name: str
     kind: str
     reason: str
-
-
-@dataclass(frozen=True, eq=False)
-class ErrorPrediction:
-    """Predicted position error of the calibrated model, from the covariance.
-
-    Attributes:
-        rms: Predicted RMS position error over the configurations [m].
-        expected_max: Expected largest error over the configurations [m]
-            (Monte Carlo on the linearised model).
-        per_pose: (N,) predicted RMS error at each configuration [m].
-    """
-
-    rms: float
-    expected_max: float
-    per_pose: np.ndarray
-
-
-@dataclass(frozen=True)
-class SweepImpact:
-    """What a group of rows is worth: the predicted RMS error with half its information.
-
-    Attributes:
-        group: ``"base"``, a joint name (its sweep) or ``"pose"``.
-        rows: Rows in the group.
-        rms_halved: Predicted RMS position error [m] with half the group's
-            information (half its points, or √2 times its noise).
-        increase: ``rms_halved`` over the predicted RMS with all of it, minus 1.
-    """
-
-    group: str
-    rows: int
-    rms_halved: float
-    increase: float
 
 
 def _group_names(joint_names: tuple[str, ...]) -> tuple[str, ...]:
@@ -575,13 +296,6 @@ class _Problem:
         return out
 
 
-def _scaled(matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Jacobi scaling: (D⁻¹ A D⁻¹, D) with D = √diag(A) (1 where zero)."""
-    d = np.sqrt(np.clip(np.diag(matrix), 0.0, None))
-    d[d == 0] = 1.0
-    return matrix / np.outer(d, d), d
-
-
 def _unidentified(information: np.ndarray) -> tuple[np.ndarray, list[np.ndarray]]:
     """Parameters to hold fixed because the data do not determine them.
 
@@ -662,178 +376,60 @@ def _describe_unidentified(model: AxisModel, names, k: int, null_vectors) -> str
     return "the data do not constrain it; held at its start value"
 
 
-def _dh_vector(model: AxisModel, kinds: tuple[str, ...], heading_angle: float) -> tuple[np.ndarray, np.ndarray]:
-    """(DH parameters b, θ, a, α, β (n each) and base tilt (2), stacked; base frame B (4, 4)) of ``model``."""
-    chain = extract_chain(model.axes(), model.plane(), model.point, list(kinds), heading_angle=heading_angle)
-    p = chain.params
-    return np.concatenate([p.b, p.theta, p.a, p.alpha, p.beta, p.base_tilt]), chain.base
-
-
-def _is_angle_mask(n: int) -> np.ndarray:
-    mask = np.ones(5 * n + 2, dtype=bool)
-    mask[:n] = False           # b
-    mask[2 * n: 3 * n] = False  # a
-    return mask
-
-
-def _wrap(x: np.ndarray) -> np.ndarray:
-    return np.angle(np.exp(1j * x))
-
-
-def _derived_jacobians(model: AxisModel, kinds, heading_angle: float, directions: np.ndarray, q: np.ndarray):
-    """Derivatives along each of ``directions`` (k, p) of the DH vector and
-    of the measured point at readings ``q`` (N, n) in the identified base frame B.
-
-    The DH vector and B (which moves with the plane, axis 1 and the heading
-    convention) by central differences; the device-frame point analytically:
-    ``x_B = R_Bᵀ (x - t_B)``, so ``∂x_B = ∂R_Bᵀ (x - t_B) + R_Bᵀ (∂x - ∂t_B)``.
-
-    Returns: (∂DH (5n+2, k) [m or rad per unit], ∂x_B (N, 3, k) [m per unit]).
-    """
-    n = model.n_joints
-    angle = _is_angle_mask(n)
-    d_dh = np.empty((5 * n + 2, len(directions)))
-    d_base = np.empty((len(directions), 4, 4))
-    for k, direction in enumerate(directions):
-        dh_p, base_p = _dh_vector(model.retract(_STEP * direction), kinds, heading_angle)
-        dh_m, base_m = _dh_vector(model.retract(-_STEP * direction), kinds, heading_angle)
-        diff = dh_p - dh_m
-        diff[angle] = _wrap(diff[angle])
-        d_dh[:, k] = diff / (2 * _STEP)
-        d_base[k] = (base_p - base_m) / (2 * _STEP)
-    if len(q) == 0 or len(directions) == 0:
-        return d_dh, np.zeros((len(q), 3, len(directions)))
-    _, base = _dh_vector(model, kinds, heading_angle)
-    x, jac = model._columns(q)                              # (3, N), (p, 3, N)
-    d_dev = np.einsum("kp,pcn->knc", directions, jac)       # (k, N, 3)
-    rel = x.T - base[:3, 3]
-    d_x = rel @ d_base[:, :3, :3] + (d_dev - d_base[:, None, :3, 3]) @ base[:3, :3]
-    return d_dh, np.moveaxis(d_x, 0, -1)
-
-
 @dataclass(frozen=True, eq=False)
-class _Uncertainty:
-    """Covariance of a model's parameters and what follows from it (shared by refine and plan)."""
-
+class _Solution:
     model: AxisModel
-    kinds: tuple[str, ...]
-    heading_angle: float
-    names: tuple[str, ...]
-    free: np.ndarray          # (p,) bool
-    information: np.ndarray   # (G, p, p) Σ JᵀJ per group (no 1/σ²)
-    group_names: tuple[str, ...]
-    group_rows: np.ndarray    # (G,) rows per group
-    sigma: float              # [m]
-    lower: np.ndarray
-    upper: np.ndarray
-    evaluation: np.ndarray | None = None  # (N, n) default configurations for predictions [rad]
-
-    @functools.cached_property
-    def covariance(self) -> np.ndarray:
-        """(p_free, p_free) covariance of the free parameters [rad², rad·m, m²]."""
-        return _covariance(self.information.sum(axis=0), self.free, self.sigma)
-
-    @functools.cached_property
-    def null_directions(self) -> np.ndarray:
-        """(k, p) one direction per unidentified parameter: it moved, the free ones compensating."""
-        total = self.information.sum(axis=0)
-        f = np.flatnonzero(self.free)
-        out = []
-        for k in np.flatnonzero(~self.free):
-            d = np.zeros(len(self.free))
-            d[k] = 1.0
-            if len(f):
-                d[f] = -np.linalg.lstsq(total[np.ix_(f, f)], total[f, k], rcond=None)[0]
-            out.append(d)
-        return np.array(out).reshape(-1, len(self.free))
-
-    def _free_directions(self) -> np.ndarray:
-        return np.eye(len(self.free))[self.free]
-
-    def workspace(self, q: np.ndarray | None) -> np.ndarray:
-        """``q`` (N, n), or 1000 uniform configurations inside the limits (seed 0) [rad]."""
-        if q is not None:
-            return np.atleast_2d(np.asarray(q, dtype=float))
-        if self.evaluation is not None:
-            return self.evaluation
-        rng = np.random.default_rng(0)
-        return rng.uniform(self.lower, self.upper, (_WORKSPACE_SAMPLES, len(self.lower)))
-
-    def _derivatives(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """(∂DH/∂free, ∂DH/∂null, ∂x_B/∂free (N, 3, p_free), ∂x_B/∂null (N, 3, k)) at ``q``."""
-        free = self._free_directions()
-        both = np.vstack([free, self.null_directions])
-        d_dh, d_x = _derived_jacobians(self.model, self.kinds, self.heading_angle, both, q)
-        k = len(free)
-        return d_dh[:, :k], d_dh[:, k:], d_x[:, :, :k], d_x[:, :, k:]
-
-    @functools.cached_property
-    def _default_derivatives(self):
-        return self._derivatives(self.workspace(None))
-
-    def derivatives(self, q: np.ndarray | None):
-        return self._default_derivatives if q is None else self._derivatives(self.workspace(q))
-
-    def dh_std(self) -> np.ndarray:
-        """(5n+2,) std of b, θ, a, α, β (n each), base tilt (2) [m, rad]; inf where unidentified."""
-        d_free, d_null, _, _ = self._default_derivatives
-        var = np.einsum("ij,jk,ik->i", d_free, self.covariance, d_free)
-        std = np.sqrt(np.clip(var, 0.0, None))
-        if d_null.size:
-            std[np.abs(d_null).max(axis=1) > _SENSITIVITY_TOLERANCE] = np.inf
-        return std
-
-    def parameter_std(self) -> dict[str, np.ndarray]:
-        """Std per DH field, (n + 1,) each, row 0 the base tilt (γ as alpha, δ as beta)."""
-        n = self.model.n_joints
-        std = self.dh_std()
-        out = {}
-        for k, field in enumerate(_DH_FIELDS):
-            out[field] = np.concatenate([[0.0], std[k * n: (k + 1) * n]])
-        out["alpha"][0], out["beta"][0] = std[5 * n], std[5 * n + 1]
-        return out
-
-    def predict_error(self, q: np.ndarray | None = None) -> ErrorPrediction:
-        _, _, x_free, x_null = self.derivatives(q)
-        return _error_from(x_free, x_null, self.covariance)
-
-    def impacts(self, q: np.ndarray | None = None) -> tuple[SweepImpact, ...]:
-        _, _, x_free, x_null = self.derivatives(q)
-        rms_all = _error_from(x_free, x_null, self.covariance, draws=0).rms
-        total = self.information.sum(axis=0)
-        out = []
-        for g, name in enumerate(self.group_names):
-            if self.group_rows[g] == 0:
-                continue
-            cov = _covariance(total - 0.5 * self.information[g], self.free, self.sigma)
-            rms = _error_from(x_free, x_null, cov, draws=0).rms
-            increase = rms / rms_all - 1.0 if 0 < rms_all < np.inf else 0.0
-            out.append(SweepImpact(name, int(self.group_rows[g]), rms, increase))
-        return tuple(out)
+    normal: _Normal
+    iterations: int
+    converged: bool
 
 
-def _covariance(total: np.ndarray, free: np.ndarray, sigma: float) -> np.ndarray:
+def _levenberg_marquardt(
+    problem: _Problem, model: AxisModel, start: _Normal, free: np.ndarray, max_iterations: int, chunk: int,
+) -> _Solution:
+    """Levenberg–Marquardt with Marquardt's (Jacobi) scaling on the free parameters.
+
+    Converged when the undamped Gauss–Newton step left is below
+    ``STEP_TOLERANCE`` standard deviations (``δᵀ JᵀJ δ ≤ tol² σ̂²``, σ̂ from
+    the residuals) or would change the residuals by less than
+    ``_RESIDUAL_FLOOR`` RMS; that step is then not taken, so the returned
+    model is the one the normal equations (and covariance) belong to.
+    """
     f = np.flatnonzero(free)
-    scaled, d = _scaled(total[np.ix_(f, f)])
-    return sigma**2 * np.linalg.inv(scaled) / np.outer(d, d)
-
-
-def _error_from(d_free, d_null, covariance, draws: int = _MAX_DRAWS) -> ErrorPrediction:
-    """Predicted error from the base-frame point Jacobians (N, 3, p_free) and (N, 3, k)."""
-    n_conf = d_free.shape[0]
-    if d_null.size and np.abs(d_null).max() > _SENSITIVITY_TOLERANCE:
-        return ErrorPrediction(np.inf, np.inf, np.full(n_conf, np.inf))
-    values, vectors = np.linalg.eigh(0.5 * (covariance + covariance.T))
-    root = vectors * np.sqrt(np.clip(values, 0.0, None))  # root @ root.T = covariance
-    mapped = d_free @ root                                 # (N, 3, p_free)
-    per_pose = np.sqrt(np.sum(mapped**2, axis=(1, 2)))
-    rms = float(np.sqrt(np.mean(per_pose**2)))
-    expected_max = float(per_pose.max())
-    if draws:
-        z = np.random.default_rng(0).standard_normal((root.shape[1], draws))
-        errors = np.linalg.norm(mapped @ z, axis=1)        # (N, draws)
-        expected_max = float(errors.max(axis=0).mean())
-    return ErrorPrediction(rms, expected_max, per_pose)
+    dof = max(problem.n_residuals - len(f), 1)
+    floor = problem.n_residuals * _RESIDUAL_FLOOR**2
+    normal, iterations, converged = start, 0, False
+    lam, nu = 1e-6, 2.0  # damping relative to the scaled diagonal; Nielsen's update
+    while iterations < max_iterations:
+        scaled, d = _scaled(normal.total[np.ix_(f, f)])
+        g = normal.gradient[f] / d
+        try:
+            gauss_newton = np.linalg.solve(scaled, -g)
+        except np.linalg.LinAlgError:
+            gauss_newton = np.linalg.lstsq(scaled, -g, rcond=None)[0]
+        if float(-g @ gauss_newton) <= STEP_TOLERANCE**2 * normal.cost / dof + floor:
+            converged = True
+            break
+        iterations += 1
+        while True:
+            step_s = np.linalg.solve(scaled + lam * np.eye(len(f)), -g)
+            step = np.zeros(model.n_params)
+            step[f] = step_s / d
+            candidate = model.retract(step)
+            new = problem.normal_equations(candidate, chunk)
+            # Cost Σr² of the linear model: cost + 2 gᵀδ + δᵀ A δ.
+            predicted = -(2.0 * g @ step_s + step_s @ scaled @ step_s)
+            gain = (normal.cost - new.cost) / predicted if predicted > 0 else -1.0
+            if gain > 0:
+                model, normal = candidate, new
+                lam *= max(1.0 / 3.0, 1.0 - (2.0 * gain - 1.0) ** 3)
+                nu = 2.0
+                break
+            lam *= nu
+            nu *= 2.0
+            if lam > 1e16:
+                return _Solution(model, normal, iterations, False)
+    return _Solution(model, normal, iterations, converged)
 
 
 @dataclass(frozen=True, eq=False)
@@ -986,84 +582,6 @@ class Refinement:
 def _json_float(v: float) -> float | None:
     v = float(v)
     return v if np.isfinite(v) else None
-
-
-def _std_table(std: dict[str, np.ndarray], joint_names: tuple[str, ...]) -> list[str]:
-    """Rows of standard deviations per DH parameter, mm and degrees (base tilt: α = γ, β = δ)."""
-    def fmt(v, scale):
-        return f"{v * scale:>10.4g}" if np.isfinite(v) else f"{'inf':>10}"
-
-    rows = ("base tilt", *joint_names)
-    width = max(len(r) for r in rows) + 2
-    lines = [f"{'std of':<{width}}{'b [mm]':>10}{'θ [deg]':>10}{'a [mm]':>10}{'α [deg]':>10}{'β [deg]':>10}"]
-    for k, row in enumerate(rows):
-        lines.append(
-            f"{row:<{width}}" + fmt(std["b"][k], 1e3) + fmt(std["theta"][k], 180 / np.pi) + fmt(std["a"][k], 1e3)
-            + fmt(std["alpha"][k], 180 / np.pi) + fmt(std["beta"][k], 180 / np.pi)
-        )
-    return lines
-
-
-#: Convergence: the Gauss–Newton step left is below this many standard deviations.
-STEP_TOLERANCE = 1e-2
-#: ... or it would change the residuals by less than this RMS [m] (noise-free data).
-_RESIDUAL_FLOOR = 1e-14
-
-
-@dataclass(frozen=True, eq=False)
-class _Solution:
-    model: AxisModel
-    normal: _Normal
-    iterations: int
-    converged: bool
-
-
-def _levenberg_marquardt(
-    problem: _Problem, model: AxisModel, start: _Normal, free: np.ndarray, max_iterations: int, chunk: int,
-) -> _Solution:
-    """Levenberg–Marquardt with Marquardt's (Jacobi) scaling on the free parameters.
-
-    Converged when the undamped Gauss–Newton step left is below
-    ``STEP_TOLERANCE`` standard deviations (``δᵀ JᵀJ δ ≤ tol² σ̂²``, σ̂ from
-    the residuals) or would change the residuals by less than
-    ``_RESIDUAL_FLOOR`` RMS; that step is then not taken, so the returned
-    model is the one the normal equations (and covariance) belong to.
-    """
-    f = np.flatnonzero(free)
-    dof = max(problem.n_residuals - len(f), 1)
-    floor = problem.n_residuals * _RESIDUAL_FLOOR**2
-    normal, iterations, converged = start, 0, False
-    lam, nu = 1e-6, 2.0  # damping relative to the scaled diagonal; Nielsen's update
-    while iterations < max_iterations:
-        scaled, d = _scaled(normal.total[np.ix_(f, f)])
-        g = normal.gradient[f] / d
-        try:
-            gauss_newton = np.linalg.solve(scaled, -g)
-        except np.linalg.LinAlgError:
-            gauss_newton = np.linalg.lstsq(scaled, -g, rcond=None)[0]
-        if float(-g @ gauss_newton) <= STEP_TOLERANCE**2 * normal.cost / dof + floor:
-            converged = True
-            break
-        iterations += 1
-        while True:
-            step_s = np.linalg.solve(scaled + lam * np.eye(len(f)), -g)
-            step = np.zeros(model.n_params)
-            step[f] = step_s / d
-            candidate = model.retract(step)
-            new = problem.normal_equations(candidate, chunk)
-            # Cost Σr² of the linear model: cost + 2 gᵀδ + δᵀ A δ.
-            predicted = -(2.0 * g @ step_s + step_s @ scaled @ step_s)
-            gain = (normal.cost - new.cost) / predicted if predicted > 0 else -1.0
-            if gain > 0:
-                model, normal = candidate, new
-                lam *= max(1.0 / 3.0, 1.0 - (2.0 * gain - 1.0) ** 3)
-                nu = 2.0
-                break
-            lam *= nu
-            nu *= 2.0
-            if lam > 1e16:
-                return _Solution(model, normal, iterations, False)
-    return _Solution(model, normal, iterations, converged)
 
 
 @dataclass(frozen=True, eq=False)
