@@ -147,18 +147,22 @@ def sweep_residual_plot(cal: "Calibration", path: str | Path | None = None) -> F
     return fig
 
 
-def pose_errors(cal: "Calibration") -> tuple[np.ndarray, np.ndarray]:
-    """Position errors [m] of the nominal and calibrated models at the ``pose`` rows.
+def pose_errors(cal: "Calibration", meas: "Measurements | None" = None) -> tuple[np.ndarray, np.ndarray]:
+    """Position errors [m] of the nominal and calibrated models at ``pose`` rows.
 
     Both models are placed with the identified device pose and measured
-    point, so the errors are those of the joint geometry alone. Circle point
-    identification does not use pose rows, so for ``identify.identify`` they
-    are held out; a refinement on all points (``pipeline.calibrate``) fits them.
+    point, so the errors are those of the joint geometry alone.
+
+    Args:
+        cal: The calibration.
+        meas: Held-out measurements whose pose rows to use; default the
+            calibration's own (circle point identification does not use
+            them, but the refinement in ``pipeline.calibrate`` fits them).
 
     Returns:
-        (nominal (P,), calibrated (P,)), empty if the measurements have no pose rows.
+        (nominal (P,), calibrated (P,)), empty if there are no pose rows.
     """
-    meas = cal.measurements
+    meas = cal.measurements if meas is None else meas
     rows = meas.pose_rows()
     if len(rows) == 0:
         return np.zeros(0), np.zeros(0)
