@@ -8,7 +8,8 @@ import pytest
 from conftest import pinocchio_points, robot
 from lxml import etree
 
-from pincal.identify import identify, truth_chain
+from pincal.identify import truth_chain
+from pincal.pipeline import calibrate
 from pincal.simulate import SweepPlan, perturb_robot, random_configurations, simulate
 from pincal.urdf import MEASURED_POINT, write_calibrated_urdf
 
@@ -19,7 +20,7 @@ def _calibrate(name, noise, seed, lock=None):
     nominal = robot(name)
     truth, _ = perturb_robot(nominal, seed=seed)
     campaign = simulate(truth, SweepPlan(noise=noise, lock=lock), seed=seed + 1)
-    return nominal, truth, campaign, identify(campaign.measurements, nominal)
+    return nominal, truth, campaign, calibrate(campaign.measurements, nominal)
 
 
 def _urdf_points(path, nominal, q):
