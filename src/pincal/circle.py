@@ -10,7 +10,8 @@ Three circle fits, from the paper's to the most informed:
 - ``fit_sweep``: uses the joint readings too. Point k lies at
   ``c + r (cos(s q_k + φ) u + sin(s q_k + φ) v)``; linear in ``c``,
   ``A = r(cos φ u + sin φ v)``, ``B = r(-sin φ u + cos φ v)`` for ``s = 1``,
-  then refined with the constraints and, optionally, the scale ``s``.
+  then with the constraints (a closed form for ``s = 1``) and, optionally,
+  the scale ``s`` (iterative).
 
 Every fit orients its normal by the sweep direction: the joint turns the
 point right-handed about ``normal`` as its reading grows.
@@ -21,7 +22,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import least_squares
 
 from .lines import Line, Plane
 
@@ -112,7 +112,8 @@ def _in_plane_basis(normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def _orthogonal_residuals(points, center, normal, radius) -> np.ndarray:
     d = points - center
     h = d @ normal
-    rho = np.linalg.norm(d - h[:, None] * normal, axis=1)
+    perp = d - h[:, None] * normal
+    rho = np.sqrt(np.einsum("ij,ij->i", perp, perp))
     return np.hypot(h, rho - radius)
 
 
@@ -186,6 +187,8 @@ def fit_circle_geometric(points: np.ndarray, q: np.ndarray) -> CircleFit:
         n = _local_normal(base, x[3], x[4])
         return _orthogonal_residuals(points, c0 + x[:3] * scale, n, x[5] * scale) / scale
 
+    from scipy.optimize import least_squares  # lazy: scipy.optimize takes ~0.3 s to import
+
     sol = least_squares(residuals, np.array([0, 0, 0, 0, 0, 1.0]), method="lm", xtol=1e-15, ftol=1e-15)
     x = sol.x
     center, normal, radius = c0 + x[:3] * scale, _local_normal(base, x[3], x[4]), float(x[5] * scale)
@@ -210,13 +213,32 @@ def _sweep_model(x, c0, u0, v0, n0, scale_len):
     return c0 + x[:3] * scale_len, rot @ u0, rot @ v0, rot @ n0, x[6] * scale_len
 
 
+def _constrained_sweep(gram: np.ndarray, lin: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """(c, u, v, r) minimising ``tr((M - lin)ᵀ G (M - lin))``, ``M = [c; r u; r v]``, u ⟂ v unit.
+
+    The cost of the constrained fit with ``s = 1`` (``lin = G⁻¹ H``, the linear
+    fit). The centre is eliminated (Schur complement ``S`` of ``G``); with
+    ``P = [u; v]`` orthonormal rows, the rest is ``r² tr S - 2 r ⟨P, S [A; B]⟩``
+    + const, since ``tr(Pᵀ S P) = tr S``: ``P`` is the orthogonal Procrustes
+    solution ``U Vᵀ`` of ``S [A; B] = U Σ Vᵀ`` and ``r = (σ₁ + σ₂) / tr S``.
+    A closed form: the global minimum, no iteration.
+    """
+    schur = gram[1:, 1:] - np.outer(gram[1:, 0], gram[0, 1:]) / gram[0, 0]
+    left, sv, right = np.linalg.svd(schur @ lin[1:], full_matrices=False)
+    frame = left @ right  # rows u, v
+    radius = float(sv.sum() / np.trace(schur))
+    center = lin[0] - gram[0, 1:] @ (radius * frame - lin[1:]) / gram[0, 0]
+    return center, frame[0], frame[1], radius
+
+
 def fit_sweep(points: np.ndarray, q: np.ndarray, fit_scale: bool = False) -> CircleFit:
     """Circle fit that uses the joint readings: the point at reading q_k is on
     the circle at angle ``s q_k + φ``.
 
     With ``s = 1`` the least-squares cost depends on the data only through
     ``DᵀD`` and ``DᵀP`` (D = [1, cos q, sin q]), so the constrained fit costs
-    one pass over the points whatever their number.
+    one pass over the points whatever their number, and has a closed form
+    (``_constrained_sweep``).
 
     Args:
         points: (N, 3) measured points [m], N >= 3.
@@ -228,6 +250,12 @@ def fit_sweep(points: np.ndarray, q: np.ndarray, fit_scale: bool = False) -> Cir
     q = np.asarray(q, dtype=float)
     gram, cross = _sweep_moments(points, q)
     lin = np.linalg.solve(gram, cross)
+    if not fit_scale:
+        center, u, v, radius = _constrained_sweep(gram, lin)
+        n = np.cross(u, v)
+        res = _orthogonal_residuals(points, center, n, radius)
+        return CircleFit(center, n, radius, u, res, _arc(q), 1.0, "sweep")
+
     c, a, b = lin
     normal = np.cross(a, b)
     normal /= np.linalg.norm(normal)
@@ -235,28 +263,19 @@ def fit_sweep(points: np.ndarray, q: np.ndarray, fit_scale: bool = False) -> Cir
     u0 = a / np.linalg.norm(a)
     v0 = np.cross(normal, u0)
     scale_len = max(radius0, 1e-9)
-    x0 = np.array([0, 0, 0, 0, 0, 0, radius0 / scale_len])
+    x0 = np.array([0, 0, 0, 0, 0, 0, radius0 / scale_len, 1.0])
 
-    if fit_scale:
-        def residuals(x):
-            cc, u, v, _, r = _sweep_model(x[:7], c, u0, v0, normal, scale_len)
-            ang = x[7] * q[:, None]
-            return ((cc + r * (np.cos(ang) * u + np.sin(ang) * v) - points) / scale_len).ravel()
+    def residuals(x):
+        cc, u, v, _, r = _sweep_model(x[:7], c, u0, v0, normal, scale_len)
+        ang = x[7] * q[:, None]
+        return ((cc + r * (np.cos(ang) * u + np.sin(ang) * v) - points) / scale_len).ravel()
 
-        x0 = np.append(x0, 1.0)
-    else:
-        chol = np.linalg.cholesky(gram)
-        target = np.linalg.solve(chol, cross)
-
-        def residuals(x):
-            cc, u, v, _, r = _sweep_model(x, c, u0, v0, normal, scale_len)
-            return ((chol.T @ np.array([cc, r * u, r * v]) - target) / scale_len).ravel()
+    from scipy.optimize import least_squares  # lazy: scipy.optimize takes ~0.3 s to import
 
     sol = least_squares(residuals, x0, method="lm", xtol=1e-15, ftol=1e-15)
     center, u, _, n, radius = _sweep_model(sol.x[:7], c, u0, v0, normal, scale_len)
-    s = float(sol.x[7]) if fit_scale else 1.0
     res = _orthogonal_residuals(points, center, n, float(radius))
-    return CircleFit(center, n, float(radius), u, res, _arc(q), s, "sweep")
+    return CircleFit(center, n, float(radius), u, res, _arc(q), float(sol.x[7]), "sweep")
 
 
 def joint_scale(points: np.ndarray, q: np.ndarray, fit: CircleFit) -> tuple[float, float]:
@@ -278,27 +297,31 @@ def joint_scale(points: np.ndarray, q: np.ndarray, fit: CircleFit) -> tuple[floa
     q = np.asarray(q, dtype=float)
     u, n = fit.zero_direction, fit.normal
     v = np.cross(n, u)
-    cos, sin = np.cos(q)[:, None], np.sin(q)[:, None]
-    radial = cos * u + sin * v
-    tangent = -sin * u + cos * v
-    arm = fit.radius * radial
-    model = fit.center + arm
-    resid = points - model
-    # Columns: centre (3), small rotation w (3: d(arm) = w × arm), radius (1), scale (1).
-    jac = np.empty((len(q), 3, 8))
-    jac[:, :, :3] = np.eye(3)
+    r = fit.radius
+    # Point k's Jacobian (columns: centre (3), small rotation w (3: d(arm) = w × arm),
+    # radius (1), scale (1)) is J_k = Σ_m φ_m(q_k) E_m with φ = (1, cos q, sin q,
+    # q cos q, q sin q) and constant (3, 8) blocks E_m, so JᵀJ and Jᵀr come from
+    # the (5, 5) and (5, 3) moments of φ: no (3N, 8) Jacobian is formed.
+    cos, sin = np.cos(q), np.sin(q)
+    phi = np.column_stack([np.ones_like(q), cos, sin, q * cos, q * sin])
+    model = np.array([fit.center, r * u, r * v, np.zeros(3), np.zeros(3)])  # p = φ · model
+    resid = points - phi @ model
+    blocks = np.zeros((5, 3, 8))
+    blocks[0, :, :3] = np.eye(3)
     from .kinematics import skew
 
-    jac[:, :, 3:6] = -skew(arm)
-    jac[:, :, 6] = radial
-    jac[:, :, 7] = fit.radius * q[:, None] * tangent
-    jac = jac.reshape(-1, 8)
-    normal_matrix = jac.T @ jac
-    step = np.linalg.lstsq(normal_matrix, jac.T @ resid.ravel(), rcond=None)[0]
-    dof = jac.shape[0] - 8
+    blocks[1, :, 3:6], blocks[1, :, 6] = -skew(r * u), u
+    blocks[2, :, 3:6], blocks[2, :, 6] = -skew(r * v), v
+    blocks[3, :, 7] = r * v
+    blocks[4, :, 7] = -r * u
+    gram = phi.T @ phi
+    normal_matrix = np.einsum("ab,aij,bik->jk", gram, blocks, blocks)
+    step = np.linalg.lstsq(normal_matrix, np.einsum("aij,ai->j", blocks, phi.T @ resid), rcond=None)[0]
+    dof = 3 * len(q) - 8
     if dof <= 0:
         return 1.0 + float(step[7]), float("nan")
-    sigma2 = float(np.sum((resid.ravel() - jac @ step) ** 2)) / dof
+    after = points - phi @ (model + blocks @ step)
+    sigma2 = float(np.sum(after**2)) / dof
     cov = np.linalg.pinv(normal_matrix) * sigma2
     return 1.0 + float(step[7]), float(np.sqrt(cov[7, 7]))
 

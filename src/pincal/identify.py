@@ -124,8 +124,12 @@ def _sweep(meas: Measurements, j: int) -> tuple[np.ndarray, np.ndarray, np.ndarr
     rows = meas.sweep_rows(j)
     if len(rows) == 0:
         raise MeasurementFileError(meas.source, None, f"no sweep of joint {meas.joint_names[j]!r}")
-    q = meas.q[rows]
-    return meas.points[rows], q[:, j], q[0]
+    lock = meas.q[rows[0]].copy()
+    if rows[-1] - rows[0] + 1 == len(rows):  # one run of rows, as devices write: no index arrays
+        rows = slice(rows[0], rows[-1] + 1)
+    # Compact copies: the fits pass over them several times, and the reader's columns are
+    # strided views of one (N, n + 3) array (a 10^6-row sweep would not stay in cache).
+    return np.ascontiguousarray(meas.points[rows]), np.ascontiguousarray(meas.q[rows, j]), lock
 
 
 def _rotate_back(line: Line, axes: list[Line], lock: np.ndarray) -> Line:
@@ -168,18 +172,19 @@ def nominal_chain(robot: Robot) -> tuple[list[Line], np.ndarray]:
     return [Line.through(p, d) for p, d in zip(frames[:, :3, 3], directions)], frames
 
 
-def _oriented_plane(plane: Plane, robot: Robot, axis1: Line, centroid: np.ndarray) -> Plane:
+def _oriented_plane(plane: Plane, robot: Robot, axis1: Line, meas: Measurements) -> Plane:
     """The base plane with its normal on the robot's side.
 
     The robot's side is where the nominal robot's axis 1 points relative to
     its root z (up or down), unless axis 1 lies nearly in the plane; then it
-    is the side of the measured points.
+    is the side of the centroid of the sweep points (computed only then).
     """
-    nominal_axis1 = nominal_chain(robot)[0][0].direction
+    chain = robot.chain()  # axis 1 at zero readings, as nominal_chain's first axis
+    nominal_axis1 = Line.through(chain.placements[0][:3, 3], chain.placements[0][:3, :3] @ chain.axes[0]).direction
     if abs(nominal_axis1[2]) > 0.1:
         flip = np.sign(axis1.direction @ plane.normal) != np.sign(nominal_axis1[2])
     else:
-        flip = plane.signed_distance(centroid) < 0
+        flip = plane.signed_distance(meas.points[meas.kind >= 0].mean(axis=0)) < 0
     return Plane(-plane.normal, -plane.offset) if flip else plane
 
 
@@ -221,7 +226,7 @@ def identify(
     base_rows = meas.base_rows()
     plane, _ = fit_plane(meas.points[base_rows])
     axes = zero_configuration_axes(circles, locks)
-    plane = _oriented_plane(plane, robot, axes[0], meas.points[meas.kind >= 0].mean(axis=0))
+    plane = _oriented_plane(plane, robot, axes[0], meas)
     residuals = plane.signed_distance(meas.points[base_rows])
 
     last = circles[-1]

@@ -42,6 +42,23 @@ def rotation_about(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
     return np.eye(3) + s * k + c * (k @ k)
 
 
+def _turn(axis: np.ndarray, angle: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Vectors ``v`` (3, N), one per column, each turned by its ``angle`` (N,) [rad] about the unit ``axis`` (3,)."""
+    c, s = np.cos(angle), np.sin(angle)
+    hot = np.flatnonzero(axis)
+    if len(hot) == 1 and axis[hot[0]] in (1.0, -1.0):  # a coordinate axis: a plane rotation
+        a = int(hot[0])
+        b, d = (a + 1) % 3, (a + 2) % 3
+        s = s * axis[a]
+        out = np.empty(v.shape)
+        out[a] = v[a]
+        out[b] = c * v[b] - s * v[d]
+        out[d] = s * v[b] + c * v[d]
+        return out
+    kxv = np.cross(axis, v, axis=0)
+    return c * v + s * kxv + np.outer(axis, (1.0 - c) * (axis @ v))
+
+
 @dataclass(frozen=True, eq=False)
 class SerialChain:
     """A chain of revolute joints, base to tip.
@@ -93,18 +110,18 @@ class SerialChain:
     def points(self, q: np.ndarray, point: np.ndarray) -> np.ndarray:
         """(N, 3) root-frame position of ``point`` (3,), given in the last joint frame [m].
 
+        Evaluated tip to base on vectors, ``v <- t_i + A_i R_i(q_i) v``, so
+        no (N, 3, 3) rotation is ever formed.
+
         Args:
             q: (N, n) joint angles [rad].
         """
         q = np.atleast_2d(np.asarray(q, dtype=float))
-        n_conf = q.shape[0]
-        rot = np.broadcast_to(np.eye(3), (n_conf, 3, 3))
-        pos = np.zeros((n_conf, 3))
-        for i in range(self.n_joints):
+        v = np.repeat(np.asarray(point, dtype=float)[:, None], q.shape[0], axis=1)  # (3, N)
+        for i in reversed(range(self.n_joints)):
             m = self.placements[i]
-            pos = pos + rot @ m[:3, 3]
-            rot = rot @ (m[:3, :3] @ rotation_about(self.axes[i], q[:, i]))
-        return pos + rot @ np.asarray(point, dtype=float)
+            v = np.ascontiguousarray(m[:3, :3]) @ _turn(self.axes[i], q[:, i], v) + m[:3, 3:]
+        return v.T.copy()
 
     def axis_lines(self, q: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Joint axes at one configuration as (directions (n, 3), points (n, 3)) in the root."""

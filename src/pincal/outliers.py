@@ -6,7 +6,9 @@ with a plane. The noise scale σ is estimated robustly from all residuals at
 once (a median, so a few gross errors do not inflate it); the point with the
 largest residual is removed while that residual exceeds ``THRESHOLD`` σ, and
 its sweep refitted (one at a time, so that one gross error cannot hide
-another by dragging the fit). With ±e uniform or σ Gaussian noise per
+another by dragging the fit; a sweep's fit is held as its moments, so a
+removal costs O(1) and only the few points that may have become the worst
+are evaluated again). With ±e uniform or σ Gaussian noise per
 coordinate, a clean 3D residual stays below 3σ (uniform: at most √3 e = 3σ)
 and exceeds 5σ with probability 1.5e-5 (Gaussian), so ``THRESHOLD = 6``
 rejects nothing clean in practice and catches errors of about 10σ and more.
@@ -31,11 +33,46 @@ _FLOOR = 1e-9
 _MAX_SHARE = 0.2
 
 
-def _sweep_residuals(points: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """(N,) 3D residual norms of the linear joint-aware circle fit [m]."""
-    design = np.column_stack([np.ones_like(q), np.cos(q), np.sin(q)])
-    coef, *_ = np.linalg.lstsq(design, points, rcond=None)
-    return np.linalg.norm(points - design @ coef, axis=1)
+class _SweepFit:
+    """The linear joint-aware circle fit of one sweep, held as its moments so that a point
+    can be removed in O(1).
+
+    ``p_k = c + cos(q_k) A + sin(q_k) B`` in the equivalent, better conditioned
+    basis ``(1, sin t_k, 1 - cos t_k)``, ``t = q - mid-arc`` (the same span, so
+    the same fit and residuals); the normal equations are solved Jacobi-scaled.
+    """
+
+    def __init__(self, points: np.ndarray, q: np.ndarray) -> None:
+        half = 0.5 * (q.max() - q.min())
+        t = q - (q.min() + half)
+        self.design = np.column_stack([np.ones_like(t), np.sin(t), 1.0 - np.cos(t)])
+        self.points = points
+        self.gram = self.design.T @ self.design
+        self.cross = self.design.T @ points
+        #: Largest design row norm (|row|² = 3 - 2 cos t, |t| ≤ half): a coefficient change ΔC
+        #: moves no residual by more than reach·|ΔC|.
+        self.reach = float(np.sqrt(3.0 - 2.0 * np.cos(min(half, np.pi))))
+        self.coef = self._solve()
+
+    def _solve(self) -> np.ndarray:
+        d = 1.0 / np.sqrt(np.diag(self.gram))
+        scaled = np.linalg.lstsq(self.gram * np.outer(d, d), d[:, None] * self.cross, rcond=None)[0]
+        return d[:, None] * scaled
+
+    def residuals(self, rows: np.ndarray | slice = slice(None)) -> np.ndarray:
+        """3D residual norms [m] of the points ``rows`` (local indices) at the current fit."""
+        r = self.points[rows] - self.design[rows] @ self.coef
+        return np.sqrt(np.einsum("ij,ij->i", r, r))
+
+    def remove(self, k: int) -> float:
+        """Refit without point ``k``; returns a bound on how far any residual moved [m]."""
+        f = self.design[k]
+        self.gram -= np.outer(f, f)
+        self.cross -= np.outer(f, self.points[k])
+        coef = self._solve()
+        drift = self.reach * float(np.linalg.norm(coef - self.coef))
+        self.coef = coef
+        return drift
 
 
 def _plane_residuals(points: np.ndarray) -> np.ndarray:
@@ -45,39 +82,92 @@ def _plane_residuals(points: np.ndarray) -> np.ndarray:
     return np.abs(centred @ normal)
 
 
-def _prune(residual_fn, rows: np.ndarray, sigma: float, threshold: float, minimum: int) -> list[int]:
-    """Remove the worst row while its residual exceeds threshold·σ; returns removed rows."""
+def _prune(residual_fn, rows: np.ndarray, sigma: float, threshold: float, minimum: int,
+           first: np.ndarray | None = None) -> list[int]:
+    """Remove the worst row while its residual exceeds threshold·σ; returns removed rows.
+
+    ``first``: the residuals of all ``rows``, if already known.
+    """
     removed: list[int] = []
     keep = rows.copy()
     limit = int(_MAX_SHARE * len(rows))
+    r = first
     while len(removed) < limit and len(keep) > minimum:
-        r = residual_fn(keep)
+        if r is None:
+            r = residual_fn(keep)
         worst = int(np.argmax(r))
         if r[worst] <= threshold * sigma:
             break
         removed.append(int(keep[worst]))
         keep = np.delete(keep, worst)
+        r = None
+    return removed
+
+
+def _prune_sweep(fit: _SweepFit, rows: np.ndarray, residuals: np.ndarray, sigma: float,
+                 threshold: float, minimum: int) -> list[int]:
+    """``_prune`` of one sweep (the same rows removed, in the same order) without
+    refitting and re-evaluating the whole sweep per removed point.
+
+    Removing a point moves the fit by ``ΔC`` and so every residual by at most
+    ``bound = reach·|ΔC|`` (summed over removals). Residuals are kept stale; the
+    worst point is among those whose stale residual is within ``2·bound`` of the
+    stale maximum, and only those are evaluated exactly. All residuals are
+    evaluated again only when the bound no longer narrows the search.
+    """
+    removed: list[int] = []
+    limit = int(_MAX_SHARE * len(rows))
+    bar = threshold * sigma
+    stale = residuals.copy()  # -inf once removed
+    bound, n_kept = 0.0, len(rows)
+    while len(removed) < limit and n_kept > minimum:
+        top = float(stale.max())
+        slack = bound + 1e-12 * top  # rounding of the stale values
+        if top + slack <= bar:
+            break
+        candidates = np.flatnonzero(stale >= top - 2.0 * slack)
+        if bound > 0.0 and len(candidates) > max(64, n_kept // 8):
+            kept = stale > -np.inf
+            stale[kept] = fit.residuals(kept)
+            bound = 0.0
+            continue
+        exact = fit.residuals(candidates)
+        k = int(np.argmax(exact))  # the first of equal maxima, as np.argmax over all
+        if exact[k] <= bar:
+            break
+        worst = int(candidates[k])
+        removed.append(int(rows[worst]))
+        stale[worst] = -np.inf
+        n_kept -= 1
+        bound += fit.remove(worst)
     return removed
 
 
 def find_outliers(meas: Measurements, threshold: float = THRESHOLD) -> np.ndarray:
     """Row indices of gross errors among the sweep and base rows, sorted."""
-    sweeps = [meas.sweep_rows(j) for j in range(meas.n_joints)]
-    sweeps = [rows for rows in sweeps if len(rows) > 4]
+    sweeps = [(j, meas.sweep_rows(j)) for j in range(meas.n_joints)]
+    sweeps = [(j, rows) for j, rows in sweeps if len(rows) > 4]
     base = meas.base_rows()
     removed: list[int] = []
     if sweeps:
-        all_res = np.concatenate([_sweep_residuals(meas.points[r], meas.q[r, j]) for j, r in
-                                  ((int(meas.kind[r[0]]), r) for r in sweeps)])
-        sigma = max(np.median(all_res) / _CHI3_MEDIAN, _FLOOR)
-        for rows in sweeps:
-            j = int(meas.kind[rows[0]])
-            removed += _prune(lambda k, j=j: _sweep_residuals(meas.points[k], meas.q[k, j]),
-                              rows, sigma, threshold, minimum=4)
+        fits = [_SweepFit(*_sweep_data(meas, j, rows)) for j, rows in sweeps]
+        residuals = [fit.residuals() for fit in fits]
+        sigma = max(np.median(np.concatenate(residuals)) / _CHI3_MEDIAN, _FLOOR)
+        for (_, rows), fit, res in zip(sweeps, fits, residuals):
+            removed += _prune_sweep(fit, rows, res, sigma, threshold, minimum=4)
     if len(base) > 4:
-        sigma = max(1.4826 * np.median(_plane_residuals(meas.points[base])), _FLOOR)
-        removed += _prune(lambda k: _plane_residuals(meas.points[k]), base, sigma, threshold, minimum=3)
+        first = _plane_residuals(meas.points[base])
+        sigma = max(1.4826 * np.median(first), _FLOOR)
+        removed += _prune(lambda k: _plane_residuals(meas.points[k]), base, sigma, threshold, minimum=3,
+                          first=first)
     return np.array(sorted(removed), dtype=int)
+
+
+def _sweep_data(meas: Measurements, j: int, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Compact copies of the points (N, 3) and swept readings (N,) of the sweep ``rows``."""
+    if rows[-1] - rows[0] + 1 == len(rows):  # one run of rows: a slice, no index array
+        rows = slice(rows[0], rows[-1] + 1)
+    return np.ascontiguousarray(meas.points[rows]), np.ascontiguousarray(meas.q[rows, j])
 
 
 def find_pose_outliers(meas: Measurements, predicted: np.ndarray, threshold: float = THRESHOLD) -> np.ndarray:

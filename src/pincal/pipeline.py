@@ -16,7 +16,7 @@ import numpy as np
 
 from .conditioning import check_conditioning
 from .identify import Calibration, identify
-from .measurements import Measurements
+from .measurements import POSE, Measurements
 from .outliers import find_outliers, find_pose_outliers
 from .report import dh_csv, report_dict, write_json
 from .robots import Robot
@@ -55,11 +55,13 @@ def calibrate(
         rejected = find_outliers(meas)
     cal = identify(_without(meas, rejected), robot, method=method, heading_point=heading_point)
     if reject_outliers:
-        kept = np.setdiff1d(np.arange(len(meas)), rejected)
-        used = meas.subset(kept)
+        # Only the kept pose rows are tested: predict those alone, not every row.
+        pose_rows = np.flatnonzero(meas.kind == POSE)
+        pose_rows = pose_rows[~np.isin(pose_rows, rejected)]
+        used = meas.subset(pose_rows)
         poses = find_pose_outliers(used, cal.predict_device(np.nan_to_num(used.q)))
         if len(poses):
-            rejected = np.union1d(rejected, kept[poses])
+            rejected = np.union1d(rejected, pose_rows[poses])
             cal = identify(_without(meas, rejected), robot, method=method, heading_point=heading_point)
     rejected_lines = tuple(int(v) for v in meas.lines[rejected])
     check_conditioning(cal)
