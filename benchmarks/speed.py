@@ -454,12 +454,21 @@ def _report(results: list[dict], micro_result: dict, repeat: int, elapsed: float
                              r["identify"] < TARGET_SECONDS))
         peak = max(r["read_peak"], r["identify_peak"], r["cli_peak"])
         lines.append(_target("10^6 rows: peak memory < 1 GiB", f"{_mib(peak)} MiB", peak < TARGET_MEMORY))
-    if linearity is not None:
+    if 10**4 in by_rows and 10**6 in by_rows and len(big) >= 2:
+        # Linear within 20 %: no worse than linear (the per-row cost at 10^6 at
+        # most 1.2 times that at 10^4) and an affine law (a fixed cost plus a
+        # constant cost per row) fitting every size >= 10^4 within 20 %.
+        # (The marginal ratio above divides by a small, noisy difference at
+        # 10^4 -> 10^5, where the fixed cost dominates: shown, not judged.)
         r0, r1 = by_rows[10**4], by_rows[10**6]
         slope = _slope(r0["rows"], r0["identify"], r1["rows"], r1["identify"])
+        growth = (r1["identify"] / r1["rows"]) / (r0["identify"] / r0["rows"])
+        t = np.array([r["identify"] for r in big])
+        (per_row, fixed), *_ = np.linalg.lstsq(np.c_[x, np.ones_like(x)] / t[:, None], np.ones_like(t), rcond=None)
+        misfit = float(np.max(np.abs(fixed + per_row * x - t) / t))
         lines.append(_target(f"10^4 -> 10^6: (c) linear within {TARGET_LINEARITY:.0%}",
-                             f"marginal cost ratio {linearity:.2f}, exponent {slope:.2f}",
-                             abs(linearity - 1) <= TARGET_LINEARITY and slope <= 1 + TARGET_LINEARITY,
+                             f"per-row cost 10^6 / 10^4 {growth:.2f}, affine misfit {misfit:.1%}, exponent {slope:.2f}",
+                             growth <= 1 + TARGET_LINEARITY and misfit <= TARGET_LINEARITY,
                              "exponent below 1: a size-independent cost" if slope < 1 - TARGET_LINEARITY else ""))
     med, _ = micro_result["identify"]
     lines.append(_target(f"identify 6 × {MICRO_POINTS} < {TARGET_IDENTIFY * 1e3:g} ms", f"{med * 1e3:.2f} ms",

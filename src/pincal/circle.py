@@ -51,6 +51,8 @@ class CircleFit:
         residuals: (N,) orthogonal distance of each point to the circle [m].
         arc: Arc covered by the joint readings [rad].
         scale: Fitted ratio of turned angle to joint reading (1 unless fitted).
+        scale_check: (ratio, σ) of turned angle to joint reading estimated
+            from the points (``joint_scale``), or ``None`` if not checked.
         method: ``"algebraic"``, ``"geometric"`` or ``"sweep"``.
     """
 
@@ -62,6 +64,7 @@ class CircleFit:
     arc: float
     scale: float
     method: str
+    scale_check: tuple[float, float] | None = None
 
     @property
     def axis(self) -> Line:

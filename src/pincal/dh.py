@@ -38,7 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import IdentificationError
-from .lines import Line, Plane, common_normal
+from .lines import Line, Plane, common_normal, cross3
 
 __all__ = [
     "DHChain",
@@ -145,20 +145,20 @@ def pair_kinds(axes: list[Line], threshold: float = PARALLEL_THRESHOLD) -> list[
     """``"hayati"`` for each consecutive pair closer than ``threshold`` to parallel, else ``"dh"``."""
     kinds = []
     for u, v in zip(axes[:-1], axes[1:]):
-        sin = np.linalg.norm(np.cross(u.direction, v.direction))
+        sin = np.linalg.norm(cross3(u.direction, v.direction))
         kinds.append("hayati" if sin < np.sin(threshold) else "dh")
     return kinds
 
 
 def _frame(origin, x, z) -> np.ndarray:
     out = np.eye(4)
-    out[:3, 0], out[:3, 1], out[:3, 2] = x, np.cross(z, x), z
+    out[:3, 0], out[:3, 1], out[:3, 2] = x, cross3(z, x), z
     out[:3, 3] = origin
     return out
 
 
 def _signed_angle(u, v, axis) -> float:
-    return float(np.arctan2(np.cross(u, v) @ axis, u @ v))
+    return float(np.arctan2(cross3(u, v) @ axis, u @ v))
 
 
 def _unit(v) -> np.ndarray:
@@ -175,7 +175,7 @@ def _next_frame(frame: np.ndarray, axis: Line, kind: str) -> tuple[np.ndarray, t
         a = float(np.linalg.norm(gap))
         x_next = gap / a if a > _TINY else x_i
         theta = _signed_angle(x_i, x_next, z_i)
-        y_next = np.cross(z_i, x_next)
+        y_next = cross3(z_i, x_next)
         zx, zy, zz = z_next @ x_next, z_next @ y_next, z_next @ z_i
         beta = float(np.arcsin(np.clip(zx, -1, 1)))
         alpha = float(np.arctan2(-zy, zz))
@@ -232,7 +232,7 @@ def extract_chain(
         turn = heading_angle - _heading_angle(_frame(origin, x_b, z_b), x2)
         # Turn x_B by -turn about z_B so that x_2 sits at heading_angle from it.
         c, s = np.cos(-turn), np.sin(-turn)
-        x_b = c * x_b + s * np.cross(z_b, x_b)
+        x_b = c * x_b + s * cross3(z_b, x_b)
         x_1 = _unit(x_b - (x_b @ z_1) * z_1)
         frame1 = _frame(origin, x_1, z_1)
     base = _frame(origin, x_b, z_b)

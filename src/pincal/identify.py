@@ -15,6 +15,7 @@ This is the one module that knows the order of the steps:
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -103,11 +104,9 @@ class Calibration:
         1 for a correct joint; a gear-ratio or encoder-scale error shows as
         a ratio away from 1 by many σ.
         """
-        out = []
-        for j, circle in enumerate(self.circles):
-            points, q, _ = _sweep(self.measurements, j)
-            out.append(joint_scale(points, q, circle))
-        return np.array(out)
+        return np.array([
+            c.scale_check if c.scale_check is not None else (np.nan, np.nan) for c in self.circles
+        ])
 
     def predict(self, q: np.ndarray) -> np.ndarray:
         """(N, 3) measured point at readings ``q`` (N, n), in the base frame [m]."""
@@ -221,7 +220,8 @@ def identify(
         points, q, lock = _sweep(meas, j)
         if len(points) < 3:
             raise DegenerateSweepError(robot.joint_names[j], len(points), np.rad2deg(np.ptp(q)), "fewer than 3 points")
-        circles.append(fit_circle(points, q, method))
+        circle = fit_circle(points, q, method)
+        circles.append(dataclasses.replace(circle, scale_check=joint_scale(points, q, circle)))
         locks[j] = lock
     base_rows = meas.base_rows()
     plane, _ = fit_plane(meas.points[base_rows])

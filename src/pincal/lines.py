@@ -24,6 +24,7 @@ __all__ = [
     "Plane",
     "Relation",
     "common_normal",
+    "cross3",
     "dual_cross",
     "dual_dot",
     "relation",
@@ -32,6 +33,11 @@ __all__ = [
 #: Default tolerances of ``relation``: angle [rad] and distance [m].
 ANGLE_TOLERANCE = 1e-6
 DISTANCE_TOLERANCE = 1e-6
+
+
+def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross product of two (3,) vectors; ``np.cross`` costs ten times more on one pair."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
 class Relation(Enum):
@@ -60,12 +66,12 @@ class Line:
         """The line through ``point`` (3,) [m] along ``direction`` (3,), normalised."""
         a = np.asarray(direction, dtype=float)
         a = a / np.linalg.norm(a)
-        return cls(a, np.cross(np.asarray(point, dtype=float), a))
+        return cls(a, cross3(np.asarray(point, dtype=float), a))
 
     @property
     def point(self) -> np.ndarray:
         """(3,) the point of the line closest to the origin [m]: ``a × a*``."""
-        return np.cross(self.direction, self.moment)
+        return cross3(self.direction, self.moment)
 
     def distance_to(self, x: np.ndarray) -> np.ndarray:
         """Distance [m] from point(s) ``x`` (..., 3) to the line."""
@@ -83,7 +89,7 @@ class Line:
     def transformed(self, rotation: np.ndarray, translation: np.ndarray) -> "Line":
         """The line moved by the rigid motion ``x -> R x + t``."""
         a = rotation @ self.direction
-        return Line(a, rotation @ self.moment + np.cross(translation, a))
+        return Line(a, rotation @ self.moment + cross3(translation, a))
 
     def rotated_about(self, axis: "Line", angle: float) -> "Line":
         """The line rotated by ``angle`` [rad] about ``axis`` (right hand)."""
@@ -103,7 +109,7 @@ class Line:
         denom = float(np.dot(a, plane.normal))
         if abs(denom) < 1e-12:
             raise ValueError("line parallel to plane")
-        return (np.cross(plane.normal, m) + plane.offset * a) / denom
+        return (cross3(plane.normal, m) + plane.offset * a) / denom
 
 
 @dataclass(frozen=True, eq=False)
@@ -134,8 +140,8 @@ def dual_dot(u: Line, v: Line) -> tuple[float, float]:
 def dual_cross(u: Line, v: Line) -> tuple[np.ndarray, np.ndarray]:
     """Dual cross product (real, dual) (paper Eq. 4): the common normal times ``sin θ + ε d cos θ``."""
     return (
-        np.cross(u.direction, v.direction),
-        np.cross(u.direction, v.moment) + np.cross(u.moment, v.direction),
+        cross3(u.direction, v.direction),
+        cross3(u.direction, v.moment) + cross3(u.moment, v.direction),
     )
 
 
@@ -143,9 +149,9 @@ def relation(
     u: Line, v: Line, angle_tol: float = ANGLE_TOLERANCE, distance_tol: float = DISTANCE_TOLERANCE
 ) -> Relation:
     """Classify two lines, with the angle [rad] and distance [m] tolerances given."""
-    sin_angle = np.linalg.norm(np.cross(u.direction, v.direction))
+    sin_angle = np.linalg.norm(cross3(u.direction, v.direction))
     if sin_angle < np.sin(angle_tol):
-        gap = np.linalg.norm(np.cross(v.point - u.point, u.direction))
+        gap = np.linalg.norm(cross3(v.point - u.point, u.direction))
         return Relation.COINCIDENT if gap < distance_tol else Relation.PARALLEL
     distance = abs(dual_dot(u, v)[1]) / sin_angle
     return Relation.INTERSECTING if distance < distance_tol else Relation.SKEW
@@ -162,12 +168,12 @@ def common_normal(u: Line, v: Line) -> tuple[np.ndarray, np.ndarray, float, floa
         ValueError: the lines are parallel (no unique common normal).
     """
     a, b = u.direction, v.direction
-    cross = np.cross(a, b)
+    cross = cross3(a, b)
     s = float(np.linalg.norm(cross))
     if s < 1e-12:
         raise ValueError("parallel lines have no unique common normal")
     n = cross / s
     # Closest points pu + t a and pv + t' b differ by (distance) n.
     w = v.point - u.point
-    t = float(np.dot(np.cross(w, b), n)) / s
+    t = float(np.dot(cross3(w, b), n)) / s
     return u.point + t * a, n, float(np.dot(w, n)), float(np.arctan2(s, np.dot(a, b)))
