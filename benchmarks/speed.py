@@ -84,9 +84,7 @@ def measurement_file(rows: int) -> Path:
         CACHE.mkdir(parents=True, exist_ok=True)
         truth, _ = perturb_robot(load_robot(ROBOT), seed=SEED)
         campaign = simulate(truth, plan, seed=SEED)
-        tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-        write_measurements(tmp, campaign.measurements)
-        os.replace(tmp, path)
+        write_measurements(path, campaign.measurements)  # atomic: no half-written cache
     return path
 
 
@@ -527,9 +525,10 @@ def main(argv: list[str] | None = None) -> int:
     text = _report(results, micro_result, args.repeat, time.perf_counter() - start)
     print(text, end="")
     if args.out:
-        tmp = args.out.with_name(f".{args.out.name}.tmp{os.getpid()}")
-        tmp.write_text(text, encoding="utf-8")
-        os.replace(tmp, args.out)
+        from pincal.output import atomic_file
+
+        with atomic_file(args.out) as tmp:
+            tmp.write_text(text, encoding="utf-8")
     return 0
 
 

@@ -24,7 +24,6 @@ import functools
 import io
 import itertools
 import math
-import os
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -33,6 +32,7 @@ from typing import Iterator, NamedTuple, NoReturn, Sequence
 import numpy as np
 
 from .errors import MeasurementFileError, MeasurementUnitsError
+from .output import atomic_file
 
 __all__ = [
     "BASE",
@@ -167,14 +167,8 @@ def write_measurements(path: str | Path, meas: Measurements,
         raise ValueError("a comment holds a line break; write one comment per line")
     header = ",".join(["sweep", *meas.joint_names, "x", "y", "z"])
     text = [HEADER_LINE, *(f"# {c}" for c in all_comments), header, *_format_rows(meas)]
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    try:
-        with open(tmp, "w", encoding="utf-8", newline="\n") as f:
-            f.write("\n".join(text) + "\n")
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+    with atomic_file(path) as tmp, open(tmp, "w", encoding="utf-8", newline="\n") as f:
+        f.write("\n".join(text) + "\n")
 
 
 # --------------------------------------------------------------------------- reading

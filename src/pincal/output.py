@@ -1,4 +1,4 @@
-"""Output directories that appear complete or not at all.
+"""Output files and directories that appear complete or not at all.
 
 Files are written into a temporary sibling directory, which is renamed into
 place only when everything in it is written; an existing directory is
@@ -16,7 +16,7 @@ from typing import Iterator
 
 from .errors import OutputExistsError
 
-__all__ = ["check_writable", "staged_directory"]
+__all__ = ["atomic_file", "check_writable", "staged_directory"]
 
 
 def check_writable(path: str | Path, force: bool) -> Path:
@@ -25,6 +25,22 @@ def check_writable(path: str | Path, force: bool) -> Path:
     if path.exists() and not force:
         raise OutputExistsError(path)
     return path
+
+
+@contextmanager
+def atomic_file(path: str | Path) -> Iterator[Path]:
+    """Yield a temporary path beside ``path`` that replaces it on success.
+
+    On any exception the temporary file is removed and ``path`` is left as it was.
+    """
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    try:
+        yield tmp
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
 
 
 @contextmanager

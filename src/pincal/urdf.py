@@ -15,7 +15,6 @@ placement ``M_i``.
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +22,7 @@ import pinocchio as pin
 from lxml import etree
 
 from .kinematics import SerialChain
+from .output import atomic_file
 from .robots import Robot, parse_urdf_xml
 
 __all__ = ["MEASURED_POINT", "chain_urdf", "write_calibrated_urdf", "write_urdf"]
@@ -97,14 +97,8 @@ def _add_measured_point(tree: etree._ElementTree, parent_link: str, point: np.nd
 
 def write_urdf(tree: etree._ElementTree, path: str | Path) -> None:
     """Write ``tree`` to ``path`` atomically (temporary file, then rename)."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    try:
+    with atomic_file(path) as tmp:
         tree.write(str(tmp), encoding="utf-8", xml_declaration=True)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
 
 
 def write_calibrated_urdf(cal, path: str | Path) -> None:
