@@ -31,7 +31,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import itertools
-import os
 import sys
 import time
 import warnings
@@ -42,6 +41,7 @@ import numpy as np
 
 from pincal.errors import PincalWarning
 from pincal.identify import identify, truth_points
+from pincal.output import atomic_file
 from pincal.refine import refine
 from pincal.robots import load_robot
 from pincal.simulate import SweepPlan, perturb_robot, simulate
@@ -229,9 +229,8 @@ def main(argv: list[str] | None = None) -> int:
     text = "\n".join(lines) + "\n"
     print(text, end="")
     if args.out:
-        tmp = args.out.with_name(f".{args.out.name}.tmp{os.getpid()}")
-        tmp.write_text(text, encoding="utf-8")
-        os.replace(tmp, args.out)
+        with atomic_file(args.out) as tmp:
+            tmp.write_text(text, encoding="utf-8")
     return 0
 
 
