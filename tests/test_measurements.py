@@ -36,7 +36,7 @@ NAMES = tuple(f"joint_a{i}" for i in range(1, 7))
 #: KUKA KR5 sixx R650 joint limits [rad].
 LOWER = np.radians([-155.0, -180.0, -15.0, -350.0, -130.0, -350.0])
 UPPER = np.radians([155.0, 65.0, 158.0, 350.0, 130.0, 350.0])
-KR5_REACH = 0.65  # [m]
+KR5_REACH = 1.92  # [m], pincal.robots.load_robot("kr5").reach
 
 MFE, MUE = MeasurementFileError, MeasurementUnitsError
 #: (file in data/bad, error class, line, word in the reason, extra read_measurements arguments)
@@ -354,9 +354,10 @@ def test_reach_bounds_the_cloud(tmp_path):
     write_measurements(path, Measurements(NAMES, meas.kind, meas.q, 10 * meas.points, meas.lines,
                                           comments=meas.comments))
     read(path)  # 18 m: within 50 m when no reach is given
+    read(GOOD, reach=KR5_REACH)  # the file in metres is within 4 reaches
     with pytest.raises(MeasurementUnitsError, match="millimetres") as info:
-        read(path, reach=KR5_REACH)  # but more than 20 reaches of 0.65 m
-    assert info.value.line == 9 and "20 x the reach 0.65 m" in info.value.reason
+        read(path, reach=KR5_REACH)  # but not in decimetres
+    assert info.value.line == 9 and "4 x the reach 1.92 m" in info.value.reason
 
 
 def test_lock_tolerance_is_a_parameter():

@@ -56,8 +56,10 @@ MAX_LINE_CHARS = 10_000
 LIMIT_SLACK = 1e-3
 #: Largest extent of the point cloud taken for metres when no reach is given [m].
 MAX_CLOUD_SPAN = 50.0
-#: With a reach given, the cloud may span at most this many reaches.
-REACH_FACTOR = 20.0
+#: With a reach given, the cloud may span at most this many reaches (a real
+#: robot's points span at most two reaches, fixture and base points included;
+#: decimetres span ten times more than metres).
+REACH_FACTOR = 4.0
 #: A sweep or base set spanning less than this is coincident [m].
 MIN_SPAN = 1e-6
 #: A sweep or base set whose second/first singular value is below this is collinear.
