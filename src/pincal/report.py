@@ -91,7 +91,7 @@ def report_dict(cal: Calibration) -> dict:
             "max_residual_m": circle.max_residual,
             "joint_scale": float(scales[j, 0]),
             "joint_scale_std": float(scales[j, 1]),
-            "lock_rad": [float(v) for v in cal.locks[j]],
+            "lock_rad": [None if k == j else float(v) for k, v in enumerate(cal.locks[j])],
         })
     p = cal.identified.params
     kinds = list(p.kind[:-1])
