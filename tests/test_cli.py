@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -129,3 +130,11 @@ def test_bad_urdf_is_one_line(kr5_files, tmp_path, capsys, content, cause):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and cause in err[0] and str(urdf) in err[0]
     assert not out.exists()
+
+
+def test_lock_tolerance_option(tmp_path, capsys):
+    bad = Path(__file__).parent / "data" / "bad" / "locked_joint_varies.csv"
+    assert main(["identify", str(bad), "--robot", "kr5", "--out", str(tmp_path / "a"), "--no-refine"]) == 2
+    assert "lock tolerance 1e-06 rad" in capsys.readouterr().err
+    assert main(["identify", str(bad), "--robot", "kr5", "--out", str(tmp_path / "b"), "--no-refine",
+                 "--lock-tolerance", "0.02"]) == 0

@@ -88,6 +88,9 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--reject-outliers", dest="reject_outliers", action="store_true", default=True,
                    help="find gross errors by a robust residual test and exclude them (default)")
     p.add_argument("--keep-outliers", dest="reject_outliers", action="store_false", help="use every point")
+    p.add_argument("--lock-tolerance", type=float, default=1e-6, metavar="RAD",
+                   help="largest change of a locked joint's reading within a sweep [rad] (default 1e-6; "
+                   "raise it to the encoder's jitter)")
     p.add_argument("--heading-point", type=_floats, metavar="X,Y,Z",
                    help="measured reference point [m, device frame]: the base x axis points at it "
                    "(default: the nominal robot's heading at zero readings)")
@@ -186,7 +189,8 @@ def _cmd_identify(args) -> int:
     check_writable(args.out, args.force)
     robot = _load(args)
     meas = read_measurements(
-        args.measurements, robot.joint_names, lower=robot.lower, upper=robot.upper, reach=robot.reach
+        args.measurements, robot.joint_names, lower=robot.lower, upper=robot.upper, reach=robot.reach,
+        lock_tolerance=args.lock_tolerance,
     )
     cal = calibrate(
         meas, robot, method=args.method, refine=not args.no_refine,
