@@ -5,12 +5,10 @@ from __future__ import annotations
 import warnings
 
 import numpy as np
-import pytest
 from conftest import robot
 
 from pincal.conditioning import MIN_ARC_DEG, MIN_POINT_RADIUS, MIN_POINTS
 from pincal.errors import PincalWarning
-from pincal.identify import identify
 from pincal.pipeline import calibrate
 from pincal.simulate import SweepPlan, simulate
 

@@ -39,6 +39,7 @@ __all__ = [
     "PincalWarning",
     "Plane",
     "Robot",
+    "RobotModelError",
     "SweepPlan",
     "__version__",
     "calibrate",

@@ -131,26 +131,21 @@ def _sweep(meas: Measurements, j: int) -> tuple[np.ndarray, np.ndarray, np.ndarr
     return np.ascontiguousarray(meas.points[rows]), np.ascontiguousarray(meas.q[rows, j]), lock
 
 
-def _rotate_back(line: Line, axes: list[Line], lock: np.ndarray) -> Line:
-    """Undo the upstream joints' readings: ``lock`` (≥ len(axes),) [rad].
+def _undo_readings(axes: list[Line], lock: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The rigid motion ``x -> R x + t`` that undoes the upstream joints' readings.
 
-    The line was seen with joints 0..k-1 at ``lock``; by the product of
-    exponentials it is ``A_0(q_0) … A_{k-1}(q_{k-1})`` applied to its zero-
-    reading self, ``A_i`` turning about zero-reading axis i.
+    Something seen with joints 0..k-1 at ``lock`` (≥ k,) [rad] is, by the
+    product of exponentials, ``A_0(q_0) … A_{k-1}(q_{k-1})`` applied to its
+    zero-reading self, ``A_i`` turning about zero-reading axis ``axes[i]``;
+    the inverse turns about axis 0 first, then axis 1, and so on.
     """
+    rot, tr = np.eye(3), np.zeros(3)
     for i, axis in enumerate(axes):
         if lock[i] != 0.0:
-            line = line.rotated_about(axis, -lock[i])
-    return line
-
-
-def _rotate_point_back(point: np.ndarray, axes: list[Line], lock: np.ndarray) -> np.ndarray:
-    for i, axis in enumerate(axes):
-        if lock[i] != 0.0:
-            rot = rotation_about(axis.direction, -lock[i])
+            turn = rotation_about(axis.direction, -lock[i])
             p = axis.point
-            point = rot @ (point - p) + p
-    return point
+            rot, tr = turn @ rot, turn @ (tr - p) + p
+    return rot, tr
 
 
 def zero_configuration_axes(
@@ -159,7 +154,7 @@ def zero_configuration_axes(
     """Joint axes at zero readings from circles measured at ``locks`` (n, n) [rad]."""
     axes: list[Line] = []
     for j, circle in enumerate(circles):
-        axes.append(_rotate_back(circle.axis, axes, locks[j]))
+        axes.append(circle.axis.transformed(*_undo_readings(axes, locks[j])))
     return axes
 
 
@@ -178,8 +173,8 @@ def _oriented_plane(plane: Plane, robot: Robot, axis1: Line, meas: Measurements)
     its root z (up or down), unless axis 1 lies nearly in the plane; then it
     is the side of the centroid of the sweep points (computed only then).
     """
-    chain = robot.chain()  # axis 1 at zero readings, as nominal_chain's first axis
-    nominal_axis1 = Line.through(chain.placements[0][:3, 3], chain.placements[0][:3, :3] @ chain.axes[0]).direction
+    chain = robot.chain()  # axis 1 at zero readings in the root frame, as nominal_chain's first axis
+    nominal_axis1 = chain.placements[0][:3, :3] @ chain.axes[0]
     if abs(nominal_axis1[2]) > 0.1:
         flip = np.sign(axis1.direction @ plane.normal) != np.sign(nominal_axis1[2])
     else:
@@ -233,7 +228,8 @@ def identify(
     point_at_lock = last.center + last.radius * last.zero_direction
     lock = locks[-1].copy()
     lock[-1] = 0.0
-    point = _rotate_point_back(point_at_lock, axes, lock)
+    rot, tr = _undo_readings(axes, lock)
+    point = rot @ point_at_lock + tr
     return assemble(robot, meas, circles, locks, axes, plane, residuals, point, method, parallel_threshold,
                     heading_point=heading_point)
 

@@ -18,6 +18,7 @@ from matplotlib.figure import Figure
 
 if TYPE_CHECKING:
     from .identify import Calibration
+    from .measurements import Measurements
 
 __all__ = [
     "position_error_histogram",
