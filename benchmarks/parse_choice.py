@@ -71,7 +71,7 @@ def best_of(fn, repeat: int = 3) -> tuple[float, float, object]:
 def main(rows: int) -> None:
     with tempfile.TemporaryDirectory() as folder:
         path = Path(folder) / "m.csv"
-        write_measurements(path, simulated(rows, np.random.default_rng(0)))
+        write_measurements(simulated(rows, np.random.default_rng(0)), path)
         data = path.read_bytes()
         body = data[data.index(b"\nsweep,") + 1:]
         body = body[body.index(b"\n") + 1:]

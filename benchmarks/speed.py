@@ -84,7 +84,7 @@ def measurement_file(rows: int) -> Path:
         CACHE.mkdir(parents=True, exist_ok=True)
         truth, _ = perturb_robot(load_robot(ROBOT), seed=SEED)
         campaign = simulate(truth, plan, seed=SEED)
-        write_measurements(path, campaign.measurements)  # atomic: no half-written cache
+        write_measurements(campaign.measurements, path)  # atomic: no half-written cache
     return path
 
 
@@ -232,8 +232,7 @@ def worker(path: Path, repeat: int) -> dict:
             raise RuntimeError(f"pincal identify exited {status}: {sink.getvalue()[-2000:]}")
 
     def read():
-        return read_measurements(path, robot.joint_names, lower=robot.lower, upper=robot.upper,
-                                 reach=robot.reach)
+        return read_measurements(path, robot)
 
     _peak_reset()
     out["read"], meas = _best(read, repeat)
@@ -293,8 +292,7 @@ def profile(rows: int, top: int = 40) -> str:
     from pincal.robots import load_robot
 
     robot = load_robot(ROBOT)
-    meas = read_measurements(measurement_file(rows), robot.joint_names, lower=robot.lower,
-                             upper=robot.upper, reach=robot.reach)
+    meas = read_measurements(measurement_file(rows), robot)
     with tempfile.TemporaryDirectory() as folder, warnings.catch_warnings():
         warnings.simplefilter("ignore")
         write_outputs(calibrate(meas, robot), folder)  # warm

@@ -42,7 +42,7 @@ def test_decimetres_refused_by_the_robots_reach(tmp_path, capsys):
     good = Path(__file__).parent / "data" / "good" / "kr5_sweeps.csv"
     meas = read_measurements(good, robot.joint_names)
     path = tmp_path / "decimetres.csv"
-    write_measurements(path, replace(meas, points=10 * meas.points))
+    write_measurements(replace(meas, points=10 * meas.points), path)
     out = tmp_path / "out"
     assert main(["identify", str(path), "--robot", "kr5", "--out", str(out)]) == 2
     err = capsys.readouterr().err.strip().splitlines()

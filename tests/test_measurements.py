@@ -11,6 +11,7 @@ from __future__ import annotations
 import tempfile
 from contextlib import contextmanager
 from pathlib import Path
+from types import SimpleNamespace
 from unittest import mock
 
 import numpy as np
@@ -18,7 +19,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-import pincal.measurements as measurements
+from pincal.measurements import _fast, _slow, syntax
+from pincal.measurements import read as reader
 from pincal.errors import MeasurementFileError, MeasurementUnitsError, PincalError
 from pincal.measurements import (
     BASE,
@@ -83,28 +85,38 @@ BAD = [
 
 def read(path: Path, **kwargs) -> Measurements:
     """``read_measurements`` with the KR5 chain and limits (``kwargs`` override)."""
-    return read_measurements(path, NAMES, **{"lower": LOWER, "upper": UPPER, **kwargs})
+    chain = {"joint_names": NAMES, "lower": LOWER, "upper": UPPER, "reach": None, **kwargs}
+    tolerance = chain.pop("lock_tolerance", 1e-6)
+    return read_measurements(path, SimpleNamespace(**chain), lock_tolerance=tolerance)
 
 
 #: The C parsers of the fast path: numpy's loadtxt always, pyarrow's CSV reader if installed.
-BACKENDS = ["loadtxt", *(["pyarrow"] if measurements._pyarrow() is not None else [])]
+BACKENDS = ["loadtxt", *(["pyarrow"] if _fast._pyarrow() is not None else [])]
 
 
 @contextmanager
 def numbers_by(backend: str):
     """Make the fast path parse numbers with ``backend`` whatever the file size."""
     if backend == "loadtxt":
-        with mock.patch.object(measurements, "_pyarrow", return_value=None):
+        with mock.patch.object(_fast, "_pyarrow", return_value=None):
             yield
     else:
-        with mock.patch.object(measurements, "_PYARROW_MIN_BYTES", 0):
+        with mock.patch.object(_fast, "_PYARROW_MIN_BYTES", 0):
             yield
 
 
 @contextmanager
 def slow_path_only():
     """Make the fast parser give up on every file."""
-    with mock.patch.object(measurements, "_parse_fast", side_effect=measurements._Fallback):
+    with parse_fast_patched(syntax._Fallback):
+        yield
+
+
+@contextmanager
+def parse_fast_patched(side_effect):
+    """Replace the fast parser wherever it is called (the reader and the block parser)."""
+    with mock.patch.object(reader, "parse_fast", side_effect=side_effect), \
+            mock.patch.object(_slow, "parse_fast", side_effect=side_effect):
         yield
 
 
@@ -112,7 +124,7 @@ def slow_path_only():
 def fast_path_only():
     """Fail the test if the slow parser runs."""
     ran = AssertionError("slow path ran")
-    with mock.patch.object(measurements, "_parse_slow", side_effect=ran):
+    with mock.patch.object(_slow, "_parse_slow", side_effect=ran):
         yield
 
 
@@ -129,19 +141,19 @@ def assert_same_rows(a: Measurements, b: Measurements) -> None:
     np.testing.assert_array_equal(a.kind, b.kind)
     np.testing.assert_array_equal(a.q, b.q)  # NaN where NaN, exact elsewhere
     np.testing.assert_array_equal(a.points, b.points)
-    np.testing.assert_array_equal(a.lines, b.lines)
+    np.testing.assert_array_equal(a.source_lines, b.source_lines)
     assert a.comments == b.comments
 
 
 def assert_valid(meas: Measurements) -> None:
     """The structure every value read must have."""
     n = len(meas)
-    assert meas.q.shape == (n, 6) and meas.points.shape == (n, 3) and meas.lines.shape == (n,)
+    assert meas.q.shape == (n, 6) and meas.points.shape == (n, 3) and meas.source_lines.shape == (n,)
     assert np.isin(meas.kind, [POSE, BASE, *range(6)]).all()
     base = meas.kind == BASE
     assert np.isnan(meas.q[base]).all() and np.isfinite(meas.q[~base]).all()
     assert np.isfinite(meas.points).all()
-    assert (np.diff(meas.lines) > 0).all() and meas.lines[0] >= 2
+    assert (np.diff(meas.source_lines) > 0).all() and meas.source_lines[0] >= 2
 
 
 def simulated(rng: np.random.Generator, per_sweep: int = 40) -> Measurements:
@@ -175,14 +187,14 @@ def simulated(rng: np.random.Generator, per_sweep: int = 40) -> Measurements:
 def test_round_trip_is_exact(tmp_path, seed, backend):
     meas = simulated(np.random.default_rng(seed))
     path = tmp_path / "m.csv"
-    write_measurements(path, meas, comments=("written by a test",))
+    write_measurements(meas, path, comments=("written by a test",))
     with fast_path_only(), numbers_by(backend):
         back = read(path)
     np.testing.assert_array_equal(back.kind, meas.kind)
     np.testing.assert_array_equal(back.q, meas.q)
     np.testing.assert_array_equal(back.points, meas.points)
     # After the version line, 2 comments and the header:
-    np.testing.assert_array_equal(back.lines, np.arange(len(meas)) + 5)
+    np.testing.assert_array_equal(back.source_lines, np.arange(len(meas)) + 5)
     assert back.comments == ("robot: kr5", "written by a test")
     assert back.source == str(path)
     with slow_path_only():
@@ -191,7 +203,7 @@ def test_round_trip_is_exact(tmp_path, seed, backend):
 
 def test_writer_refuses_a_comment_with_a_line_break(tmp_path):
     with pytest.raises(ValueError, match="line break"):
-        write_measurements(tmp_path / "m.csv", simulated(np.random.default_rng(0)), ("a\nb",))
+        write_measurements(simulated(np.random.default_rng(0)), tmp_path / "m.csv", ("a\nb",))
 
 
 def test_good_file():
@@ -203,7 +215,7 @@ def test_good_file():
     )
     assert len(meas.base_rows()) == 6 and len(meas.pose_rows()) == 3
     assert [len(meas.sweep_rows(j)) for j in range(6)] == [8] * 6
-    np.testing.assert_array_equal(meas.lines, np.arange(5, 62))
+    np.testing.assert_array_equal(meas.source_lines, np.arange(5, 62))
     assert_valid(meas)
 
 
@@ -235,10 +247,10 @@ def test_layout_variants_read_alike(variant):
     np.testing.assert_array_equal(other.points, good.points)
     if variant == "blank_lines_and_comments":
         assert other.comments == (*good.comments, "comment after the header", "another one")
-        assert other.lines[0] == 7 and other.lines[-1] == 65
+        assert other.source_lines[0] == 7 and other.source_lines[-1] == 65
     else:
         assert other.comments == good.comments
-        np.testing.assert_array_equal(other.lines, good.lines)
+        np.testing.assert_array_equal(other.source_lines, good.source_lines)
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
@@ -254,8 +266,8 @@ def test_fast_path_reads_every_good_file_as_the_slow_path_does(name, backend):
 def test_fast_path_scans_across_chunk_boundaries(tmp_path):
     meas = simulated(np.random.default_rng(2))
     path = tmp_path / "m.csv"
-    write_measurements(path, meas)
-    with mock.patch.object(measurements, "_CHUNK", 7), fast_path_only():
+    write_measurements(meas, path)
+    with mock.patch.object(_fast, "_CHUNK", 7), fast_path_only():
         np.testing.assert_array_equal(read(path).points, meas.points)
         np.testing.assert_array_equal(read(DATA / "good" / "kr5_sweeps_crlf.csv").q, read(GOOD).q)
 
@@ -301,7 +313,7 @@ def test_slow_path_gives_the_same_error(name, kwargs, backend):
 @pytest.mark.parametrize("name, kwargs", [(b[0], b[4]) for b in BAD], ids=[b[0] for b in BAD])
 def test_blocks_find_the_same_error(name, kwargs):
     """With blocks of 5 lines, the fast path reads the blocks before the bad line."""
-    with mock.patch.object(measurements, "_BLOCK_LINES", 5):
+    with mock.patch.object(_slow, "_BLOCK_LINES", 5):
         fast = outcome(DATA / "bad" / name, **kwargs)
     with slow_path_only():
         assert outcome(DATA / "bad" / name, **kwargs) == fast
@@ -312,16 +324,16 @@ def test_blocks_read_good_files_alike(name):
     path = DATA / "good" / name
     whole = read(path)
     calls = []
-    real = measurements._parse_fast
+    real = _fast.parse_fast
 
     def not_the_whole_file(data, start, first_line, names):
         calls.append(len(data))
         if len(calls) == 1:
-            raise measurements._Fallback
+            raise syntax._Fallback
         return real(data, start, first_line, names)
 
-    with mock.patch.object(measurements, "_BLOCK_LINES", 5), \
-            mock.patch.object(measurements, "_parse_fast", side_effect=not_the_whole_file):
+    with mock.patch.object(_slow, "_BLOCK_LINES", 5), \
+            parse_fast_patched(not_the_whole_file):
         assert_same_rows(read(path), whole)
     assert len(calls) > 10
 
@@ -341,7 +353,7 @@ def test_limits_may_allow_more_than_a_turn(tmp_path):
     q = meas.q.copy()
     q[meas.kind == 3, 3] += 2 * np.pi  # joint_a4 swept around 6.7 rad
     path = tmp_path / "wide.csv"
-    write_measurements(path, Measurements(NAMES, meas.kind, q, meas.points, meas.lines))
+    write_measurements(Measurements(NAMES, meas.kind, q, meas.points, meas.source_lines), path)
     with pytest.raises(MeasurementUnitsError, match="joint 'joint_a4'"):
         read(path, lower=None, upper=None)
     wide = np.full(6, 4 * np.pi)
@@ -351,8 +363,8 @@ def test_limits_may_allow_more_than_a_turn(tmp_path):
 def test_reach_bounds_the_cloud(tmp_path):
     meas = read(GOOD)
     path = tmp_path / "decimetres.csv"
-    write_measurements(path, Measurements(NAMES, meas.kind, meas.q, 10 * meas.points, meas.lines,
-                                          comments=meas.comments))
+    write_measurements(Measurements(NAMES, meas.kind, meas.q, 10 * meas.points, meas.source_lines,
+                                          comments=meas.comments), path)
     read(path)  # 18 m: within 50 m when no reach is given
     read(GOOD, reach=KR5_REACH)  # the file in metres is within 4 reaches
     with pytest.raises(MeasurementUnitsError, match="millimetres") as info:
@@ -378,13 +390,13 @@ def test_enormous_line_is_refused(tmp_path):
 def test_enormous_line_without_newline_is_refused_without_decoding_it(tmp_path):
     path = tmp_path / "one_line.csv"
     path.write_bytes(GOOD.read_bytes() + b"1" * 30_000_000)
-    real = measurements._parse_row
+    real = _slow._parse_row
 
     def short_lines_only(text, *args, **kwargs):
         assert len(text) <= 10_000
         return real(text, *args, **kwargs)
 
-    with mock.patch.object(measurements, "_parse_row", side_effect=short_lines_only):
+    with mock.patch.object(_slow, "_parse_row", side_effect=short_lines_only):
         with pytest.raises(MeasurementFileError, match="longer than") as info:
             read(path)
     assert info.value.line == 62
@@ -422,14 +434,14 @@ def test_unusable_joint_names(names):
 ])
 def test_unusable_arguments_are_refused_before_reading(tmp_path, kwargs, word):
     with pytest.raises(ValueError, match=word):
-        read_measurements(tmp_path / "never_read.csv", NAMES, **kwargs)
+        read(tmp_path / "never_read.csv", **kwargs)
 
 
 def test_check_units_in_memory():
     meas = read(GOOD)
     check_units(meas, lower=LOWER, upper=UPPER, reach=KR5_REACH)
     with pytest.raises(MeasurementUnitsError, match="degrees"):
-        check_units(Measurements(NAMES, meas.kind, np.degrees(meas.q), meas.points, meas.lines))
+        check_units(Measurements(NAMES, meas.kind, np.degrees(meas.q), meas.points, meas.source_lines))
 
 
 def test_check_degenerate_in_memory_names_no_line():
@@ -509,7 +521,7 @@ def test_corrupted_file_is_refused_or_read_validly(scratch, backend, edits):
     for edit in edits:
         data = _corrupt(data, edit)
     scratch.write_bytes(data)
-    with numbers_by(backend), mock.patch.object(measurements, "_BLOCK_LINES", 7):
+    with numbers_by(backend), mock.patch.object(_slow, "_BLOCK_LINES", 7):
         fast = outcome(scratch)  # any exception but a PincalError fails the test
     with slow_path_only():
         slow = outcome(scratch)

@@ -27,9 +27,9 @@ def _campaign(tmp_path, n_outliers, seed=0, size=5e-3):
     from dataclasses import replace
 
     path = tmp_path / "meas.csv"
-    write_measurements(path, replace(meas, points=points))
-    read = read_measurements(path, nominal.joint_names, lower=nominal.lower, upper=nominal.upper)
-    return nominal, truth, campaign, read, read.lines[bad]
+    write_measurements(replace(meas, points=points), path)
+    read = read_measurements(path, nominal)
+    return nominal, truth, campaign, read, read.source_lines[bad]
 
 
 def _error(cal, truth, campaign):

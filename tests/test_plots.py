@@ -128,7 +128,7 @@ def test_pincal_identify_plots_writes_the_figures(case, tmp_path):
 
     _, campaign, _ = case
     meas = tmp_path / "meas.csv"
-    write_measurements(meas, campaign.measurements)
+    write_measurements(campaign.measurements, meas)
     out = tmp_path / "out"
     assert cli.main(["identify", str(meas), "--robot", "kr5", "--out", str(out), "--plots"]) == 0
     for name in (plots.RESIDUALS_PNG, plots.HISTOGRAM_PNG):

@@ -268,7 +268,7 @@ def test_run_view_draws_a_measurement_file(kr5_case, tmp_path):
 
     nominal, cal, path = kr5_case
     meas = tmp_path / "meas.csv"
-    write_measurements(meas, cal.measurements)
+    write_measurements(cal.measurements, meas)
     out = tmp_path / "view.html"
     args = argparse.Namespace(nominal=nominal.urdf_path, calibrated=path, html=out, measurements=meas)
     log = io.StringIO()

@@ -175,7 +175,7 @@ def _cmd_simulate(args) -> int:
         from .truth import write_truth
 
         write_truth(args.truth, robot, truth, perturbation, campaign, force=args.force)
-    write_measurements(args.out, campaign.measurements)
+    write_measurements(campaign.measurements, args.out)
     print(f"wrote {args.out} ({len(campaign.measurements)} rows)")
     return 0
 
@@ -188,10 +188,7 @@ def _cmd_identify(args) -> int:
 
     check_writable(args.out, args.force)
     robot = _load(args)
-    meas = read_measurements(
-        args.measurements, robot.joint_names, lower=robot.lower, upper=robot.upper, reach=robot.reach,
-        lock_tolerance=args.lock_tolerance,
-    )
+    meas = read_measurements(args.measurements, robot, lock_tolerance=args.lock_tolerance)
     cal = calibrate(
         meas, robot, method=args.method, refine=not args.no_refine,
         noise=None if args.noise is None else args.noise * 1e-3, noise_kind=args.noise_kind,

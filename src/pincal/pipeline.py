@@ -63,7 +63,7 @@ def calibrate(
         if len(poses):
             rejected = np.union1d(rejected, pose_rows[poses])
             cal = identify(_without(meas, rejected), robot, method=method, heading_point=heading_point)
-    rejected_lines = tuple(int(v) for v in meas.lines[rejected])
+    rejected_lines = tuple(int(v) for v in meas.source_lines[rejected])
     check_conditioning(cal)
     if refine:
         from .refine import refine as refine_model

@@ -207,7 +207,7 @@ def simulate(
         kind=kind_all,
         q=q_all,
         points=device,
-        lines=np.zeros(len(kind_all), dtype=int),
+        source_lines=np.zeros(len(kind_all), dtype=int),
         comments=(
             f"robot: {robot.name}",
             f"simulated: noise {plan.noise_kind} {plan.noise * 1e3:g} mm, "

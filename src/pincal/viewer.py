@@ -670,7 +670,7 @@ def run_view(args: argparse.Namespace, out: TextIO | None = None) -> int:
         from .identify import identify
         from .measurements import read_measurements
 
-        meas = read_measurements(measurements, nominal.joint_names, lower=nominal.lower, upper=nominal.upper)
+        meas = read_measurements(measurements, nominal)
         calibration = identify(meas, nominal)
     q = getattr(args, "q", None)
     if q is not None:

@@ -1,0 +1,153 @@
+"""The slow parser: one line at a time, to name the first bad line and its cause."""
+
+from __future__ import annotations
+
+import itertools
+import math
+from pathlib import Path
+from typing import NoReturn
+
+import numpy as np
+
+from ..errors import MeasurementFileError
+from ._fast import parse_fast
+from .syntax import _COMMA_DECIMAL, _NON_FINITE, _NUMBER, _Fallback, _Parsed, _RowError, _comment_text, _next_line
+from .value import BASE, POSE
+
+# --------------------------------------------------------------------------- slow path
+
+
+#: Lines a block of the slow path holds.
+_BLOCK_LINES = 8192
+
+
+def parse_blocks(data: bytes, start: int, first_line: int, names: tuple[str, ...],
+                  path: str | Path) -> _Parsed:
+    """The data rows of ``data[start:]`` block by block, in order; the first bad line raises.
+
+    Each block of ``_BLOCK_LINES`` lines goes to the fast path, and to the
+    line-by-line parser only if the fast path gives up on it: the first bad
+    line is found at the cost of parsing one block slowly.
+    """
+    u = np.frombuffer(data, dtype=np.uint8)
+    newlines = np.flatnonzero(u[start:] == ord("\n")) + start
+    bounds = [start, *(newlines[_BLOCK_LINES - 1::_BLOCK_LINES] + 1).tolist()]
+    if bounds[-1] < len(data):
+        bounds.append(len(data))
+    parts, line = [], first_line
+    for a, b in zip(bounds[:-1], bounds[1:]):
+        try:
+            parts.append(parse_fast(data[a:b], 0, line, names))
+        except _Fallback:
+            parts.append(_parse_slow(data, a, b, line, names, path))
+        line += data.count(b"\n", a, b)
+    if not parts:
+        return _parse_slow(data, start, start, first_line, names, path)
+    return _Parsed(
+        np.concatenate([p.kind for p in parts]), np.concatenate([p.q for p in parts]),
+        np.concatenate([p.points for p in parts]), np.concatenate([p.lines for p in parts]),
+        tuple(itertools.chain.from_iterable(p.comments for p in parts)),
+    )
+
+
+def _parse_slow(data: bytes, start: int, stop: int, first_line: int, names: tuple[str, ...],
+                path: str | Path) -> _Parsed:
+    """The data rows of the lines in ``data[start:stop]``, one at a time; the first bad line
+    raises with its cause (``first_line``: the 1-based number of the line at ``start``)."""
+    lookup = {"base": BASE, "pose": POSE, **{name: i for i, name in enumerate(names)}}
+    kinds, qs, points, lines, comments = [], [], [], [], []
+    pos, line = start, first_line - 1
+    while pos < stop:
+        end, text = _next_line(data, pos, line + 1, path)
+        line += 1
+        pos = end + 1
+        if text.startswith("#"):
+            comments.append(_comment_text(text))
+            continue
+        if not text.strip():
+            continue
+        try:
+            kind, q, p = _parse_row(text, names, lookup, truncated=end == len(data))
+        except _RowError as e:
+            raise MeasurementFileError(path, line, str(e)) from None
+        kinds.append(kind)
+        qs.append(q)
+        points.append(p)
+        lines.append(line)
+    n = len(names)
+    return _Parsed(
+        np.array(kinds, dtype=np.int64), np.array(qs, dtype=np.float64).reshape(-1, n),
+        np.array(points, dtype=np.float64).reshape(-1, 3), np.array(lines, dtype=np.int64),
+        tuple(comments),
+    )
+
+
+def _parse_row(text: str, names: tuple[str, ...], lookup: dict[str, int],
+               truncated: bool) -> tuple[int, list[float], list[float]]:
+    """(kind, q (n,) [rad], point (3,) [m]) of one data line; ``_RowError`` if it is bad.
+
+    ``truncated``: the line is the last and has no newline.
+    """
+    n = len(names)
+    cells = text.split(",")
+    try:
+        if len(cells) != n + 4:
+            raise _RowError(_cell_count_problem(text, len(cells), n, truncated))
+        label = cells[0]
+        if label not in lookup:
+            if label == "sweep":
+                raise _RowError("a second header line")
+            raise _RowError("empty sweep cell" if not label.strip() else
+                            f"joint {label!r} is not in the chain: {', '.join(names)}")
+        kind = lookup[label]
+        if kind == BASE:
+            for name, cell in zip(names, cells[1:n + 1]):
+                if cell:
+                    raise _RowError(f"base row with a value in joint column {name!r} ({cell!r}): "
+                                    "joint cells must be empty on base rows")
+            q = [math.nan] * n
+        else:
+            q = [_number(cell, name, label) for name, cell in zip(names, cells[1:n + 1])]
+        p = [_number(cell, axis, label) for axis, cell in zip("xyz", cells[n + 1:])]
+    except _RowError as e:
+        if truncated and len(cells) == n + 4:
+            raise _RowError(f"{e}; the last line has no newline: is the file truncated?") from None
+        raise
+    return kind, q, p
+
+
+def _cell_count_problem(text: str, count: int, n: int, truncated: bool) -> str:
+    """Why a line with ``count`` cells (not ``n + 4``) is refused."""
+    what = f"{count} cell{'s' * (count != 1)}, expected {n + 4} (sweep, {n} joints, x, y, z)"
+    if ";" in text:
+        return (f"{what}: cells are separated by ';': this looks like an export in a comma-decimal "
+                "locale ('0,5' for 0.5); pincal files use ',' between cells and '.' for decimals")
+    if truncated and count < n + 4:
+        return f"truncated line: {what}, and no newline at the end of the file"
+    if count > n + 4 and _COMMA_DECIMAL.search(text) and "." not in text:
+        return (f"{what}: the values look like comma decimals ('0,5' for 0.5); "
+                "pincal files use '.' for decimals")
+    return f"wrong number of cells: {what}"
+
+
+def _number(cell: str, column: str, label: str) -> float:
+    """The finite float in ``cell`` of ``column``; ``_RowError`` naming the column if none."""
+    if _NUMBER.fullmatch(cell):
+        value = float(cell)
+        if math.isfinite(value):
+            return value
+        raise _RowError(f"non-finite value {cell!r} in column {column!r} (overflows a float)")
+    if _NON_FINITE.fullmatch(cell):
+        raise _RowError(f"non-finite value {cell!r} in column {column!r}")
+    if not cell.strip():
+        _refuse_empty(column, label)
+    raise _RowError(f"non-numeric value {cell!r} in column {column!r}")
+
+
+def _refuse_empty(column: str, label: str) -> NoReturn:
+    if column in ("x", "y", "z"):
+        raise _RowError(f"empty cell in column {column!r}: every row needs x, y, z")
+    kind = "pose" if label == "pose" else "sweep"
+    raise _RowError(f"empty cell in joint column {column!r}: a {kind} row needs every joint value")
+
+

@@ -1,0 +1,286 @@
+"""Checks on the rows, whichever parser read them: units (metres, radians) and geometry (sweeps, base set)."""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from ..errors import MeasurementFileError, MeasurementUnitsError
+from .value import BASE, Measurements
+
+__all__ = ["check_degenerate", "check_units"]
+
+#: A joint value beyond its limit by more than this is refused as not radians [rad].
+LIMIT_SLACK = 1e-3
+#: Largest extent of the point cloud taken for metres when no reach is given [m].
+MAX_CLOUD_SPAN = 50.0
+#: With a reach given, the cloud may span at most this many reaches (a real
+#: robot's points span at most two reaches, fixture and base points included;
+#: decimetres span ten times more than metres).
+REACH_FACTOR = 4.0
+#: A sweep or base set spanning less than this is coincident [m].
+MIN_SPAN = 1e-6
+#: A sweep or base set whose second/first singular value is below this is collinear.
+MIN_SINGULAR_RATIO = 1e-6
+#: Fewest points a sweep or the base set may have.
+MIN_POINTS = 3
+
+# --------------------------------------------------------------------------- checks
+
+
+class _Group(NamedTuple):
+    """The rows of one kind and their per-column extremes (NaN on base rows' joints)."""
+
+    kind: int
+    rows: slice | np.ndarray  # into the Measurements arrays, in file order
+    first: int  # index of the group's first row
+    q_min: np.ndarray  # (n,) [rad]
+    q_max: np.ndarray  # (n,) [rad]
+    p_min: np.ndarray  # (3,) [m]
+    p_max: np.ndarray  # (3,) [m]
+
+
+def _groups(meas: Measurements) -> dict[int, _Group]:
+    """The rows of each kind present, with column extremes, by kind.
+
+    Rows of one kind that are adjacent in the file are taken as slices (no
+    copy); otherwise as sorted index arrays. Extremes are per column (a
+    strided 1-d reduction is faster than an axis-0 one over few columns).
+    """
+    kind = np.asarray(meas.kind)
+    out: dict[int, _Group] = {}
+    if kind.size == 0:
+        return out
+    cuts = np.flatnonzero(kind[1:] != kind[:-1]) + 1
+    heads = kind[np.concatenate(([0], cuts))]
+    if np.unique(heads).size == heads.size:
+        bounds = np.concatenate(([0], cuts, [kind.size])).tolist()
+        spans = {int(k): slice(a, b) for k, a, b in zip(heads.tolist(), bounds[:-1], bounds[1:])}
+    else:
+        order = np.argsort(kind.astype(np.int16 if kind.max() < 2**15 else np.int64), kind="stable")
+        sorted_kind = kind[order]
+        values = np.unique(heads)
+        lo = np.searchsorted(sorted_kind, values, "left")
+        hi = np.searchsorted(sorted_kind, values, "right")
+        spans = {int(k): order[a:b] for k, a, b in zip(values.tolist(), lo, hi)}
+    for k, rows in spans.items():
+        q, p = meas.q[rows], meas.points[rows]
+        nan = np.full(meas.n_joints, np.nan)
+        q_min = nan if k == BASE else np.array([q[:, c].min() for c in range(q.shape[1])])
+        q_max = nan if k == BASE else np.array([q[:, c].max() for c in range(q.shape[1])])
+        p_min = np.array([p[:, c].min() for c in range(3)])
+        p_max = np.array([p[:, c].max() for c in range(3)])
+        first = rows.start if isinstance(rows, slice) else int(rows[0])
+        out[k] = _Group(k, rows, first, q_min, q_max, p_min, p_max)
+    return out
+
+
+def _row_indices(rows: slice | np.ndarray) -> np.ndarray:
+    return np.arange(rows.start, rows.stop) if isinstance(rows, slice) else rows
+
+
+def _line(meas: Measurements, row: int) -> int | None:
+    """The file line of ``row``, or None for rows made in memory."""
+    line = int(meas.source_lines[row])
+    return line if line > 0 else None
+
+
+def check_units(meas: Measurements, *, lower: np.ndarray | None = None,
+                upper: np.ndarray | None = None, reach: float | None = None) -> None:
+    """Refuse joint values that look like degrees and points that look like millimetres.
+
+    A joint value beyond ``[lower, upper]`` by more than ``LIMIT_SLACK`` is
+    refused; where no limit is given (None or NaN), beyond ``[-2π, 2π]``. The
+    point cloud (its bounding-box diagonal) may span at most
+    ``MAX_CLOUD_SPAN`` m, or ``REACH_FACTOR * reach`` if ``reach`` [m] is given.
+
+    Args:
+        meas: The rows.
+        lower: (n,) joint lower limits [rad], or None.
+        upper: (n,) joint upper limits [rad], or None.
+        reach: The robot's reach [m], or None.
+
+    Raises:
+        MeasurementUnitsError: Naming the first row at fault.
+        ValueError: ``lower``, ``upper`` or ``reach`` are not usable.
+    """
+    _check_units(meas, _groups(meas), lower, upper, reach)
+
+
+def _check_units(meas: Measurements, groups: dict[int, _Group], lower: np.ndarray | None,
+                 upper: np.ndarray | None, reach: float | None) -> None:
+    lo = _limit(lower, meas.n_joints, -2 * np.pi, "lower")
+    hi = _limit(upper, meas.n_joints, 2 * np.pi, "upper")
+    _check_reach(reach)
+    _check_degrees(meas, groups, lo, hi)
+    _check_metres(meas, groups, reach)
+
+
+def _check_reach(reach: float | None) -> None:
+    if reach is not None and not (np.isfinite(reach) and reach > 0):
+        raise ValueError(f"reach must be a positive length [m], got {reach!r}")
+
+
+def _check_lock_tolerance(lock_tolerance: float) -> None:
+    if not (np.isfinite(lock_tolerance) and lock_tolerance >= 0):
+        raise ValueError(
+            f"lock_tolerance must be a non-negative angle [rad], got {lock_tolerance!r}")
+
+
+def _limit(limit: np.ndarray | None, n: int, default: float, what: str) -> np.ndarray:
+    """(n,) limits [rad], ``default`` where none is given (None or NaN)."""
+    if limit is None:
+        return np.full(n, default)
+    out = np.asarray(limit, dtype=float)
+    if out.shape != (n,):
+        raise ValueError(f"{what} has shape {out.shape}, expected ({n},)")
+    return np.where(np.isnan(out), default, out)
+
+
+def _check_degrees(meas: Measurements, groups: dict[int, _Group], lo: np.ndarray,
+                   hi: np.ndarray) -> None:
+    """Refuse the first row with a joint value beyond its limits (group extremes tell whether)."""
+    if all((g.q_min >= lo - LIMIT_SLACK).all() and (g.q_max <= hi + LIMIT_SLACK).all()
+           for g in groups.values() if g.kind != BASE):
+        return
+    out = (meas.q < lo - LIMIT_SLACK) | (meas.q > hi + LIMIT_SLACK)
+    rows = np.flatnonzero(out.any(axis=1))
+    if rows.size == 0:
+        return  # the extremes were NaN (rows made in memory): not a question of units
+    row = int(rows[0])
+    j = int(np.flatnonzero(out[row])[0])
+    value = float(meas.q[row, j])
+    if lo[j] - LIMIT_SLACK <= np.radians(value) <= hi[j] + LIMIT_SLACK:
+        guess = (f"the joint values look like degrees "
+                 f"({value:.6g} deg = {np.radians(value):.6g} rad)")
+    elif abs(value) > 2 * np.pi + LIMIT_SLACK:
+        guess = "the joint values look like degrees"
+    else:
+        guess = "are the joint values degrees, or the limits wrong?"
+    raise MeasurementUnitsError(
+        meas.source, _line(meas, row),
+        f"joint {meas.joint_names[j]!r} = {value:.6g} is beyond its limits "
+        f"[{lo[j]:.4g}, {hi[j]:.4g}] rad by more than {LIMIT_SLACK:g} rad: {guess}; "
+        "the file holds radians",
+    )
+
+
+def _check_metres(meas: Measurements, groups: dict[int, _Group], reach: float | None) -> None:
+    """Refuse a point cloud far wider than a robot: the farthest point from its centre is named."""
+    if not groups:
+        return
+    limit = MAX_CLOUD_SPAN if reach is None else REACH_FACTOR * float(reach)
+    lo = np.min([g.p_min for g in groups.values()], axis=0)
+    hi = np.max([g.p_max for g in groups.values()], axis=0)
+    span = float(np.linalg.norm(hi - lo))
+    if span <= limit:
+        return
+    row = int(np.argmax(np.linalg.norm(meas.points - (lo + hi) / 2, axis=1)))
+    basis = "a robot-sized cloud" if reach is None else f"{REACH_FACTOR:g} x the reach {reach:g} m"
+    raise MeasurementUnitsError(
+        meas.source, _line(meas, row),
+        f"the points span {span:.6g} m, more than {limit:g} m ({basis}): they look like "
+        "millimetres (or another unit); the file holds metres",
+    )
+
+
+def check_degenerate(meas: Measurements, *, lock_tolerance: float = 1e-6) -> None:
+    """Refuse sweeps and base sets that cannot define an axis or a plane.
+
+    Every chain joint needs a sweep of at least ``MIN_POINTS`` points whose
+    other joints stay within ``lock_tolerance`` [rad] of their values at the
+    sweep's first row, and whose swept joint takes at least 3 values more than
+    ``lock_tolerance`` apart; the points of a sweep must be neither coincident
+    (spanning less than ``MIN_SPAN`` m) nor collinear (second singular value
+    of the centred points below ``MIN_SINGULAR_RATIO`` of the first). The base
+    set needs at least ``MIN_POINTS`` points, neither coincident nor collinear.
+    Pose rows are not checked.
+
+    Raises:
+        MeasurementFileError: Naming the joint and a line of the sweep at fault
+            (``line`` None for a missing sweep, or for rows made in memory).
+    """
+    _check_degenerate(meas, _groups(meas), lock_tolerance)
+
+
+def _check_degenerate(meas: Measurements, groups: dict[int, _Group], lock_tolerance: float) -> None:
+    _check_lock_tolerance(lock_tolerance)
+    for j, name in enumerate(meas.joint_names):
+        if j not in groups:
+            raise MeasurementFileError(
+                meas.source, None, f"joint {name!r} has no sweep: every chain joint needs one"
+            )
+    for j in range(meas.n_joints):
+        _check_sweep(meas, groups[j], lock_tolerance)
+    base = groups.get(BASE)
+    n_base = 0 if base is None else _row_indices(base.rows).size
+    if n_base < MIN_POINTS:
+        raise MeasurementFileError(
+            meas.source, None if base is None else _line(meas, base.first),
+            f"too few base points: {n_base}; at least {MIN_POINTS} non-collinear base points "
+            "are needed",
+        )
+    _check_spread(meas, base, "the base points")
+
+
+def _check_sweep(meas: Measurements, group: _Group, lock_tolerance: float) -> None:
+    j = group.kind
+    what = f"sweep {meas.joint_names[j]!r}"
+    rows = _row_indices(group.rows)
+    if rows.size < MIN_POINTS:
+        lines = ", ".join(str(_line(meas, r)) for r in rows)
+        raise MeasurementFileError(
+            meas.source, _line(meas, group.first),
+            f"{what} has {rows.size} point{'s' * (rows.size != 1)} (lines {lines}); "
+            f"at least {MIN_POINTS} are needed",
+        )
+    q0 = meas.q[group.first]
+    strays = np.maximum(group.q_max - q0, q0 - group.q_min) > lock_tolerance
+    strays[j] = False
+    if strays.any():
+        q = meas.q[group.rows]
+        moved = np.abs(q - q0) > lock_tolerance
+        moved[:, j] = False
+        r = int(np.flatnonzero(moved.any(axis=1))[0])
+        k = int(np.flatnonzero(moved[r])[0])
+        raise MeasurementFileError(
+            meas.source, _line(meas, int(rows[r])),
+            f"in {what}, locked joint {meas.joint_names[k]!r} changes from {float(q0[k])!r} "
+            f"(line {_line(meas, group.first)}) to {float(q[r, k])!r}, by more than the lock "
+            f"tolerance {lock_tolerance:g} rad",
+        )
+    swept = meas.q[group.rows, j]
+    lo, hi = group.q_min[j], group.q_max[j]
+    if not np.any((swept > lo + lock_tolerance) & (swept < hi - lock_tolerance)):
+        distinct = 1 + int(hi - lo > lock_tolerance)
+        raise MeasurementFileError(
+            meas.source, _line(meas, group.first),
+            f"in {what}, the swept joint takes {distinct} distinct value{'s' * (distinct != 1)} "
+            f"(from {float(lo)!r} to {float(hi)!r} rad); at least 3, more than the lock tolerance "
+            f"{lock_tolerance:g} rad apart, are needed to define a circle",
+        )
+    _check_spread(meas, group, f"the points of {what}")
+
+
+def _check_spread(meas: Measurements, group: _Group, what: str) -> None:
+    """Refuse the group's points if they are coincident or collinear."""
+    span = float(np.linalg.norm(group.p_max - group.p_min))
+    if span < MIN_SPAN:
+        raise MeasurementFileError(
+            meas.source, _line(meas, group.first),
+            f"coincident points: {what} span {span:.3g} m (less than {MIN_SPAN:g} m)",
+        )
+    # Singular values of the centred points from their 3 x 3 scatter (cheap for many points).
+    # Centring on the box centre keeps the rounding of the scatter near 1e-16 of its largest
+    # eigenvalue, so 1e-12 (the ratio 1e-6 squared) is well resolved.
+    centred = meas.points[group.rows] - (group.p_min + group.p_max) / 2
+    centred -= centred.mean(axis=0)
+    s = np.sqrt(np.clip(np.linalg.eigvalsh(centred.T @ centred)[::-1], 0.0, None))
+    ratio = float(s[1] / s[0])
+    if ratio < MIN_SINGULAR_RATIO:
+        raise MeasurementFileError(
+            meas.source, _line(meas, group.first),
+            f"collinear points: {what} lie on a line (second/first singular value "
+            f"{ratio:.3g} < {MIN_SINGULAR_RATIO:g})",
+        )
