@@ -40,11 +40,12 @@ from pathlib import Path
 import numpy as np
 
 from pincal.errors import PincalWarning
-from pincal.identify import identify, truth_points
+from pincal.identify import identify
+from pincal.simulation import truth_points
 from pincal.output import atomic_file
 from pincal.refine import refine
 from pincal.robots import load_robot
-from pincal.simulate import SweepPlan, perturb_robot, simulate
+from pincal.simulation import CampaignPlan, perturb_robot, simulate
 
 ROBOTS = ("kr5", "ur5", "panda")
 NOISES = (1e-5, 1e-4)  # uniform half-width per coordinate [m]
@@ -53,7 +54,7 @@ LOCKS = ("zero", "random")
 HELD_OUT = 1000
 #: The grid's plan: 36 points a sweep and as many on the base plane (the
 #: planner's advice for the KR5, whose 12 default base points are its weakest link).
-PLAN = SweepPlan(points=36, base_points=36)
+PLAN = CampaignPlan(points=36, base_points=36)
 SMALL_FIXTURE = (0.02, 0.0, 0.03)  # [m] in the tip frame: 2 cm off the last axis
 
 _ROBOTS: dict = {}
@@ -71,7 +72,7 @@ class Case:
     noise: float
     arc: float | None
     lock: str
-    plan: SweepPlan = PLAN
+    plan: CampaignPlan = PLAN
     label: str = ""
 
 
@@ -114,8 +115,8 @@ def run_case(case: Case, seed: int) -> Run:
         paper=_errors(paper.predict(q), truth_points(truth, point, paper, q)),
         pincal=_errors(ours.predict(q), truth_points(truth, point, ours, q)),
         predicted=(predicted.rms, predicted.expected_max),
-        converged=ref.converged,
-        iterations=ref.iterations,
+        converged=ref.fit.converged,
+        iterations=ref.fit.iterations,
     )
 
 

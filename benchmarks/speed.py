@@ -76,9 +76,9 @@ def measurement_file(rows: int) -> Path:
     """The cached measurement file of about ``rows`` rows (written if missing)."""
     from pincal.measurements import write_measurements
     from pincal.robots import load_robot
-    from pincal.simulate import SweepPlan, perturb_robot, simulate
+    from pincal.simulation import CampaignPlan, perturb_robot, simulate
 
-    plan = SweepPlan(points=rows // 6, noise=NOISE)
+    plan = CampaignPlan(points=rows // 6, noise=NOISE)
     path = CACHE / f"{ROBOT}-{plan.points}x6-base{plan.base_points}-seed{SEED}.csv"
     if not path.exists():
         CACHE.mkdir(parents=True, exist_ok=True)
@@ -254,11 +254,11 @@ def micro(repeat_identify: int = 300, repeat_refine: int = 50) -> dict:
     """Median and best in-process times of identify (6 × 36 points) and of the refinement alone."""
     from pincal.identify import identify
     from pincal.robots import load_robot
-    from pincal.simulate import SweepPlan, perturb_robot, simulate
+    from pincal.simulation import CampaignPlan, perturb_robot, simulate
 
     robot = load_robot(ROBOT)
     truth, _ = perturb_robot(robot, seed=SEED)
-    meas = simulate(truth, SweepPlan(points=MICRO_POINTS, noise=NOISE), seed=SEED).measurements
+    meas = simulate(truth, CampaignPlan(points=MICRO_POINTS, noise=NOISE), seed=SEED).measurements
 
     def times(fn, count):
         fn()  # warm
@@ -346,9 +346,9 @@ def cli_wall(path: Path, repeat: int) -> tuple[float, int]:
 
 
 def _base_points() -> int:
-    from pincal.simulate import SweepPlan
+    from pincal.simulation import CampaignPlan
 
-    return SweepPlan().base_points
+    return CampaignPlan().base_points
 
 
 def _slope(x0: float, t0: float, x1: float, t1: float) -> float:

@@ -21,7 +21,7 @@ import numpy as np
 from pincal.identify import identify
 from pincal.plots import pose_errors, position_error_histogram
 from pincal.robots import load_robot
-from pincal.simulate import SweepPlan, perturb_robot, simulate
+from pincal.simulation import CampaignPlan, perturb_robot, simulate
 from pincal.urdf import write_calibrated_urdf
 from pincal.viewer import show_side_by_side
 
@@ -40,7 +40,7 @@ def main() -> int:
         return 1
     robot = load_robot("kr5")
     real, _ = perturb_robot(robot, translation=1e-3, rotation=np.deg2rad(0.1), seed=1)
-    campaign = simulate(real, SweepPlan(points=36, poses=300, noise=1e-5), seed=2)
+    campaign = simulate(real, CampaignPlan(points=36, poses=300, noise=1e-5), seed=2)
     cal = identify(campaign.measurements, robot)
 
     nominal_err, calibrated_err = pose_errors(cal)

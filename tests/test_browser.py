@@ -25,7 +25,7 @@ from PIL import Image
 from conftest import robot
 from pincal import viewer
 from pincal.identify import identify
-from pincal.simulate import SweepPlan, perturb_robot, simulate
+from pincal.simulation import CampaignPlan, perturb_robot, simulate
 from pincal.urdf import write_calibrated_urdf
 
 #: Each robot's colour must cover at least this share of the screenshot.
@@ -85,7 +85,7 @@ def colour_shares(png: Path) -> tuple[float, float]:
 def test_chromium_shows_both_robots(chromium, tmp_path):
     nominal = robot("kr5")
     real, _ = perturb_robot(nominal, seed=7)
-    cal = identify(simulate(real, SweepPlan(points=24), seed=8).measurements, nominal)
+    cal = identify(simulate(real, CampaignPlan(points=24), seed=8).measurements, nominal)
     urdf = tmp_path / "kr5_calibrated.urdf"
     write_calibrated_urdf(cal, urdf)
     q = np.deg2rad([0.0, -30.0, 30.0, 0.0, 40.0, 0.0])

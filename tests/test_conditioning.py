@@ -7,10 +7,10 @@ import warnings
 import numpy as np
 from conftest import robot
 
-from pincal.conditioning import MIN_ARC_DEG, MIN_POINT_RADIUS, MIN_POINTS
+from pincal.conditioning import MIN_ARC_DEG, MIN_POINT_RADIUS, WELL_DETERMINED_POINTS
 from pincal.errors import PincalWarning
 from pincal.pipeline import calibrate
-from pincal.simulate import SweepPlan, simulate
+from pincal.simulation import CampaignPlan, simulate
 
 
 def _warnings(plan, seed=0):
@@ -18,30 +18,30 @@ def _warnings(plan, seed=0):
     campaign = simulate(nominal, plan, seed=seed)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        calibrate(campaign.measurements, nominal, refine=False)
+        calibrate(campaign.measurements, nominal, joint_refinement=False)
     return [str(w.message) for w in caught if issubclass(w.category, PincalWarning)]
 
 
 def test_good_plan_warns_nothing():
-    assert _warnings(SweepPlan()) == []
+    assert _warnings(CampaignPlan()) == []
 
 
 def test_short_arc():
-    messages = _warnings(SweepPlan(arc=np.deg2rad(5.0)))
+    messages = _warnings(CampaignPlan(arc=np.deg2rad(5.0)))
     short = [m for m in messages if "covers" in m]
     assert len(short) == 6
     assert all("5.0 deg" in m and f"< {MIN_ARC_DEG:g} deg" in m for m in short)
 
 
 def test_few_points():
-    messages = _warnings(SweepPlan(points=5))
+    messages = _warnings(CampaignPlan(points=5))
     few = [m for m in messages if "points" in m and "has 5 points" in m]
-    assert len(few) == 6 and all(f"< {MIN_POINTS}" in m for m in few)
+    assert len(few) == 6 and all(f"< {WELL_DETERMINED_POINTS}" in m for m in few)
 
 
 def test_point_almost_on_last_axis():
     # 2 mm off axis a6 (the tip frame's z is along axis a6 for link_6).
-    messages = _warnings(SweepPlan(fixture=(0.002, 0.0, 0.08)))
+    messages = _warnings(CampaignPlan(fixture=(0.002, 0.0, 0.08)))
     near = [m for m in messages if "radius" in m]
     assert any("'joint_a6'" in m and "2.00 mm" in m for m in near), messages
 
@@ -63,7 +63,7 @@ def test_near_singular_lock():
     best = int(np.argmin(radius))
     assert radius[best] < MIN_POINT_RADIUS
     lock = tuple(q[best])
-    messages = _warnings(SweepPlan(lock=lock, fixture=tuple(fixture)))
+    messages = _warnings(CampaignPlan(lock=lock, fixture=tuple(fixture)))
     import re
 
     found = [float(re.search(r"radius ([0-9.]+) mm", m).group(1)) for m in messages if "'joint_a4'" in m and "radius" in m]
@@ -76,14 +76,14 @@ def test_encoder_scale_error_is_reported():
     from dataclasses import replace
 
     nominal = robot("kr5")
-    campaign = simulate(nominal, SweepPlan(noise=1e-5, points=72), seed=0)
+    campaign = simulate(nominal, CampaignPlan(noise=1e-5, points=72), seed=0)
     meas = campaign.measurements
     q = meas.q.copy()
     rows = meas.sweep_rows(2)
     q[rows, 2] = q[rows, 2] / 1.003  # the joint turns 1.003 times what it reads
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        cal = calibrate(replace(meas, q=q), nominal, refine=False)
+        cal = calibrate(replace(meas, q=q), nominal, joint_refinement=False)
     messages = [str(w.message) for w in caught if issubclass(w.category, PincalWarning)]
     scales = cal.joint_scales()
     assert abs(scales[2, 0] - 1.003) < 5 * scales[2, 1]

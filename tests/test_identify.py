@@ -7,8 +7,9 @@ import pytest
 from conftest import pinocchio_axes, pinocchio_points, robot
 
 from pincal.circle import fit_circle
-from pincal.identify import identify, truth_chain
-from pincal.simulate import SweepPlan, perturb_robot, simulate
+from pincal.identify import identify
+from pincal.simulation import truth_chain
+from pincal.simulation import CampaignPlan, perturb_robot, simulate
 
 
 def _truth_base_points(truth, campaign, cal, q):
@@ -33,7 +34,7 @@ def test_noise_free_kr5_frames_equal_truth(method, locks):
     nominal = robot("kr5")
     truth, _ = perturb_robot(nominal, seed=3)
     lock = None if locks == "zero" else tuple(np.random.default_rng(4).uniform(nominal.lower, nominal.upper) * 0.8)
-    campaign = simulate(truth, SweepPlan(noise=0.0, lock=lock), seed=5)
+    campaign = simulate(truth, CampaignPlan(noise=0.0, lock=lock), seed=5)
     cal = identify(campaign.measurements, nominal, method=method)
     dp, dr = _compare_frames(cal, truth, campaign)
     assert dp < 1e-9 and dr < 1e-9
@@ -47,7 +48,7 @@ def test_noise_free_random_dh_chains(random_chain, seed):
     nominal = random_chain(seed)
     truth, _ = perturb_robot(nominal, seed=seed + 10)
     lock = tuple(np.random.default_rng(seed).uniform(-1, 1, nominal.n_joints))
-    campaign = simulate(truth, SweepPlan(noise=0.0, lock=lock, points=12), seed=seed)
+    campaign = simulate(truth, CampaignPlan(noise=0.0, lock=lock, points=12), seed=seed)
     cal = identify(campaign.measurements, nominal)
     dp, dr = _compare_frames(cal, truth, campaign)
     assert dp < 1e-9 and dr < 1e-9
@@ -78,8 +79,8 @@ def test_fitted_axes_agree_with_pinocchio_within_noise(name):
     noise = 1e-4
     sigma = noise / np.sqrt(3)
     lock = np.clip(np.full(nominal.n_joints, 0.3), nominal.lower, nominal.upper)
-    campaign = simulate(truth, SweepPlan(noise=noise, lock=tuple(lock)), seed=2)
-    meas, pose = campaign.measurements, campaign.device_pose
+    campaign = simulate(truth, CampaignPlan(noise=noise, lock=tuple(lock)), seed=2)
+    meas, pose = campaign.measurements, campaign.device_in_root
     dirs, points = pinocchio_axes(truth, lock)
     for j in range(nominal.n_joints):
         rows = meas.sweep_rows(j)
@@ -103,7 +104,7 @@ def test_noise_scales_error():
     nominal = robot("kr5")
     errs = []
     for noise in (1e-5, 1e-4):
-        campaign = simulate(nominal, SweepPlan(noise=noise), seed=8)
+        campaign = simulate(nominal, CampaignPlan(noise=noise), seed=8)
         cal = identify(campaign.measurements, nominal)
         dp, _ = _compare_frames(cal, nominal, campaign)
         errs.append(dp)
@@ -114,8 +115,8 @@ def test_heading_point_sets_base_heading():
     """With a measured reference point, the base x axis points at its projection on the base plane."""
     nominal = robot("kr5")
     truth, _ = perturb_robot(nominal, seed=3)
-    campaign = simulate(truth, SweepPlan(noise=0.0), seed=5)
-    pose = campaign.device_pose
+    campaign = simulate(truth, CampaignPlan(noise=0.0), seed=5)
+    pose = campaign.device_in_root
     reference_root = np.array([1.5, 0.7, 0.2])
     reference = pose[:3, :3].T @ (reference_root - pose[:3, 3])
     cal = identify(campaign.measurements, nominal, heading_point=reference)

@@ -34,7 +34,7 @@ def _aligned_error(ours: np.ndarray, truth: np.ndarray) -> np.ndarray:
 def test_independent_ur5_sample(refine):
     nominal = robot("ur5")
     meas = read_measurements(DATA / "ur5_sweeps_random_locks.csv", nominal)
-    cal = calibrate(meas, nominal, refine=refine, noise=5e-5)
+    cal = calibrate(meas, nominal, joint_refinement=refine, noise=5e-5)
     truth = pin.buildModelFromUrdf(str(DATA / "ur5_truth.urdf"))
     data = truth.createData()
     fid = truth.getFrameId("measured_point")

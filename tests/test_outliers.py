@@ -6,17 +6,17 @@ import numpy as np
 import pytest
 from conftest import robot
 
-from pincal.identify import truth_points
+from pincal.simulation import truth_points
 from pincal.measurements import read_measurements, write_measurements
 from pincal.outliers import THRESHOLD
 from pincal.pipeline import calibrate
-from pincal.simulate import SweepPlan, perturb_robot, random_configurations, simulate
+from pincal.simulation import CampaignPlan, perturb_robot, random_configurations, simulate
 
 
 def _campaign(tmp_path, n_outliers, seed=0, size=5e-3):
     nominal = robot("kr5")
     truth, _ = perturb_robot(nominal, seed=seed)
-    campaign = simulate(truth, SweepPlan(noise=1e-5, points=36), seed=seed)
+    campaign = simulate(truth, CampaignPlan(noise=1e-5, points=36), seed=seed)
     meas = campaign.measurements
     rng = np.random.default_rng(seed + 100)
     sweep_rows = np.flatnonzero(meas.kind >= 0)
@@ -41,19 +41,19 @@ def _error(cal, truth, campaign):
 @pytest.mark.parametrize("refine", [False, True])
 def test_one_percent_gross_outliers(tmp_path, refine):
     nominal, truth, campaign, meas, bad_lines = _campaign(tmp_path, n_outliers=2)
-    clean = calibrate(campaign.measurements, nominal, refine=refine)
-    cal = calibrate(meas, nominal, refine=refine)
+    clean = calibrate(campaign.measurements, nominal, joint_refinement=refine)
+    cal = calibrate(meas, nominal, joint_refinement=refine)
     assert sorted(cal.rejected_lines) == sorted(int(v) for v in bad_lines)
     assert _error(cal, truth, campaign) <= 1.5 * _error(clean, truth, campaign)
     # Kept, they spoil the result.
-    kept = calibrate(meas, nominal, refine=refine, reject_outliers=False)
+    kept = calibrate(meas, nominal, joint_refinement=refine, reject_outliers=False)
     assert kept.rejected_lines == ()
     assert _error(kept, truth, campaign) > 2 * _error(clean, truth, campaign)
 
 
 def test_clean_data_rejects_nothing(tmp_path):
     nominal, truth, campaign, meas, _ = _campaign(tmp_path, n_outliers=0)
-    assert calibrate(meas, nominal, refine=False).rejected_lines == ()
+    assert calibrate(meas, nominal, joint_refinement=False).rejected_lines == ()
 
 
 def test_threshold_is_stated():

@@ -8,15 +8,17 @@ import numpy as np
 import pytest
 from conftest import robot
 
-from pincal.identify import identify, truth_points
-from pincal.plan import PlanResult, plan_calibration
+from pincal.identify import identify
+from pincal.simulation import truth_points
+from pincal.refine import PlanResult, plan_calibration
 from pincal.refine import refine
-from pincal.simulate import SweepPlan, perturb_robot, simulate
+from pincal.report import plan_table
+from pincal.simulation import CampaignPlan, perturb_robot, simulate
 
 
 def test_plan_predicts_what_the_refinement_then_reports():
     nominal = robot("kr5")
-    plan = SweepPlan(arc=np.deg2rad(90), noise=1e-4)
+    plan = CampaignPlan(arc=np.deg2rad(90), noise=1e-4)
     result = plan_calibration(nominal, plan, 1e-4, seed=3)
     assert isinstance(result, PlanResult) and not result.unidentified
     truth, _ = perturb_robot(nominal, seed=4)
@@ -31,7 +33,7 @@ def test_plan_predicts_what_the_refinement_then_reports():
 def test_plan_agrees_with_simulated_campaigns():
     """The planned RMS error is what calibrations of simulated campaigns reach (20 campaigns, within 25 %)."""
     nominal = robot("ur5")
-    plan = SweepPlan(points=24, noise=1e-4)
+    plan = CampaignPlan(points=24, noise=1e-4)
     result = plan_calibration(nominal, plan, 1e-4, seed=5, n_eval=400)
     truth, _ = perturb_robot(nominal, seed=6)
     q = np.random.default_rng(7).uniform(nominal.lower, nominal.upper, (400, nominal.n_joints))
@@ -45,7 +47,7 @@ def test_plan_agrees_with_simulated_campaigns():
 
 def test_prediction_scales_with_the_device_noise():
     nominal = robot("panda")
-    plan = SweepPlan(points=18)
+    plan = CampaignPlan(points=18)
     a = plan_calibration(nominal, plan, 1e-4, n_eval=200)
     b = plan_calibration(nominal, plan, 2e-4, n_eval=200)
     assert b.predicted_rms == pytest.approx(2 * a.predicted_rms, rel=1e-9)
@@ -58,19 +60,19 @@ def test_prediction_scales_with_the_device_noise():
 
 def test_weakest_group():
     nominal = robot("kr5")
-    few_base = plan_calibration(nominal, SweepPlan(base_points=4), 1e-4, n_eval=300)
+    few_base = plan_calibration(nominal, CampaignPlan(base_points=4), 1e-4, n_eval=300)
     assert few_base.weakest.group == "base"
-    many_base = plan_calibration(nominal, SweepPlan(base_points=200, arc=np.deg2rad(60)), 1e-4, n_eval=300)
+    many_base = plan_calibration(nominal, CampaignPlan(base_points=200, arc=np.deg2rad(60)), 1e-4, n_eval=300)
     assert many_base.weakest.group in nominal.joint_names
     assert max(s.increase for s in many_base.impacts) == many_base.weakest.increase > 0
-    more_points = plan_calibration(nominal, SweepPlan(points=72, base_points=200, arc=np.deg2rad(60)), 1e-4, n_eval=300)
+    more_points = plan_calibration(nominal, CampaignPlan(points=72, base_points=200, arc=np.deg2rad(60)), 1e-4, n_eval=300)
     assert more_points.predicted_rms < many_base.predicted_rms
 
 
 def test_plan_table():
     nominal = robot("ur5")
-    result = plan_calibration(nominal, SweepPlan(points=12, arc=np.deg2rad(120)), 1e-5, n_eval=200)
-    text = result.table()
+    result = plan_calibration(nominal, CampaignPlan(points=12, arc=np.deg2rad(120)), 1e-5, n_eval=200)
+    text = plan_table(result)
     assert "ur5" in text and "weakest" in text and "RMS" in text
     assert all(name in text for name in nominal.joint_names)
     assert result.predicted_max > result.predicted_rms
@@ -80,7 +82,7 @@ def test_plan_table():
 def test_plan_refuses_bad_input():
     nominal = robot("kr5")
     with pytest.raises(ValueError):
-        plan_calibration(nominal, SweepPlan(), 0.0)
+        plan_calibration(nominal, CampaignPlan(), 0.0)
     with pytest.raises(ValueError):
-        plan_calibration(nominal, SweepPlan(), 1e-5, noise_kind="laplace")
-    assert dataclasses.replace(SweepPlan(), noise=0.0).noise == 0.0
+        plan_calibration(nominal, CampaignPlan(), 1e-5, noise_kind="laplace")
+    assert dataclasses.replace(CampaignPlan(), noise=0.0).noise == 0.0

@@ -14,7 +14,7 @@ from conftest import robot
 from pincal import plots
 from pincal.identify import identify
 from pincal.measurements import POSE
-from pincal.simulate import SweepPlan, perturb_robot, simulate
+from pincal.simulation import CampaignPlan, perturb_robot, simulate
 
 NOTEBOOK = Path(__file__).resolve().parents[1] / "notebooks" / "calibrate_kr5.ipynb"
 
@@ -24,7 +24,7 @@ def case():
     """(calibration with 100 held-out pose rows, the simulated campaign, the real robot)."""
     nominal = robot("kr5")
     real, _ = perturb_robot(nominal, seed=11)
-    campaign = simulate(real, SweepPlan(points=24, poses=100, noise=1e-5), seed=12)
+    campaign = simulate(real, CampaignPlan(points=24, poses=100, noise=1e-5), seed=12)
     return identify(campaign.measurements, nominal), campaign, real
 
 
@@ -72,7 +72,7 @@ def test_pose_errors_against_the_truth(case):
     meas = cal.measurements
     rows = meas.pose_rows()
     root = real.chain().points(meas.q[rows], campaign.point_in_last)
-    pose = campaign.device_pose
+    pose = campaign.device_in_root
     exact = (root - pose[:3, 3]) @ pose[:3, :3]
     assert np.abs(meas.points[rows] - exact).max() <= 1e-5 + 1e-12  # the ±10 µm noise
     # pose_errors measures against the noisy points: within the noise of the error to the truth.

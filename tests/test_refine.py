@@ -11,12 +11,16 @@ import numpy as np
 import pytest
 from conftest import pinocchio_points, robot
 
-from pincal.axis_model import AxisModel
+from pincal.refine import AxisModel
 from pincal.errors import PincalWarning
-from pincal.identify import identify, truth_chain, truth_points
+from pincal.identify import identify
+from pincal.simulation import truth_chain, truth_points
 from pincal.measurements import POSE
-from pincal.refine import Refinement, _Problem, noise_sigma, refine
-from pincal.simulate import SweepPlan, perturb_robot, simulate
+from pincal.noise import noise_sigma
+from pincal.refine import Refinement, refine
+from pincal.refine.normal_equations import Problem
+from pincal.report import refinement_dict, refinement_table
+from pincal.simulation import CampaignPlan, perturb_robot, simulate
 
 
 def _truth_base_points(truth, campaign, cal, q):
@@ -34,7 +38,7 @@ def _random_lock(nominal, seed):
 def test_point_jacobian_matches_finite_differences(name):
     nominal = robot(name)
     truth, _ = perturb_robot(nominal, seed=2)
-    campaign = simulate(truth, SweepPlan(noise=1e-4, lock=_random_lock(nominal, 1)), seed=3)
+    campaign = simulate(truth, CampaignPlan(noise=1e-4, lock=_random_lock(nominal, 1)), seed=3)
     model = AxisModel.from_calibration(identify(campaign.measurements, nominal))
     q = np.random.default_rng(4).uniform(nominal.lower, nominal.upper, (20, nominal.n_joints))
     x, jac = model.point_jacobian(q)
@@ -58,10 +62,10 @@ def test_sweep_statistics_equal_the_row_by_row_normal_equations():
     """A sweep reduced to sufficient statistics gives exactly the normal equations of its rows."""
     nominal = robot("kr5")
     truth, _ = perturb_robot(nominal, seed=5)
-    meas = simulate(truth, SweepPlan(noise=1e-4, lock=_random_lock(nominal, 6), poses=7), seed=7).measurements
+    meas = simulate(truth, CampaignPlan(noise=1e-4, lock=_random_lock(nominal, 6), poses=7), seed=7).measurements
     start = AxisModel.from_calibration(identify(meas, nominal))
     as_poses = dataclasses.replace(meas, kind=np.where(meas.kind >= 0, POSE, meas.kind))
-    reduced, rowwise = _Problem.build(meas, start), _Problem.build(as_poses, start)
+    reduced, rowwise = Problem.build(meas, start), Problem.build(as_poses, start)
     assert len(reduced.sweeps) == nominal.n_joints and len(rowwise.sweeps) == 0
     # Away from the reference model the statistics are still exact (an identity, not a linearisation).
     model = start.retract(np.random.default_rng(8).normal(size=start.n_params) * 1e-3)
@@ -79,43 +83,43 @@ def test_noise_free_refinement_recovers_truth(name):
     (90° arcs, random locks, some poses) lands on the truth."""
     nominal = robot(name)
     truth, _ = perturb_robot(nominal, seed=11)
-    plan = SweepPlan(points=24, arc=np.deg2rad(90), lock=_random_lock(nominal, 12), poses=20, noise=0.0)
+    plan = CampaignPlan(points=24, arc=np.deg2rad(90), lock=_random_lock(nominal, 12), poses=20, noise=0.0)
     clean = simulate(truth, plan, seed=13)
     noisy = simulate(truth, dataclasses.replace(plan, noise=1e-4), seed=13)
     start = dataclasses.replace(identify(noisy.measurements, nominal), measurements=clean.measurements)
     cal = refine(start)
     ref = cal.refinement
-    assert isinstance(ref, Refinement) and ref.converged and ref.iterations >= 1
+    assert isinstance(ref, Refinement) and ref.fit.converged and ref.fit.iterations >= 1
     assert not ref.unidentified
     q = np.random.default_rng(14).uniform(nominal.lower, nominal.upper, (1000, nominal.n_joints))
     oracle = _truth_base_points(truth, clean, cal, q)
     assert np.linalg.norm(start.predict(q) - oracle, axis=1).max() > 1e-5  # the start was off
     assert np.linalg.norm(cal.predict(q) - oracle, axis=1).max() < 1e-9
-    assert ref.rms < 1e-12
+    assert ref.fit.rms < 1e-12
 
 
 def test_gauges_and_conventions_are_listed():
     nominal = robot("ur5")
-    cal = refine(identify(simulate(nominal, SweepPlan(noise=1e-5), seed=1).measurements, nominal), noise=1e-5)
+    cal = refine(identify(simulate(nominal, CampaignPlan(noise=1e-5), seed=1).measurements, nominal), noise=1e-5)
     ref = cal.refinement
     n = nominal.n_joints
-    assert ref.free.sum() == 4 * n + 6 and len(ref.covariance) == 4 * n + 6
-    gauges = {f.name for f in ref.fixed if f.kind == "gauge"}
+    assert ref.fit.free.sum() == 4 * n + 6 and len(ref.covariance) == 4 * n + 6
+    gauges = {f.name for f in ref.fit.fixed if f.kind == "gauge"}
     for j in nominal.joint_names:
         assert {f"{j}: position along axis", f"{j}: rotation about axis"} <= gauges
-    conventions = {f.name for f in ref.fixed if f.kind == "convention"}
+    conventions = {f.name for f in ref.fit.fixed if f.kind == "convention"}
     assert {"base frame: position in the base plane", "base frame: heading"} <= conventions
-    assert all(f.reason for f in ref.fixed)
+    assert all(f.reason for f in ref.fit.fixed)
 
 
 def test_collinear_base_points_leave_the_plane_tilt_unidentified_and_say_so():
     nominal = robot("kr5")
     truth, _ = perturb_robot(nominal, seed=1)
-    campaign = simulate(truth, SweepPlan(noise=1e-5), seed=2)
+    campaign = simulate(truth, CampaignPlan(noise=1e-5), seed=2)
     meas = campaign.measurements
     rows = meas.base_rows()
     on_line = np.column_stack([np.linspace(0.3, 0.6, len(rows)), np.full(len(rows), 0.2), np.zeros(len(rows))])
-    pose = campaign.device_pose
+    pose = campaign.device_in_root
     points = meas.points.copy()
     points[rows] = (on_line - pose[:3, 3]) @ pose[:3, :3]
     cal = identify(dataclasses.replace(meas, points=points), nominal)
@@ -143,7 +147,7 @@ def test_predicted_error_holds_by_monte_carlo():
     better than the paper's method's, and the DH parameters scatter as their predicted std."""
     nominal = robot("kr5")
     truth, _ = perturb_robot(nominal, seed=21)
-    plan = SweepPlan(noise=1e-4, arc=np.deg2rad(90))
+    plan = CampaignPlan(noise=1e-4, arc=np.deg2rad(90))
     q = np.random.default_rng(22).uniform(nominal.lower, nominal.upper, (300, nominal.n_joints))
     observed, paper, predicted, sigmas, params = [], [], [], [], []
     for seed in range(30):
@@ -155,7 +159,7 @@ def test_predicted_error_holds_by_monte_carlo():
         paper.append(np.mean(np.sum((alg.predict(q) - truth_points(truth, campaign.point_in_last, alg, q)) ** 2, 1)))
         if seed < 3:
             predicted.append(cal.refinement.predicted_position_error(q).rms)
-            sigmas.append(refine(identify(campaign.measurements, nominal)).refinement.sigma)
+            sigmas.append(refine(identify(campaign.measurements, nominal)).refinement.fit.sigma)
     rms = np.sqrt(np.mean(observed))
     assert rms / np.mean(predicted) == pytest.approx(1.0, abs=0.2)
     assert rms < np.sqrt(np.mean(paper))
@@ -171,10 +175,10 @@ def test_predicted_error_holds_by_monte_carlo():
 def test_many_pose_rows_take_the_warm_start_and_reach_the_same_optimum():
     nominal = robot("kr5")
     truth, _ = perturb_robot(nominal, seed=31)
-    campaign = simulate(truth, SweepPlan(noise=1e-4, poses=3000), seed=32)
+    campaign = simulate(truth, CampaignPlan(noise=1e-4, poses=3000), seed=32)
     cal = identify(campaign.measurements, nominal)
     whole, chunked = refine(cal, noise=1e-4), refine(cal, noise=1e-4, chunk_rows=500)
-    assert whole.refinement.converged and chunked.refinement.converged
+    assert whole.refinement.fit.converged and chunked.refinement.fit.converged
     q = np.random.default_rng(33).uniform(nominal.lower, nominal.upper, (200, nominal.n_joints))
     spread = whole.refinement.predicted_position_error(q).rms
     assert np.abs(whole.predict(q) - chunked.predict(q)).max() < 0.05 * spread
@@ -183,25 +187,25 @@ def test_many_pose_rows_take_the_warm_start_and_reach_the_same_optimum():
 
 def test_report_values():
     nominal = robot("panda")
-    campaign = simulate(nominal, SweepPlan(noise=1e-5), seed=41)
+    campaign = simulate(nominal, CampaignPlan(noise=1e-5), seed=41)
     ref = refine(identify(campaign.measurements, nominal), noise=1e-5, noise_kind="uniform").refinement
-    assert ref.sigma == pytest.approx(1e-5 / np.sqrt(3)) and ref.sigma_source == "stated"
-    assert ref.residuals.shape == (len(campaign.measurements), 3)
+    assert ref.fit.sigma == pytest.approx(1e-5 / np.sqrt(3)) and ref.fit.sigma_source == "stated"
+    assert ref.fit.residuals.shape == (len(campaign.measurements), 3)
     std = ref.parameter_std()
     assert set(std) == {"b", "theta", "a", "alpha", "beta"}
     assert all(v.shape == (nominal.n_joints + 1,) and np.all(np.isfinite(v)) for v in std.values())
     groups = [s.group for s in ref.sweep_contributions()]
     assert groups == ["base", *nominal.joint_names]
-    data = ref.to_dict()
+    data = refinement_dict(ref)
     json.dumps(data)
     assert data["predicted_position_error_m"]["rms"] > 0
-    assert "predicted position error" in ref.table()
+    assert "predicted position error" in refinement_table(ref)
     assert noise_sigma(2e-5, "gaussian") == 2e-5
 
 
 def test_refinement_of_six_sweeps_of_36_points_is_fast():
     nominal = robot("kr5")
-    cal = identify(simulate(nominal, SweepPlan(noise=1e-5), seed=51).measurements, nominal)
+    cal = identify(simulate(nominal, CampaignPlan(noise=1e-5), seed=51).measurements, nominal)
     best = np.inf
     for _ in range(5):
         t = time.perf_counter()

@@ -8,9 +8,9 @@ import pytest
 from conftest import pinocchio_points, robot
 from lxml import etree
 
-from pincal.identify import truth_chain
+from pincal.simulation import truth_chain
 from pincal.pipeline import calibrate
-from pincal.simulate import SweepPlan, perturb_robot, random_configurations, simulate
+from pincal.simulation import CampaignPlan, perturb_robot, random_configurations, simulate
 from pincal.urdf import MEASURED_POINT, write_calibrated_urdf
 
 ROBOTS = ["kr5", "ur5", "ur10", "panda"]
@@ -19,7 +19,7 @@ ROBOTS = ["kr5", "ur5", "ur10", "panda"]
 def _calibrate(name, noise, seed, lock=None):
     nominal = robot(name)
     truth, _ = perturb_robot(nominal, seed=seed)
-    campaign = simulate(truth, SweepPlan(noise=noise, lock=lock), seed=seed + 1)
+    campaign = simulate(truth, CampaignPlan(noise=noise, lock=lock), seed=seed + 1)
     return nominal, truth, campaign, calibrate(campaign.measurements, nominal)
 
 

@@ -21,12 +21,14 @@ import pinocchio as pin
 import pytest
 
 from conftest import pinocchio_axes, robot
-from pincal import plots, viewer
+from pincal import cli, colors, plots, viewer
 from pincal.errors import RobotModelError
 from pincal.identify import identify
+from pincal.geometry import translation
 from pincal.robots import load_robot
-from pincal.simulate import SweepPlan, perturb_robot, simulate
+from pincal.simulation import CampaignPlan, perturb_robot, simulate
 from pincal.urdf import MEASURED_POINT, write_calibrated_urdf
+from pincal.viewer._server import import_meshcat
 
 umsgpack = pytest.importorskip("umsgpack")
 
@@ -39,7 +41,7 @@ def kr5_case(tmp_path_factory):
     """(nominal robot, calibration, calibrated URDF path) of a perturbed KR5."""
     nominal = robot("kr5")
     real, _ = perturb_robot(nominal, seed=4)
-    campaign = simulate(real, SweepPlan(points=24, noise=1e-5), seed=5)
+    campaign = simulate(real, CampaignPlan(points=24, noise=1e-5), seed=5)
     cal = identify(campaign.measurements, nominal)
     path = tmp_path_factory.mktemp("view") / "kr5_calibrated.urdf"
     write_calibrated_urdf(cal, path)
@@ -94,12 +96,13 @@ def test_robots_are_coloured_stl_meshes(static_view):
     """Meshcat ignores colours on .dae meshes: both robots must be STL, each in its colour."""
     _, html = static_view
     objs = objects(decode_page(html.read_text(encoding="utf-8")))
-    for root, rgba in (("nominal", viewer.NOMINAL_COLOR), ("calibrated", viewer.CALIBRATED_COLOR)):
+    for root, rgba, rgb in (("nominal", viewer.NOMINAL_COLOR, colors.NOMINAL_COLOR),
+                           ("calibrated", viewer.CALIBRATED_COLOR, colors.CALIBRATED_COLOR)):
         meshes = [o for p, o in objs.items() if p.startswith(f"/meshcat/{root}/visuals/")]
         for obj in meshes:
             assert all(g.get("format") == "stl" for g in obj["geometries"])
             (material,) = obj["materials"]
-            assert material["color"] == viewer._rgb(rgba)
+            assert material["color"] == rgb
             assert material.get("transparent", False) == (rgba[3] < 1)
             assert material.get("opacity", 1.0) == pytest.approx(rgba[3])
     assert viewer.NOMINAL_COLOR[3] < 1 and viewer.CALIBRATED_COLOR[3] == 1
@@ -111,7 +114,7 @@ def test_robots_and_layers_sit_where_pinocchio_puts_them(static_view, kr5_case):
     nominal, cal, path = kr5_case
     calibrated = load_robot(path)
     tf = transforms(decode_page(html.read_text(encoding="utf-8")))
-    assert np.allclose(tf["/meshcat/nominal"], viewer._translation(0, 0.7, 0))
+    assert np.allclose(tf["/meshcat/nominal"], translation(0, 0.7, 0))
 
     for rob, root in ((nominal, "nominal"), (calibrated, "calibrated")):
         data = rob.model.createData()
@@ -193,11 +196,12 @@ def test_mismatched_chains_are_refused(kr5_case, tmp_path):
 def test_missing_meshcat_gives_the_install_command(monkeypatch):
     monkeypatch.setitem(sys.modules, "meshcat", None)
     with pytest.raises(ImportError, match="pip install"):
-        viewer._meshcat()
+        import_meshcat()
 
 
 def test_sweep_colours_match_the_plots():
-    assert [viewer._rgb_hex(c) for c in viewer._SWEEP_COLORS] == list(plots.SWEEP_COLORS)
+    assert [colors.hex_color(c) for c in colors.SWEEP_COLORS] == list(plots.SWEEP_COLORS)
+    assert colors.hex_color(colors.NOMINAL_COLOR) == plots.NOMINAL_COLOR
 
 
 def test_run_view_writes_the_page(kr5_case, tmp_path, capsys):
@@ -207,12 +211,12 @@ def test_run_view_writes_the_page(kr5_case, tmp_path, capsys):
         nominal=nominal.urdf_path, calibrated=path, q=(0, -30, 30, 0, 40, 0),
         offset=0.5, html=out, animate=True, measurements=None,
     )
-    assert viewer.run_view(args) == 0
+    assert cli._cmd_view(args) == 0
     assert f"wrote {out}" in capsys.readouterr().out
     commands = decode_page(out.read_text(encoding="utf-8"))
     assert any(c["type"] == "set_animation" for c in commands)
     with pytest.raises(Exception, match="2 values for 6 joints"):
-        viewer.run_view(argparse.Namespace(nominal=nominal.urdf_path, calibrated=path, q=(1, 2), html=out))
+        cli._cmd_view(argparse.Namespace(nominal=nominal.urdf_path, calibrated=path, q=(1, 2), html=out))
 
 
 def _listening(port: int) -> set[str]:
@@ -252,18 +256,17 @@ def test_server_listens_on_localhost_only(kr5_case):
 
 def test_pincal_view_command_writes_the_page(kr5_case, tmp_path):
     """Through the CLI's own parser: ``pincal view NOMINAL CALIBRATED --q ... --offset ... --html ...``."""
-    cli = pytest.importorskip("pincal.cli")
     nominal, _, path = kr5_case
     out = tmp_path / "view.html"
     status = cli.main(["view", str(nominal.urdf_path), str(path), "--q", "0,-30,30,0,40,0",
                        "--offset", "0.5", "--html", str(out)])
     assert status == 0
     tf = transforms(decode_page(out.read_text(encoding="utf-8")))
-    assert np.allclose(tf["/meshcat/nominal"], viewer._translation(0, 0.5, 0))
+    assert np.allclose(tf["/meshcat/nominal"], translation(0, 0.5, 0))
 
 
 def test_run_view_draws_a_measurement_file(kr5_case, tmp_path):
-    """``--measurements MEAS.csv``: the file is identified and drawn as the calibration layers."""
+    """``--measurements MEAS.csv``: the file is calibrated and drawn as the calibration layers."""
     from pincal.measurements import write_measurements
 
     nominal, cal, path = kr5_case
@@ -272,7 +275,7 @@ def test_run_view_draws_a_measurement_file(kr5_case, tmp_path):
     out = tmp_path / "view.html"
     args = argparse.Namespace(nominal=nominal.urdf_path, calibrated=path, html=out, measurements=meas)
     log = io.StringIO()
-    assert viewer.run_view(args, out=log) == 0
+    assert cli._cmd_view(args, out=log) == 0
     assert f"wrote {out}" in log.getvalue()
     paths = objects(decode_page(out.read_text(encoding="utf-8")))
     assert {p.split("/")[2] for p in paths} == LAYERS

@@ -18,16 +18,19 @@ from .errors import (
     PincalWarning,
     RobotModelError,
 )
-from .identify import Calibration, identify
+from .calibration import Calibration
+from .identify import identify
 from .lines import Line, Plane
 from .measurements import Measurements, read_measurements, write_measurements
 from .pipeline import calibrate, write_outputs
+from .refine import Refinement, plan_calibration, refine
 from .robots import Robot, load_robot
-from .simulate import SweepPlan, perturb_robot, simulate
+from .simulation import CampaignPlan, perturb_robot, simulate
 from .urdf import write_calibrated_urdf
 
 __all__ = [
     "Calibration",
+    "CampaignPlan",
     "DegenerateSweepError",
     "IdentificationError",
     "Line",
@@ -38,15 +41,17 @@ __all__ = [
     "PincalError",
     "PincalWarning",
     "Plane",
+    "Refinement",
     "Robot",
     "RobotModelError",
-    "SweepPlan",
     "__version__",
     "calibrate",
     "identify",
     "load_robot",
     "perturb_robot",
+    "plan_calibration",
     "read_measurements",
+    "refine",
     "simulate",
     "write_calibrated_urdf",
     "write_measurements",

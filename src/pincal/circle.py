@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .geometry import perpendicular_basis, rotation_about, skew, wrap_angle
 from .lines import Line, Plane
 
 __all__ = [
@@ -104,14 +105,6 @@ def fit_plane(points: np.ndarray) -> tuple[Plane, np.ndarray]:
     return plane, plane.signed_distance(points)
 
 
-def _in_plane_basis(normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Two unit vectors completing ``normal`` to a right-handed frame."""
-    helper = np.eye(3)[np.argmin(np.abs(normal))]
-    u = np.cross(normal, helper)
-    u /= np.linalg.norm(u)
-    return u, np.cross(normal, u)
-
-
 def _orthogonal_residuals(points, center, normal, radius) -> np.ndarray:
     d = points - center
     h = d @ normal
@@ -122,11 +115,11 @@ def _orthogonal_residuals(points, center, normal, radius) -> np.ndarray:
 
 def _orient_and_phase(points, q, center, normal):
     """Flip ``normal`` to the sweep direction; return it with the zero direction."""
-    u, v = _in_plane_basis(normal)
+    u, v = perpendicular_basis(normal)
     d = points - center
     ang = np.arctan2(d @ v, d @ u)
     order = np.argsort(q)
-    turn = np.angle(np.exp(1j * np.diff(ang[order]))).sum()
+    turn = wrap_angle(np.diff(ang[order])).sum()
     if turn < 0:
         normal, v, ang = -normal, -v, -ang
     phase = np.angle(np.mean(np.exp(1j * (ang - q))))
@@ -148,7 +141,7 @@ def fit_circle_algebraic(points: np.ndarray, q: np.ndarray) -> CircleFit:
     q = np.asarray(q, dtype=float)
     plane, _ = fit_plane(points)
     normal = plane.normal
-    u, v = _in_plane_basis(normal)
+    u, v = perpendicular_basis(normal)
     centroid = points.mean(axis=0)
     x, y = (points - centroid) @ u, (points - centroid) @ v
     # x² + y² + D x + E y + F = 0, linear least squares.
@@ -162,13 +155,9 @@ def fit_circle_algebraic(points: np.ndarray, q: np.ndarray) -> CircleFit:
     return CircleFit(center, normal, radius, zero, res, _arc(q), 1.0, "algebraic")
 
 
-def _normal_from_angles(theta: float, phi: float) -> np.ndarray:
-    return np.array([np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi), np.cos(theta)])
-
-
 def _local_normal(base: np.ndarray, wx: float, wy: float) -> np.ndarray:
     """``base`` tilted by the small rotation (wx, wy) about its in-plane basis."""
-    u, v = _in_plane_basis(base)
+    u, v = perpendicular_basis(base)
     n = base + wx * u + wy * v
     return n / np.linalg.norm(n)
 
@@ -208,8 +197,6 @@ def _sweep_moments(points: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.nd
 
 def _sweep_model(x, c0, u0, v0, n0, scale_len):
     """(c, u, v, n, r) of the constrained sweep model for parameters ``x`` (7,)."""
-    from .kinematics import rotation_about
-
     w = x[3:6]
     angle = np.linalg.norm(w)
     rot = rotation_about(w / angle, angle) if angle > 0 else np.eye(3)
@@ -311,8 +298,6 @@ def joint_scale(points: np.ndarray, q: np.ndarray, fit: CircleFit) -> tuple[floa
     resid = points - phi @ model
     blocks = np.zeros((5, 3, 8))
     blocks[0, :, :3] = np.eye(3)
-    from .kinematics import skew
-
     blocks[1, :, 3:6], blocks[1, :, 6] = -skew(r * u), u
     blocks[2, :, 3:6], blocks[2, :, 6] = -skew(r * v), v
     blocks[3, :, 7] = r * v

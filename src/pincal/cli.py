@@ -10,6 +10,7 @@ import argparse
 import sys
 import warnings
 from pathlib import Path
+from typing import TextIO
 
 import numpy as np
 
@@ -144,9 +145,9 @@ def _lock(text: str, robot, seed: int) -> np.ndarray:
 
 
 def _sweep_plan(args, robot):
-    from .simulate import SweepPlan
+    from .simulation import CampaignPlan
 
-    return SweepPlan(
+    return CampaignPlan(
         points=args.points,
         arc=None if args.arc is None else np.deg2rad(args.arc),
         lock=tuple(_lock(args.lock, robot, args.seed)),
@@ -161,7 +162,7 @@ def _sweep_plan(args, robot):
 def _cmd_simulate(args) -> int:
     from .measurements import write_measurements
     from .output import check_writable
-    from .simulate import perturb_robot, simulate
+    from .simulation import perturb_robot, simulate
 
     check_writable(args.out, args.force)
     if args.truth is not None:
@@ -172,7 +173,7 @@ def _cmd_simulate(args) -> int:
     )
     campaign = simulate(truth, _sweep_plan(args, robot), seed=args.seed)
     if args.truth is not None:
-        from .truth import write_truth
+        from .simulation import write_truth
 
         write_truth(args.truth, robot, truth, perturbation, campaign, force=args.force)
     write_measurements(campaign.measurements, args.out)
@@ -184,13 +185,13 @@ def _cmd_identify(args) -> int:
     from .measurements import read_measurements
     from .output import check_writable, staged_directory
     from .pipeline import calibrate, write_outputs
-    from .report import table2
+    from .report import refinement_summary, table2
 
     check_writable(args.out, args.force)
     robot = _load(args)
     meas = read_measurements(args.measurements, robot, lock_tolerance=args.lock_tolerance)
     cal = calibrate(
-        meas, robot, method=args.method, refine=not args.no_refine,
+        meas, robot, method=args.method, joint_refinement=not args.no_refine,
         noise=None if args.noise is None else args.noise * 1e-3, noise_kind=args.noise_kind,
         reject_outliers=args.reject_outliers,
         heading_point=None if args.heading_point is None else np.array(args.heading_point),
@@ -203,32 +204,84 @@ def _cmd_identify(args) -> int:
     std = cal.refinement.parameter_std() if cal.refinement is not None else None
     print(table2(robot.joint_names, {"nominal": cal.nominal, "identified": cal.identified}, reference="nominal", std=std))
     if cal.refinement is not None:
-        print(cal.refinement.summary())
+        print(refinement_summary(cal.refinement))
     print(f"wrote {args.out}/dh.csv, report.json, calibrated.urdf")
     return 0
 
 
 def _cmd_demo(args) -> int:
-    from .demo import run_demo
+    from .simulation.demo import run_demo
 
     print(run_demo(points=args.points, seed=args.seed, out=args.out, force=args.force))
     return 0
 
 
 def _cmd_plan(args) -> int:
-    robot = _load(args)
-    from .plan import plan_calibration
+    from .refine import plan_calibration
+    from .report import plan_table
 
+    robot = _load(args)
     plan = _sweep_plan(args, robot)
     result = plan_calibration(robot, plan, plan.noise, noise_kind=plan.noise_kind, seed=args.seed)
-    print(result.table())
+    print(plan_table(result))
     return 0
 
 
-def _cmd_view(args) -> int:
-    from .viewer import run_view
+def _cmd_view(args: argparse.Namespace, out: TextIO | None = None) -> int:
+    """``pincal view``; returns the exit status.
 
-    return run_view(args) or 0
+    ``args`` attributes (missing optional ones count as not given):
+        nominal, calibrated: the two URDF paths.
+        q: joint readings [deg] (sequence of n floats), or ``None`` for zero.
+        offset: shift of the nominal robot along y [m].
+        html: write the static page there instead of serving, or ``None``.
+        animate: add the demo motion (each joint swings in turn).
+        measurements: a measurement file; it is calibrated against the
+            nominal robot as ``pincal identify`` does (outliers, refinement)
+            and drawn as the points / circles / axes / frames layers.
+        open: open the live page in the default browser.
+
+    Serving blocks until Ctrl-C.
+    """
+    from .robots import load_robot
+    from .viewer import demo_motion, show_side_by_side
+
+    out = sys.stdout if out is None else out
+    nominal = load_robot(args.nominal)
+    calibration = None
+    measurements = getattr(args, "measurements", None)
+    if measurements is not None:
+        from .measurements import read_measurements
+        from .pipeline import calibrate
+
+        calibration = calibrate(read_measurements(measurements, nominal), nominal)
+    q = getattr(args, "q", None)
+    if q is not None:
+        if len(q) != nominal.n_joints:
+            raise PincalError(f"--q: {len(q)} values for {nominal.n_joints} joints")
+        q = np.deg2rad(np.asarray(q, dtype=float))
+    html = getattr(args, "html", None)
+    view = show_side_by_side(
+        nominal, args.calibrated, calibration=calibration, q=q,
+        offset=float(getattr(args, "offset", 0.0) or 0.0), html=None if html is None else Path(html),
+        open=bool(getattr(args, "open", False)) and html is None,
+    )
+    if getattr(args, "animate", False):
+        view.animate(demo_motion(nominal), dt=1 / 30, repetitions=1)
+        if html is not None:
+            view.save_html(html)  # again, with the animation
+    if html is not None:
+        out.write(f"wrote {html}\n")
+        return 0
+    out.write(f"meshcat: {view.url} (127.0.0.1 only; layers: {', '.join(view.layer_names)}); Ctrl-C to stop\n")
+    out.flush()
+    try:
+        view.server.process.wait()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        view.close()
+    return 0
 
 
 _COMMANDS = {

@@ -10,14 +10,14 @@ import warnings
 import numpy as np
 
 from .errors import PincalWarning
-from .identify import Calibration
+from .calibration import Calibration
 
-__all__ = ["MIN_ARC_DEG", "MIN_POINTS", "MIN_POINT_RADIUS", "MIN_SCALE_ERROR", "SCALE_SIGMAS", "check_conditioning"]
+__all__ = ["MIN_ARC_DEG", "MIN_POINT_RADIUS", "MIN_SCALE_ERROR", "SCALE_SIGMAS", "WELL_DETERMINED_POINTS", "check_conditioning"]
 
 #: A sweep shorter than this arc [deg] determines its axis poorly.
 MIN_ARC_DEG = 30.0
 #: A sweep with fewer points than this is weakly determined.
-MIN_POINTS = 8
+WELL_DETERMINED_POINTS = 8
 #: The measured point closer than this to the last axis [m] fixes the last
 #: frame poorly; a sweep circle smaller than this too (a near-singular lock).
 MIN_POINT_RADIUS = 0.01
@@ -36,8 +36,8 @@ def check_conditioning(cal: Calibration) -> list[str]:
         if arc < MIN_ARC_DEG:
             messages.append(f"sweep {name!r} covers {arc:.1f} deg (< {MIN_ARC_DEG:g} deg): its axis is poorly determined")
         n = len(circle.residuals)
-        if n < MIN_POINTS:
-            messages.append(f"sweep {name!r} has {n} points (< {MIN_POINTS}): its axis is weakly determined")
+        if n < WELL_DETERMINED_POINTS:
+            messages.append(f"sweep {name!r} has {n} points (< {WELL_DETERMINED_POINTS}): its axis is weakly determined")
         if circle.radius < MIN_POINT_RADIUS:
             messages.append(
                 f"sweep {name!r} traces a circle of radius {circle.radius * 1e3:.2f} mm "

@@ -38,7 +38,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import IdentificationError
-from .lines import Line, Plane, common_normal, cross3
+from .geometry import cross3, rot_x, rot_y, rot_z, translation
+from .lines import Line, Plane, common_normal
 
 __all__ = [
     "DHChain",
@@ -55,32 +56,11 @@ PARALLEL_THRESHOLD = np.deg2rad(5.0)
 _TINY = 1e-12
 
 
-def _rot_x(a: float) -> np.ndarray:
-    c, s = np.cos(a), np.sin(a)
-    return np.array([[1, 0, 0, 0], [0, c, -s, 0], [0, s, c, 0], [0, 0, 0, 1.0]])
-
-
-def _rot_y(a: float) -> np.ndarray:
-    c, s = np.cos(a), np.sin(a)
-    return np.array([[c, 0, s, 0], [0, 1, 0, 0], [-s, 0, c, 0], [0, 0, 0, 1.0]])
-
-
-def _rot_z(a: float) -> np.ndarray:
-    c, s = np.cos(a), np.sin(a)
-    return np.array([[c, -s, 0, 0], [s, c, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1.0]])
-
-
-def _trans(x: float, y: float, z: float) -> np.ndarray:
-    out = np.eye(4)
-    out[:3, 3] = (x, y, z)
-    return out
-
-
 def link_transform(kind: str, b: float, theta: float, a: float, alpha: float, beta: float) -> np.ndarray:
     """(4, 4) frame i+1 in frame i for one parameter row (``kind`` "dh" or "hayati")."""
     if kind == "hayati":
-        return _rot_z(theta) @ _trans(a, 0, 0) @ _rot_x(alpha) @ _rot_y(beta)
-    return _rot_z(theta) @ _trans(0, 0, b) @ _trans(a, 0, 0) @ _rot_x(alpha)
+        return rot_z(theta) @ translation(a, 0, 0) @ rot_x(alpha) @ rot_y(beta)
+    return rot_z(theta) @ translation(0, 0, b) @ translation(a, 0, 0) @ rot_x(alpha)
 
 
 @dataclass(frozen=True, eq=False)
@@ -106,7 +86,7 @@ class DHParameters:
         """(n+1, 4, 4) frames 1..n+1 in the base frame B, joints at ``q`` (n,) [rad]."""
         n = len(self.kind)
         q = np.zeros(n) if q is None else np.asarray(q, dtype=float)
-        current = _rot_x(self.base_tilt[0]) @ _rot_y(self.base_tilt[1])
+        current = rot_x(self.base_tilt[0]) @ rot_y(self.base_tilt[1])
         out = [current]
         for i in range(n):
             current = current @ link_transform(

@@ -14,49 +14,16 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-__all__ = ["SerialChain", "rotation_about", "skew"]
+from .geometry import rotation_about, turn_columns
 
+__all__ = ["REVOLUTE_AXES", "SerialChain"]
+
+#: Pinocchio revolute joint models and their axes in the joint frame.
 REVOLUTE_AXES = {
     "JointModelRX": (1.0, 0.0, 0.0),
     "JointModelRY": (0.0, 1.0, 0.0),
     "JointModelRZ": (0.0, 0.0, 1.0),
 }
-
-
-def skew(v: np.ndarray) -> np.ndarray:
-    """(..., 3, 3) cross-product matrices of (..., 3) vectors."""
-    v = np.asarray(v, dtype=float)
-    out = np.zeros(v.shape[:-1] + (3, 3))
-    out[..., 0, 1], out[..., 0, 2] = -v[..., 2], v[..., 1]
-    out[..., 1, 0], out[..., 1, 2] = v[..., 2], -v[..., 0]
-    out[..., 2, 0], out[..., 2, 1] = -v[..., 1], v[..., 0]
-    return out
-
-
-def rotation_about(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
-    """(N, 3, 3) rotations by ``angle`` (N,) [rad] about the unit ``axis`` (3,)."""
-    angle = np.asarray(angle, dtype=float)
-    k = skew(np.asarray(axis, dtype=float))
-    s = np.sin(angle)[..., None, None]
-    c = (1.0 - np.cos(angle))[..., None, None]
-    return np.eye(3) + s * k + c * (k @ k)
-
-
-def _turn(axis: np.ndarray, angle: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Vectors ``v`` (3, N), one per column, each turned by its ``angle`` (N,) [rad] about the unit ``axis`` (3,)."""
-    c, s = np.cos(angle), np.sin(angle)
-    hot = np.flatnonzero(axis)
-    if len(hot) == 1 and axis[hot[0]] in (1.0, -1.0):  # a coordinate axis: a plane rotation
-        a = int(hot[0])
-        b, d = (a + 1) % 3, (a + 2) % 3
-        s = s * axis[a]
-        out = np.empty(v.shape)
-        out[a] = v[a]
-        out[b] = c * v[b] - s * v[d]
-        out[d] = s * v[b] + c * v[d]
-        return out
-    kxv = np.cross(axis, v, axis=0)
-    return c * v + s * kxv + np.outer(axis, (1.0 - c) * (axis @ v))
 
 
 @dataclass(frozen=True, eq=False)
@@ -120,16 +87,5 @@ class SerialChain:
         v = np.repeat(np.asarray(point, dtype=float)[:, None], q.shape[0], axis=1)  # (3, N)
         for i in reversed(range(self.n_joints)):
             m = self.placements[i]
-            v = np.ascontiguousarray(m[:3, :3]) @ _turn(self.axes[i], q[:, i], v) + m[:3, 3:]
+            v = np.ascontiguousarray(m[:3, :3]) @ turn_columns(self.axes[i], np.cos(q[:, i]), np.sin(q[:, i]), v) + m[:3, 3:]
         return v.T.copy()
-
-    def axis_lines(self, q: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """Joint axes at one configuration as (directions (n, 3), points (n, 3)) in the root."""
-        q = np.zeros(self.n_joints) if q is None else np.asarray(q, dtype=float)
-        frames = self.joint_frames(q[None])[0]
-        directions = np.einsum("nij,nj->ni", frames[:, :3, :3], self.axes)
-        return directions, frames[:, :3, 3].copy()
-
-    def with_placements(self, placements: np.ndarray) -> "SerialChain":
-        """A copy with other joint placements (n, 4, 4)."""
-        return SerialChain(np.array(placements, dtype=float), self.axes.copy())

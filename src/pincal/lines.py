@@ -19,12 +19,13 @@ from enum import Enum
 
 import numpy as np
 
+from .geometry import cross3, rotation_about
+
 __all__ = [
     "Line",
     "Plane",
     "Relation",
     "common_normal",
-    "cross3",
     "dual_cross",
     "dual_dot",
     "relation",
@@ -33,11 +34,6 @@ __all__ = [
 #: Default tolerances of ``relation``: angle [rad] and distance [m].
 ANGLE_TOLERANCE = 1e-6
 DISTANCE_TOLERANCE = 1e-6
-
-
-def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Cross product of two (3,) vectors; ``np.cross`` costs ten times more on one pair."""
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
 class Relation(Enum):
@@ -93,8 +89,6 @@ class Line:
 
     def rotated_about(self, axis: "Line", angle: float) -> "Line":
         """The line rotated by ``angle`` [rad] about ``axis`` (right hand)."""
-        from .kinematics import rotation_about
-
         rot = rotation_about(axis.direction, angle)
         p = axis.point
         return self.transformed(rot, p - rot @ p)

@@ -1,21 +1,22 @@
 """The whole calibration in one call, and its output files.
 
-``calibrate``: circle point identification (``identify.identify``), gross
-outliers found and excluded (``outliers``), ill-conditioning warned about
+``calibrate``: gross outliers found and excluded (``outliers``), circle
+point identification (``identify.identify``), ill-conditioning warned about
 (``conditioning``), then the joint refinement of the whole model
-(``refine``). ``write_outputs`` writes ``dh.csv``, ``report.json``,
+(``refine.refine``). Data flow one way: file -> measurements -> identify ->
+refine -> Calibration -> urdf, report, viewer. ``write_outputs`` writes ``dh.csv``, ``report.json``,
 ``calibrated.urdf`` and optionally the figures.
 """
 
 from __future__ import annotations
 
-import dataclasses
 from pathlib import Path
 
 import numpy as np
 
+from .calibration import Calibration
 from .conditioning import check_conditioning
-from .identify import Calibration, identify
+from .identify import identify
 from .measurements import POSE, Measurements
 from .outliers import find_outliers, find_pose_outliers
 from .report import dh_csv, report_dict, write_json
@@ -29,7 +30,7 @@ def calibrate(
     meas: Measurements,
     robot: Robot,
     method: str = "sweep",
-    refine: bool = True,
+    joint_refinement: bool = True,
     noise: float | None = None,
     noise_kind: str = "uniform",
     reject_outliers: bool = True,
@@ -41,8 +42,8 @@ def calibrate(
         meas: The measurements (device frame).
         robot: The nominal robot.
         method: Circle fit (``circle.METHODS``).
-        refine: Refine the whole model on every point (default); ``False``
-            gives the paper's circle point analysis alone.
+        joint_refinement: Refine the whole model on every point (default);
+            ``False`` gives the paper's circle point analysis alone.
         noise: Device noise per coordinate [m] (half-width if uniform, σ if
             Gaussian) for the uncertainty; ``None`` estimates it from the residuals.
         noise_kind: ``"uniform"`` or ``"gaussian"``.
@@ -50,10 +51,8 @@ def calibrate(
         heading_point: (3,) measured reference point for the base heading
             [m, device frame] (``identify.identify``); default: nominal heading.
     """
-    rejected = np.zeros(0, dtype=int)
-    if reject_outliers:
-        rejected = find_outliers(meas)
-    cal = identify(_without(meas, rejected), robot, method=method, heading_point=heading_point)
+    rejected = find_outliers(meas) if reject_outliers else np.zeros(0, dtype=int)
+    cal = _identify_without(meas, rejected, robot, method, heading_point)
     if reject_outliers:
         # Only the kept pose rows are tested: predict those alone, not every row.
         pose_rows = np.flatnonzero(meas.kind == POSE)
@@ -62,14 +61,21 @@ def calibrate(
         poses = find_pose_outliers(used, cal.predict_device(np.nan_to_num(used.q)))
         if len(poses):
             rejected = np.union1d(rejected, pose_rows[poses])
-            cal = identify(_without(meas, rejected), robot, method=method, heading_point=heading_point)
-    rejected_lines = tuple(int(v) for v in meas.source_lines[rejected])
+            cal = _identify_without(meas, rejected, robot, method, heading_point)
     check_conditioning(cal)
-    if refine:
-        from .refine import refine as refine_model
+    if joint_refinement:
+        from .refine import refine  # lazy: the refinement's imports are not needed without it
 
-        cal = refine_model(cal, noise=noise, noise_kind=noise_kind)
-    return dataclasses.replace(cal, rejected_lines=rejected_lines)
+        cal = refine(cal, noise=noise, noise_kind=noise_kind)
+    return cal
+
+
+def _identify_without(meas: Measurements, rejected: np.ndarray, robot: Robot, method: str,
+                      heading_point: np.ndarray | None) -> Calibration:
+    """Circle point analysis of ``meas`` less the ``rejected`` rows, which it records by file line."""
+    lines = tuple(int(v) for v in meas.source_lines[rejected])
+    return identify(_without(meas, rejected), robot, method=method, heading_point=heading_point,
+                    rejected_lines=lines)
 
 
 def _without(meas: Measurements, rows: np.ndarray) -> Measurements:

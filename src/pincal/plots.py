@@ -16,8 +16,11 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from . import colors
+from .colors import hex_color
+
 if TYPE_CHECKING:
-    from .identify import Calibration
+    from .calibration import Calibration
     from .measurements import Measurements
 
 __all__ = [
@@ -27,12 +30,11 @@ __all__ = [
     "write_figures",
 ]
 
-#: Colours shared with the meshcat view (``viewer``): nominal blue, calibrated orange.
-NOMINAL_COLOR = "#4d80ff"
-CALIBRATED_COLOR = "#ff8000"
-#: Sweep colours, as the view's points and circles (tab10 without blue, orange, brown).
-SWEEP_COLORS = ("#2ca02c", "#d62728", "#9467bd", "#e377c2", "#bcbd22", "#17becf", "#000000", "#8c8c8c")
-BASE_COLOR = "#7f7f7f"
+#: Colours shared with the meshcat view (``colors``), as matplotlib takes them.
+NOMINAL_COLOR = hex_color(colors.NOMINAL_COLOR)
+CALIBRATED_COLOR = hex_color(colors.CALIBRATED_COLOR)
+SWEEP_COLORS = tuple(hex_color(c) for c in colors.SWEEP_COLORS)
+BASE_COLOR = hex_color(colors.BASE_COLOR)
 
 #: File names ``write_figures`` uses.
 HISTOGRAM_PNG = "position_errors.png"
@@ -168,7 +170,7 @@ def pose_errors(cal: "Calibration", meas: "Measurements | None" = None) -> tuple
     if len(rows) == 0:
         return np.zeros(0), np.zeros(0)
     q, measured = meas.q[rows], meas.points[rows]
-    pose = cal.device_pose
+    pose = cal.base_in_device
     nominal = cal.robot.chain().points(q, cal.point_in_last) @ pose[:3, :3].T + pose[:3, 3]
     calibrated = cal.predict_device(q)
     return (

@@ -1,4 +1,4 @@
-"""Reports of a calibration: ``dh.csv``, ``report.json`` and printed tables.
+"""Every report: ``dh.csv``, ``report.json``, and the printed tables of a calibration, its refinement and a plan.
 
 SI units in files (m, rad); mm and degrees only in printed tables.
 """
@@ -12,11 +12,29 @@ from pathlib import Path
 
 import numpy as np
 
-from .dh import PARALLEL_THRESHOLD, DHChain, DHParameters
-from .identify import Calibration
-from .outliers import THRESHOLD as OUTLIER_THRESHOLD
+import dataclasses
+from typing import TYPE_CHECKING
 
-__all__ = ["dh_csv", "report_dict", "table2", "write_json"]
+from .calibration import Calibration
+from .dh import PARALLEL_THRESHOLD, DHChain, DHParameters
+from .geometry import wrap_angle
+from .outliers import THRESHOLD as OUTLIER_THRESHOLD
+from .output import atomic_file
+
+if TYPE_CHECKING:
+    from .refine import PlanResult, Refinement
+
+__all__ = [
+    "dh_csv",
+    "plan_table",
+    "refinement_dict",
+    "refinement_summary",
+    "refinement_table",
+    "report_dict",
+    "std_table",
+    "table2",
+    "write_json",
+]
 
 _PARAMS = ("b", "theta", "a", "alpha", "beta")
 _LENGTHS = ("b", "a")
@@ -27,10 +45,6 @@ def _rows(params: DHParameters, names: tuple[str, ...]):
     yield "base", "tilt", {"b": 0.0, "theta": 0.0, "a": 0.0, "alpha": params.base_tilt[0], "beta": params.base_tilt[1]}
     for i, name in enumerate(names):
         yield name, params.kind[i], {p: getattr(params, p)[i] for p in _PARAMS}
-
-
-def _wrap(angle: float) -> float:
-    return float(np.angle(np.exp(1j * angle)))
 
 
 def dh_csv(cal: Calibration) -> str:
@@ -70,10 +84,7 @@ def dh_csv(cal: Calibration) -> str:
 
 def _param_std(cal: Calibration) -> dict[str, np.ndarray] | None:
     """Standard deviations per parameter, (n+1,) each with the base row first, or None."""
-    ref = cal.refinement
-    if ref is None or not hasattr(ref, "parameter_std"):
-        return None
-    return ref.parameter_std()
+    return None if cal.refinement is None else cal.refinement.parameter_std()
 
 
 def report_dict(cal: Calibration) -> dict:
@@ -117,7 +128,7 @@ def report_dict(cal: Calibration) -> dict:
         "parallel_threshold_deg": float(np.rad2deg(PARALLEL_THRESHOLD)),
         "measured_point_in_last_link_m": [float(v) for v in cal.point_in_last],
         "last_link": cal.robot.joint_names[-1],
-        "device_pose_of_base": [[float(v) for v in row] for row in cal.device_pose],
+        "device_pose_of_base": [[float(v) for v in row] for row in cal.base_in_device],
         "encoder_offsets_rad": {n: float(v) for n, v in zip(names, cal.encoder_offsets)},
         "conventions": {
             "base_frame": "on the base plane at axis 1; heading: as the nominal robot's at zero readings",
@@ -125,14 +136,15 @@ def report_dict(cal: Calibration) -> dict:
             "relative to the measured point, whose azimuth on the fixture is unknown",
         },
     }
-    ref = cal.refinement
-    if ref is not None and hasattr(ref, "to_dict"):
-        report["refinement"] = ref.to_dict()
+    if cal.refinement is not None:
+        report["refinement"] = refinement_dict(cal.refinement)
     return report
 
 
 def write_json(data: dict, path: str | Path) -> None:
-    Path(path).write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
+    """Write ``data`` as indented JSON, atomically."""
+    with atomic_file(path) as tmp:
+        Path(tmp).write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
 
 
 def table2(
@@ -169,9 +181,121 @@ def table2(
                 ref = getattr(columns[reference].params, p)[i]
                 diff = vals[-1] - ref
                 if p not in _LENGTHS:
-                    diff = _wrap(diff)
+                    diff = wrap_angle(diff)
                 row += f"{diff * scale:>16.4f}"
             if std is not None:
                 row += f"{std[p][i + 1] * scale:>12.4f}"
             lines.append(row)
+    return "\n".join(lines)
+
+
+def refinement_summary(ref: Refinement, q: np.ndarray | None = None) -> str:
+    """Printable fit statistics, predicted error and unidentified parameters."""
+    pred = ref.predicted_position_error(q)
+    lines = [
+        f"joint refinement: {'converged' if ref.fit.converged else 'NOT converged'} in {ref.fit.iterations} iterations; "
+        f"residual RMS {ref.fit.rms * 1e3:.4g} mm (circle point start {ref.fit.start_rms * 1e3:.4g} mm); "
+        f"noise σ {ref.fit.sigma * 1e3:.4g} mm ({ref.fit.sigma_source})",
+        f"predicted position error over the workspace: RMS {pred.rms * 1e3:.4g} mm, "
+        f"expected max {pred.expected_max * 1e3:.4g} mm",
+    ]
+    lines += [f"UNIDENTIFIED {f.name}: {f.reason}" for f in ref.unidentified]
+    return "\n".join(lines)
+
+
+def refinement_table(ref: Refinement, q: np.ndarray | None = None) -> str:
+    """Printable summary and the std of every DH parameter (mm, deg)."""
+    return "\n".join([refinement_summary(ref, q), *std_table(ref.parameter_std(), ref.joint_names)])
+
+
+def refinement_dict(ref: Refinement, q: np.ndarray | None = None) -> dict:
+    """The refinement in ``report.json``: plain JSON types, SI units."""
+    pred = ref.predicted_position_error(q)
+    std = ref.parameter_std()
+    return {
+        "model": "product of exponentials on the zero-reading axes; 4 parameters per axis, "
+        "measured point, base plane",
+        "converged": bool(ref.fit.converged),
+        "iterations": int(ref.fit.iterations),
+        "residual_rms_m": ref.fit.rms,
+        "start_residual_rms_m": ref.fit.start_rms,
+        "noise_sigma_m": ref.fit.sigma,
+        "noise_sigma_source": ref.fit.sigma_source,
+        "noise_kind": ref.noise_kind,
+        "degrees_of_freedom": int(ref.fit.degrees_of_freedom),
+        "free_parameters": [
+            {"name": n, "std": _json_float(s)} for n, s in zip(ref.free_names, ref.free_std)
+        ],
+        "fixed_parameters": [dataclasses.asdict(f) for f in ref.fit.fixed],
+        "dh_std": {
+            "rows": ["base", *ref.joint_names],
+            **{k: [_json_float(v) for v in vals] for k, vals in std.items()},
+        },
+        "predicted_position_error_m": {
+            "rms": _json_float(pred.rms),
+            "expected_max": _json_float(pred.expected_max),
+            "configurations": int(len(pred.per_pose)),
+        },
+        "sweep_contributions": [
+            {"group": s.group, "rows": s.rows, "rms_halved_m": _json_float(s.rms_halved),
+             "increase": _json_float(s.increase)}
+            for s in ref.sweep_contributions(q)
+        ],
+    }
+
+
+def _json_float(v: float) -> float | None:
+    v = float(v)
+    return v if np.isfinite(v) else None
+
+
+def std_table(std: dict[str, np.ndarray], joint_names: tuple[str, ...]) -> list[str]:
+    """Rows of standard deviations per DH parameter, mm and degrees (base tilt: α = γ, β = δ)."""
+    def fmt(v, scale):
+        return f"{v * scale:>10.4g}" if np.isfinite(v) else f"{'inf':>10}"
+
+    rows = ("base tilt", *joint_names)
+    width = max(len(r) for r in rows) + 2
+    lines = [f"{'std of':<{width}}{'b [mm]':>10}{'θ [deg]':>10}{'a [mm]':>10}{'α [deg]':>10}{'β [deg]':>10}"]
+    for k, row in enumerate(rows):
+        lines.append(
+            f"{row:<{width}}" + fmt(std["b"][k], 1e3) + fmt(std["theta"][k], 180 / np.pi) + fmt(std["a"][k], 1e3)
+            + fmt(std["alpha"][k], 180 / np.pi) + fmt(std["beta"][k], 180 / np.pi)
+        )
+    return lines
+
+
+def plan_table(result: PlanResult) -> str:
+    """A plan's printable report (mm and degrees)."""
+    p = result.plan
+    arc = "the widest arcs the limits allow" if p.arc is None else f"{np.rad2deg(p.arc):.4g} deg arcs"
+    lock = "zero" if p.lock is None else "(" + ", ".join(f"{np.rad2deg(v):.4g}" for v in p.lock) + ") deg"
+    if result.noise_kind == "uniform":
+        kind = f"uniform ±{result.noise * 1e3:.4g} mm"
+    else:
+        kind = f"Gaussian σ {result.noise * 1e3:.4g} mm"
+    lines = [
+        f"pincal plan: {result.robot}: {p.points} points a sweep over {arc}, other joints locked at {lock}; "
+        f"{p.base_points} base points, {p.poses} poses ({result.rows} rows)",
+        f"device noise: {kind} per coordinate (σ {result.sigma * 1e3:.4g} mm)",
+        f"predicted calibrated position error over {len(result.error.per_pose)} random configurations: "
+        f"RMS {result.error.rms * 1e3:.4g} mm, expected max {result.error.expected_max * 1e3:.4g} mm",
+    ]
+    if result.unidentified:
+        for f in result.unidentified:
+            lines.append(f"UNIDENTIFIED {f.name}: {f.reason}")
+    else:
+        w = result.weakest
+        lines.append(
+            f"weakest: {w.group} (half its information raises the RMS error by {w.increase * 100:.1f} %)"
+        )
+        lines.append(f"{'group':<22}{'rows':>6}{'RMS if halved [mm]':>20}{'increase':>10}")
+        for s in result.impacts:
+            lines.append(f"{s.group:<22}{s.rows:>6}{s.rms_halved * 1e3:>20.4g}{s.increase * 100:>9.1f}%")
+        for target in (0.1e-3, 0.05e-3, 0.01e-3):
+            lines.append(
+                f"for a predicted RMS error of {target * 1e3:g} mm: device noise "
+                f"{'±' if result.noise_kind == 'uniform' else 'σ '}{result.required_noise(target) * 1e3:.3g} mm"
+            )
+    lines += std_table(result.parameter_std, result.joint_names)
     return "\n".join(lines)

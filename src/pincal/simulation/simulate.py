@@ -13,16 +13,17 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from .measurements import BASE, POSE, Measurements
-from .robots import Robot
+from ..measurements import BASE, POSE, Measurements
+from ..noise import sample_noise
+from ..robots import Robot
 
 __all__ = [
+    "CampaignPlan",
     "Perturbation",
     "SimulatedCampaign",
-    "SweepPlan",
     "perturb_robot",
     "random_configurations",
-    "random_device_pose",
+    "random_device_in_root",
     "simulate",
     "sweep_angles",
 ]
@@ -96,7 +97,7 @@ def random_configurations(robot: Robot, count: int, rng: np.random.Generator) ->
     return rng.uniform(robot.lower, robot.upper, (count, robot.n_joints))
 
 
-def random_device_pose(rng: np.random.Generator, distance: tuple[float, float] = (2.0, 4.0)) -> np.ndarray:
+def random_device_in_root(rng: np.random.Generator, distance: tuple[float, float] = (2.0, 4.0)) -> np.ndarray:
     """(4, 4) placement of the device in the robot root frame: random
     orientation, 2–4 m away, at 0–1.5 m height."""
     placement = np.eye(4)
@@ -108,8 +109,8 @@ def random_device_pose(rng: np.random.Generator, distance: tuple[float, float] =
 
 
 @dataclass(frozen=True)
-class SweepPlan:
-    """What to measure.
+class CampaignPlan:
+    """What to measure: sweeps, base points, poses, and the device and fixture that measure them.
 
     Attributes:
         points: Points per sweep.
@@ -145,32 +146,26 @@ class SimulatedCampaign:
 
     Attributes:
         measurements: The measured rows (device frame).
-        device_pose: (4, 4) placement of the device in the truth root frame.
+        device_in_root: (4, 4) placement of the device in the truth root frame.
         point_in_last: (3,) measured point in the last chain joint frame [m].
         plan: The plan measured.
     """
 
     measurements: Measurements
-    device_pose: np.ndarray
+    device_in_root: np.ndarray
     point_in_last: np.ndarray
-    plan: SweepPlan = field(default_factory=SweepPlan)
-
-
-def _noise(rng, shape, size, kind):
-    if kind == "uniform":
-        return rng.uniform(-size, size, shape)
-    if kind == "gaussian":
-        return rng.normal(0.0, size, shape)
-    raise ValueError(f"unknown noise kind {kind!r}; use 'uniform' or 'gaussian'")
+    plan: CampaignPlan = field(default_factory=CampaignPlan)
 
 
 def simulate(
-    robot: Robot, plan: SweepPlan = SweepPlan(), seed: int | None = 0,
-    device_pose: np.ndarray | None = None,
+    robot: Robot, plan: CampaignPlan = CampaignPlan(), seed: int | None = 0,
+    device_in_root: np.ndarray | None = None,
 ) -> SimulatedCampaign:
     """Measure ``robot`` (the real one) as ``plan`` says.
 
     Rows: base points first, then one sweep per chain joint, then poses.
+    ``device_in_root``: (4, 4) placement of the device in the root frame;
+    default: random (``random_device_in_root``).
     """
     rng = np.random.default_rng(seed)
     n = robot.n_joints
@@ -195,11 +190,11 @@ def simulate(
     angle = rng.uniform(-np.pi, np.pi, plan.base_points)
     base = np.column_stack([radius * np.cos(angle), radius * np.sin(angle), np.zeros(plan.base_points)])
 
-    if device_pose is None:
-        device_pose = random_device_pose(rng)
+    if device_in_root is None:
+        device_in_root = random_device_in_root(rng)
     all_root = np.vstack([base, root_points])
-    device = (all_root - device_pose[:3, 3]) @ device_pose[:3, :3]
-    device = device + _noise(rng, device.shape, plan.noise, plan.noise_kind)
+    device = (all_root - device_in_root[:3, 3]) @ device_in_root[:3, :3]
+    device = device + sample_noise(rng, device.shape, plan.noise, plan.noise_kind)
     q_all = np.vstack([np.full((plan.base_points, n), np.nan), q])
     kind_all = np.concatenate([np.full(plan.base_points, BASE), kind])
     meas = Measurements(
@@ -214,4 +209,4 @@ def simulate(
             f"{plan.points} points a sweep, seed {seed}",
         ),
     )
-    return SimulatedCampaign(meas, device_pose, point_in_last, plan)
+    return SimulatedCampaign(meas, device_in_root, point_in_last, plan)

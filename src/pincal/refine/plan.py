@@ -23,12 +23,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .axis_model import AxisModel
-from .identify import identify
-from .refine import NOISE_KINDS, FixedParameter, _fit
-from .robots import Robot
-from .simulate import SweepPlan, simulate
-from .uncertainty import ErrorPrediction, SweepImpact, _std_table
+from ..identify import identify
+from ..noise import check_noise_kind
+from ..robots import Robot
+from ..simulation import CampaignPlan, simulate
+from .model import AxisModel
+from .solver import FixedParameter, fit_model
+from .uncertainty import ErrorPrediction, SweepImpact, Uncertainty
 
 __all__ = ["PlanResult", "plan_calibration"]
 
@@ -55,7 +56,7 @@ class PlanResult:
 
     robot: str
     joint_names: tuple[str, ...]
-    plan: SweepPlan
+    plan: CampaignPlan
     noise: float
     noise_kind: str
     sigma: float
@@ -76,7 +77,7 @@ class PlanResult:
         return self.error.expected_max
 
     @property
-    def weakest(self) -> SweepImpact:
+    def weakest(self) -> SweepImpact:  # a property, as ``Refinement.weakest``
         """The group whose loss of half its information raises the error most."""
         return max(self.impacts, key=lambda s: s.increase)
 
@@ -86,45 +87,10 @@ class PlanResult:
             return float("nan")
         return self.noise * target_rms / self.error.rms
 
-    def table(self) -> str:
-        """A printable report (mm and degrees)."""
-        p = self.plan
-        arc = "the widest arcs the limits allow" if p.arc is None else f"{np.rad2deg(p.arc):.4g} deg arcs"
-        lock = "zero" if p.lock is None else "(" + ", ".join(f"{np.rad2deg(v):.4g}" for v in p.lock) + ") deg"
-        if self.noise_kind == "uniform":
-            kind = f"uniform ±{self.noise * 1e3:.4g} mm"
-        else:
-            kind = f"Gaussian σ {self.noise * 1e3:.4g} mm"
-        lines = [
-            f"pincal plan: {self.robot}: {p.points} points a sweep over {arc}, other joints locked at {lock}; "
-            f"{p.base_points} base points, {p.poses} poses ({self.rows} rows)",
-            f"device noise: {kind} per coordinate (σ {self.sigma * 1e3:.4g} mm)",
-            f"predicted calibrated position error over {len(self.error.per_pose)} random configurations: "
-            f"RMS {self.error.rms * 1e3:.4g} mm, expected max {self.error.expected_max * 1e3:.4g} mm",
-        ]
-        if self.unidentified:
-            for f in self.unidentified:
-                lines.append(f"UNIDENTIFIED {f.name}: {f.reason}")
-        else:
-            w = self.weakest
-            lines.append(
-                f"weakest: {w.group} (half its information raises the RMS error by {w.increase * 100:.1f} %)"
-            )
-            lines.append(f"{'group':<22}{'rows':>6}{'RMS if halved [mm]':>20}{'increase':>10}")
-            for s in self.impacts:
-                lines.append(f"{s.group:<22}{s.rows:>6}{s.rms_halved * 1e3:>20.4g}{s.increase * 100:>9.1f}%")
-            for target in (0.1e-3, 0.05e-3, 0.01e-3):
-                lines.append(
-                    f"for a predicted RMS error of {target * 1e3:g} mm: device noise "
-                    f"{'±' if self.noise_kind == 'uniform' else 'σ '}{self.required_noise(target) * 1e3:.3g} mm"
-                )
-        lines += _std_table(self.parameter_std, self.joint_names)
-        return "\n".join(lines)
-
 
 def plan_calibration(
     robot: Robot,
-    plan: SweepPlan,
+    plan: CampaignPlan,
     noise: float,
     noise_kind: str = "uniform",
     seed: int | None = 0,
@@ -144,21 +110,18 @@ def plan_calibration(
     Raises:
         DegenerateSweepError, IdentificationError: the plan cannot identify the robot at all.
     """
-    if noise_kind not in NOISE_KINDS:
-        raise ValueError(f"unknown noise kind {noise_kind!r}; use one of {NOISE_KINDS}")
+    check_noise_kind(noise_kind)
     if not noise > 0:
         raise ValueError(f"device noise must be positive, got {noise!r} m")
     clean = dataclasses.replace(plan, noise=0.0, noise_kind=noise_kind)
-    campaign = simulate(robot, clean, seed=seed, device_pose=np.eye(4))
+    campaign = simulate(robot, clean, seed=seed, device_in_root=np.eye(4))
     cal = identify(campaign.measurements, robot, method="sweep")
-    fit = _fit(
-        AxisModel.from_calibration(cal), campaign.measurements, noise, noise_kind,
-        tuple(cal.identified.params.kind[:-1]), cal.nominal.heading_angle, robot.lower, robot.upper,
-        iterate=False,
+    fit = fit_model(
+        AxisModel.from_calibration(cal), campaign.measurements, noise=noise, noise_kind=noise_kind, iterate=False,
     )
     rng = np.random.default_rng(seed)
     q_eval = rng.uniform(robot.lower, robot.upper, (n_eval, robot.n_joints))
-    unc = dataclasses.replace(fit.uncertainty, evaluation=q_eval)
+    unc = Uncertainty.of(fit, cal, evaluation=q_eval)
     return PlanResult(
         robot=robot.name,
         joint_names=tuple(robot.joint_names),

@@ -4,28 +4,35 @@ The information ``JᵀJ`` of an ``AxisModel``'s parameters (per group of rows:
 base, each sweep, poses) and the noise σ per coordinate give the covariance
 ``σ² (JᵀJ)⁻¹`` of the free parameters. From it follow the standard deviation
 of every DH parameter (central differences of the map axes → DH parameters,
-the one ``identify.assemble`` applies) and the predicted position error of
-the calibrated point in the identified base frame B, the frame in which the
-calibrated robot is compared with the truth (``identify.truth_points``).
+the one ``calibration.calibration_from_axes`` applies) and the predicted
+position error of the calibrated point in the identified base frame B, the
+frame in which the calibrated robot is compared with the truth
+(``simulation.truth_points``).
 Anything a parameter the data do not determine (not free) moves gets an
 infinite standard deviation instead of an arbitrary value. What a group of
 rows is worth is the predicted error with half its information
 (``SweepImpact``).
 
-Shared by ``refine`` (after the fit) and ``plan`` (before measuring).
+Shared by the refinement (after the fit) and ``plan`` (before measuring).
 """
 
 from __future__ import annotations
 
 import functools
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .axis_model import AxisModel
-from .dh import extract_chain
+from ..dh import extract_chain
+from ..geometry import wrap_angle
+from .model import AxisModel
 
-__all__ = ["ErrorPrediction", "SweepImpact"]
+if TYPE_CHECKING:
+    from ..calibration import Calibration
+    from .solver import ModelFit
+
+__all__ = ["ErrorPrediction", "SweepImpact", "Uncertainty", "jacobi_scaled"]
 
 #: Central-difference step for the DH and base-frame maps [rad] or [m].
 _STEP = 1e-6
@@ -74,7 +81,7 @@ class SweepImpact:
     increase: float
 
 
-def _scaled(matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def jacobi_scaled(matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Jacobi scaling: (D⁻¹ A D⁻¹, D) with D = √diag(A) (1 where zero)."""
     d = np.sqrt(np.clip(np.diag(matrix), 0.0, None))
     d[d == 0] = 1.0
@@ -95,10 +102,6 @@ def _is_angle_mask(n: int) -> np.ndarray:
     return mask
 
 
-def _wrap(x: np.ndarray) -> np.ndarray:
-    return np.angle(np.exp(1j * x))
-
-
 def _derived_jacobians(model: AxisModel, kinds, heading_angle: float, directions: np.ndarray, q: np.ndarray):
     """Derivatives along each of ``directions`` (k, p) of the DH vector and
     of the measured point at readings ``q`` (N, n) in the identified base frame B.
@@ -117,13 +120,13 @@ def _derived_jacobians(model: AxisModel, kinds, heading_angle: float, directions
         dh_p, base_p = _dh_vector(model.retract(_STEP * direction), kinds, heading_angle)
         dh_m, base_m = _dh_vector(model.retract(-_STEP * direction), kinds, heading_angle)
         diff = dh_p - dh_m
-        diff[angle] = _wrap(diff[angle])
+        diff[angle] = wrap_angle(diff[angle])
         d_dh[:, k] = diff / (2 * _STEP)
         d_base[k] = (base_p - base_m) / (2 * _STEP)
     if len(q) == 0 or len(directions) == 0:
         return d_dh, np.zeros((len(q), 3, len(directions)))
     _, base = _dh_vector(model, kinds, heading_angle)
-    x, jac = model._columns(q)                              # (3, N), (p, 3, N)
+    x, jac = model.columns(q)                              # (3, N), (p, 3, N)
     d_dev = np.einsum("kp,pcn->knc", directions, jac)       # (k, N, 3)
     rel = x.T - base[:3, 3]
     d_x = rel @ d_base[:, :3, :3] + (d_dev - d_base[:, None, :3, 3]) @ base[:3, :3]
@@ -131,8 +134,8 @@ def _derived_jacobians(model: AxisModel, kinds, heading_angle: float, directions
 
 
 @dataclass(frozen=True, eq=False)
-class _Uncertainty:
-    """Covariance of a model's parameters and what follows from it (shared by refine and plan)."""
+class Uncertainty:
+    """Covariance of a model's parameters and what follows from it (shared by the refinement and plan)."""
 
     model: AxisModel
     kinds: tuple[str, ...]    # (n - 1,) pair kinds, "dh" or "hayati" (``extract_chain``)
@@ -146,6 +149,21 @@ class _Uncertainty:
     lower: np.ndarray         # (n,) joint limits [rad]
     upper: np.ndarray         # (n,)
     evaluation: np.ndarray | None = None  # (N, n) default configurations for predictions [rad]
+
+    @classmethod
+    def of(cls, fit: "ModelFit", cal: "Calibration", evaluation: np.ndarray | None = None) -> "Uncertainty":
+        """The uncertainty of ``fit`` under the DH conventions of ``cal`` (made from
+        ``fit.model``): its pair kinds, and its heading convention (the nominal
+        robot's, or the measured heading point's, taken as exact).
+
+        ``evaluation``: (N, n) default configurations for predictions [rad].
+        """
+        heading = cal.nominal.heading_angle if cal.heading_point is None else cal.identified.heading_angle
+        return cls(
+            fit.model, tuple(cal.identified.params.kind[:-1]), float(heading), fit.parameter_names, fit.free,
+            fit.information, fit.group_names, fit.group_rows, fit.sigma,
+            np.asarray(cal.robot.lower, dtype=float), np.asarray(cal.robot.upper, dtype=float), evaluation,
+        )
 
     @functools.cached_property
     def covariance(self) -> np.ndarray:
@@ -233,7 +251,7 @@ class _Uncertainty:
 
 def _covariance(total: np.ndarray, free: np.ndarray, sigma: float) -> np.ndarray:
     f = np.flatnonzero(free)
-    scaled, d = _scaled(total[np.ix_(f, f)])
+    scaled, d = jacobi_scaled(total[np.ix_(f, f)])
     return sigma**2 * np.linalg.inv(scaled) / np.outer(d, d)
 
 
@@ -253,19 +271,3 @@ def _error_from(d_free, d_null, covariance, draws: int = _MAX_DRAWS) -> ErrorPre
         errors = np.linalg.norm(mapped @ z, axis=1)        # (N, draws)
         expected_max = float(errors.max(axis=0).mean())
     return ErrorPrediction(rms, expected_max, per_pose)
-
-
-def _std_table(std: dict[str, np.ndarray], joint_names: tuple[str, ...]) -> list[str]:
-    """Rows of standard deviations per DH parameter, mm and degrees (base tilt: α = γ, β = δ)."""
-    def fmt(v, scale):
-        return f"{v * scale:>10.4g}" if np.isfinite(v) else f"{'inf':>10}"
-
-    rows = ("base tilt", *joint_names)
-    width = max(len(r) for r in rows) + 2
-    lines = [f"{'std of':<{width}}{'b [mm]':>10}{'θ [deg]':>10}{'a [mm]':>10}{'α [deg]':>10}{'β [deg]':>10}"]
-    for k, row in enumerate(rows):
-        lines.append(
-            f"{row:<{width}}" + fmt(std["b"][k], 1e3) + fmt(std["theta"][k], 180 / np.pi) + fmt(std["a"][k], 1e3)
-            + fmt(std["alpha"][k], 180 / np.pi) + fmt(std["beta"][k], 180 / np.pi)
-        )
-    return lines

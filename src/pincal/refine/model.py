@@ -34,43 +34,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .identify import Calibration
-from .kinematics import rotation_about
-from .lines import Line, Plane
+from ..calibration import Calibration
+from ..geometry import cross_columns, perpendicular_basis, rotation_about, skew, turn_columns
+from ..identify import undo_readings
+from ..lines import Line, Plane
 
-__all__ = ["AxisModel", "parameter_names", "perpendicular_basis"]
-
-
-def perpendicular_basis(direction: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(u, v): unit vectors with ``(u, v, direction)`` right-handed orthonormal."""
-    d = np.asarray(direction, dtype=float)
-    helper = np.eye(3)[np.argmin(np.abs(d))]
-    u = np.cross(helper, d)
-    u /= np.linalg.norm(u)
-    return u, np.cross(d, u)
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``a × b`` for (3,) or (N, 3) arrays, broadcast."""
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+__all__ = ["AxisModel", "parameter_names"]
 
 
 def _apply(rot: np.ndarray, vec: np.ndarray) -> np.ndarray:
     """(3, N) rotations ``rot`` (3, 3, N) applied to the constant vector ``vec`` (3,)."""
     return rot[:, 0] * vec[0] + rot[:, 1] * vec[1] + rot[:, 2] * vec[2]
-
-
-def _cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``a × b`` for component-major (3, N) arrays."""
-    return np.stack([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
-
-
-def _turn(axis: np.ndarray, cos: np.ndarray, sin: np.ndarray, vec: np.ndarray) -> np.ndarray:
-    """(N, 3) vectors ``vec`` (N, 3) turned about the unit ``axis`` (3,) by angles given as cos, sin (N,)."""
-    along = (vec @ axis)[:, None] * axis
-    return (vec - along) * cos[:, None] + _cross(axis, vec) * sin[:, None] + along
 
 
 @dataclass(frozen=True, eq=False)
@@ -106,13 +80,8 @@ class AxisModel:
         directions = np.array([a.direction for a in cal.axes], dtype=float)
         anchors = []
         for j, (axis, circle) in enumerate(zip(cal.axes, cal.circles)):
-            centre = np.asarray(circle.center, dtype=float)
-            for i in range(j):
-                if cal.locks[j][i] != 0.0:
-                    rot = rotation_about(cal.axes[i].direction, -cal.locks[j][i])
-                    foot = cal.axes[i].point
-                    centre = rot @ (centre - foot) + foot
-            anchors.append(axis.project(centre))
+            rot, shift = undo_readings(cal.axes[:j], cal.locks[j])
+            anchors.append(axis.project(rot @ np.asarray(circle.center, dtype=float) + shift))
         anchors = np.array(anchors)
         plane = cal.base_plane
         base = cal.measurements.points[cal.measurements.base_rows()]
@@ -168,12 +137,12 @@ class AxisModel:
     def predict(self, q: np.ndarray) -> np.ndarray:
         """(N, 3) measured point at readings ``q`` (N, n) [rad], device frame [m]."""
         q = np.atleast_2d(np.asarray(q, dtype=float))
-        cos, sin = np.cos(q), np.sin(q)
-        y = np.broadcast_to(self.point, (len(q), 3))
+        cos, sin = np.cos(q.T), np.sin(q.T)
+        y = np.repeat(self.point[:, None], len(q), axis=1)  # (3, N)
         for i in range(self.n_joints - 1, -1, -1):
-            c = self.anchors[i]
-            y = _turn(self.directions[i], cos[:, i], sin[:, i], y - c) + c
-        return np.array(y)
+            c = self.anchors[i][:, None]
+            y = turn_columns(self.directions[i], cos[i], sin[i], y - c) + c
+        return y.T.copy()
 
     def point_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Measured point and its Jacobian at readings ``q`` (N, n) [rad].
@@ -188,10 +157,10 @@ class AxisModel:
         (G_{<i} - G_{≤i}) s``, with ``G_{<i}`` the rotation of the joints
         before i and ``a_i`` the anchor where those joints have moved it.
         """
-        x, jac = self._columns(q)
+        x, jac = self.columns(q)
         return x.T.copy(), np.transpose(jac, (2, 1, 0))
 
-    def _columns(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def columns(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """As ``point_jacobian``, component-major for speed: x (3, N), J (4n + 6, 3, N).
 
         Rotations are (3, 3, N) arrays, so that every operation runs on
@@ -218,7 +187,7 @@ class AxisModel:
             jac[4 * i + 2], jac[4 * i + 3] = d_u, d_v
             moved.append(anchor)
             # G_{≤i} = G_{<i} R_i, R_i = cos I + (1 - cos) w wᵀ + sin [w]×.
-            skew_w = np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+            skew_w = skew(w)
             if rot is None:
                 rot = (np.eye(3)[:, :, None] * ci + np.outer(w, w)[:, :, None] * (1.0 - ci)
                        + skew_w[:, :, None] * si)
@@ -230,7 +199,7 @@ class AxisModel:
         x = _apply(rot, self.point) + shift
         for i, anchor in enumerate(moved):
             arm = x - anchor
-            jac[4 * i], jac[4 * i + 1] = _cross_rows(jac[4 * i + 2], arm), _cross_rows(jac[4 * i + 3], arm)
+            jac[4 * i], jac[4 * i + 1] = cross_columns(jac[4 * i + 2], arm), cross_columns(jac[4 * i + 3], arm)
         jac[4 * n: 4 * n + 3] = np.moveaxis(rot, 1, 0)
         return x, jac
 

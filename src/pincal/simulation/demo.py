@@ -13,11 +13,13 @@ from pathlib import Path
 
 import numpy as np
 
-from .identify import truth_chain, truth_points
-from .pipeline import calibrate, write_outputs
-from .report import table2
-from .robots import load_robot
-from .simulate import SweepPlan, perturb_robot, random_configurations, simulate
+from ..geometry import wrap_angle
+from ..output import staged_directory
+from ..pipeline import calibrate, write_outputs
+from ..report import table2
+from ..robots import load_robot
+from .simulate import CampaignPlan, perturb_robot, random_configurations, simulate
+from .truth import truth_chain, truth_points
 
 __all__ = ["PAPER_TABLE2_01MM", "run_demo"]
 
@@ -31,7 +33,7 @@ def _max_errors(identified, truth) -> tuple[float, float, float]:
     rows = slice(0, len(p.kind) - 1)
     db = np.abs(p.b - t.b)[rows].max() * 1e3
     da = np.abs(p.a - t.a)[rows].max() * 1e3
-    dal = np.rad2deg(np.abs(np.angle(np.exp(1j * (p.alpha - t.alpha))))[rows].max())
+    dal = np.rad2deg(np.abs(wrap_angle(p.alpha - t.alpha))[rows].max())
     return float(db), float(da), float(dal)
 
 
@@ -50,7 +52,7 @@ def run_demo(points: int = 360, seed: int = 0, out: Path | None = None, force: b
     ]
     for truth_name, truth in (("as specified", robot), ("perturbed", perturbed)):
         for noise in (1e-5, 1e-4):
-            campaign = simulate(truth, SweepPlan(points=points, noise=noise), seed=seed)
+            campaign = simulate(truth, CampaignPlan(points=points, noise=noise), seed=seed)
             cal = calibrate(campaign.measurements, robot, noise=noise)
             reference = truth_chain(truth, campaign.point_in_last, cal)
             db, da, dal = _max_errors(cal.identified, reference)
@@ -75,8 +77,6 @@ def run_demo(points: int = 360, seed: int = 0, out: Path | None = None, force: b
                 f"predicted RMS {cal.refinement.predicted_position_error(held_out).rms * 1e3:.4f} mm",
             ]
             if out is not None and truth is perturbed and noise == 1e-4:
-                from .output import staged_directory
-
                 with staged_directory(out, force) as tmp:
                     write_outputs(cal, tmp)
                 text.append(f"wrote {out}/dh.csv, report.json, calibrated.urdf")

@@ -37,312 +37,34 @@ functions that need it raise ``ImportError`` with the install command.
 
 from __future__ import annotations
 
-import argparse
-import atexit
-import base64
-import io
-import subprocess
-import sys
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Sequence, TextIO
+from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 import pinocchio as pin
-from lxml import etree
 
-from .errors import PincalError, PincalWarning, RobotModelError
-from .robots import Robot, load_robot, parse_urdf_xml
+from .. import colors
+from ..errors import RobotModelError
+from ..geometry import perpendicular_basis, translation
+from ..robots import Robot, load_robot
+from ._meshes import robot_geometry, visualizer_class
+from ._recorder import SceneRecorder
+from ._server import LocalServer, import_meshcat
 
 if TYPE_CHECKING:
-    from .identify import Calibration
+    from ..calibration import Calibration
 
-__all__ = [
-    "CALIBRATED_COLOR",
-    "LOCALHOST",
-    "NOMINAL_COLOR",
-    "SideBySide",
-    "demo_motion",
-    "run_view",
-    "show_side_by_side",
-]
+__all__ = ["CALIBRATED_COLOR", "NOMINAL_COLOR", "SideBySide", "demo_motion", "show_side_by_side"]
 
 #: RGBA of the nominal robot: translucent blue.
-NOMINAL_COLOR = (0.30, 0.50, 1.00, 0.45)
+NOMINAL_COLOR = colors.rgba(colors.NOMINAL_COLOR, 0.45)
 #: RGBA of the calibrated robot: opaque orange.
-CALIBRATED_COLOR = (1.00, 0.50, 0.00, 1.00)
-#: The only interface the meshcat server listens on.
-LOCALHOST = "127.0.0.1"
+CALIBRATED_COLOR = colors.rgba(colors.CALIBRATED_COLOR)
 
-#: Sweep colours (tab10 without its blue, orange and brown, which would read as a robot;
-#: the same as ``plots.SWEEP_COLORS``).
-_SWEEP_COLORS = (0x2CA02C, 0xD62728, 0x9467BD, 0xE377C2, 0xBCBD22, 0x17BECF, 0x000000, 0x8C8C8C)
-_BASE_COLOR = 0x7F7F7F
-_AXIS_COLOR = 0x202020
 _ROBOT_LAYERS = ("nominal", "calibrated")
 _CALIBRATION_LAYERS = ("points", "circles", "axes", "frames")
-
-_INSTALL_HINT = "the meshcat viewer needs meshcat: pip install 'meshcat==0.3.2' (or pip install pincal)"
-
-
-def _meshcat():
-    """The meshcat package, or ``ImportError`` with the install command."""
-    try:
-        with warnings.catch_warnings():
-            # meshcat 0.3.2 imports zmq.eventloop.ioloop, deprecated in pyzmq.
-            warnings.simplefilter("ignore", DeprecationWarning)
-            import meshcat
-            import meshcat.geometry  # noqa: F401
-            from pinocchio.visualize import MeshcatVisualizer  # noqa: F401
-    except ImportError as exc:
-        raise ImportError(f"{_INSTALL_HINT} ({exc})") from exc
-    return meshcat
-
-
-# --- Scene recording and the static page -------------------------------------------------------
-
-
-_PAGE = """<!DOCTYPE html>
-<html>
-<head><meta charset="utf-8"><title>{title}</title>
-<style>
-body {{ margin: 0; }}
-#meshcat-pane {{ width: 100vw; height: 100vh; overflow: hidden; }}
-#pincal-legend {{ position: fixed; left: 8px; bottom: 8px; font: 13px sans-serif;
-  background: rgba(255, 255, 255, 0.8); padding: 4px 8px; border-radius: 4px; }}
-</style></head>
-<body>
-<div id="meshcat-pane"></div>
-{legend}
-<script>
-{viewer_js}
-</script>
-<script>
-var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
-function pincalCommand(b64) {{
-  var raw = atob(b64), bytes = new Uint8Array(raw.length);
-  for (var i = 0; i < raw.length; i++) bytes[i] = raw.charCodeAt(i);
-  viewer.handle_command_bytearray(bytes);
-}}
-{commands}
-</script>
-</body>
-</html>
-"""
-
-
-class _SceneRecorder:
-    """A meshcat window that keeps the scene tree, optionally forwarding to a live one.
-
-    It renders the scene as a self-contained page whose commands run
-    synchronously, in order (meshcat's own static page ``fetch``es each one).
-    """
-
-    def __init__(self, forward=None, title: str = "pincal view", legend: str = ""):
-        from meshcat.servers.tree import SceneTree
-
-        self.forward = forward
-        self.title = title
-        self.legend = legend
-        self._tree = SceneTree()
-
-    @property
-    def web_url(self) -> str | None:
-        return None if self.forward is None else self.forward.web_url
-
-    def send(self, command) -> None:
-        import umsgpack
-        from meshcat.servers.tree import SceneTree, find_node
-
-        lowered = command.lower()
-        packed = umsgpack.packb(lowered)
-        path = [p for p in lowered["path"].split("/") if p]
-        kind = lowered["type"]
-        if kind == "delete":
-            if path:
-                find_node(self._tree, path[:-1]).pop(path[-1], None)
-            else:
-                self._tree = SceneTree()
-        else:
-            node = find_node(self._tree, path)
-            if kind == "set_object":
-                node.object, node.properties = packed, []
-            elif kind == "set_transform":
-                node.transform = packed
-            elif kind == "set_property":
-                node.properties.append(packed)
-            elif kind == "set_animation":
-                node.animation = packed
-        if self.forward is not None:
-            self.forward.send(command)
-
-    def get_scene(self) -> str:
-        """The static page of the scene as recorded."""
-        from meshcat.servers.tree import walk
-        from meshcat.servers.zmqserver import VIEWER_ROOT
-
-        blobs = []
-        for node in walk(self._tree):
-            blobs += [node.object] if node.object is not None else []
-            blobs += node.properties
-            blobs += [node.transform] if node.transform is not None else []
-            blobs += [node.animation] if node.animation is not None else []
-        commands = "\n".join(f'pincalCommand("{base64.b64encode(b).decode("ascii")}");' for b in blobs)
-        viewer_js = (Path(VIEWER_ROOT) / "main.min.js").read_text(encoding="utf-8")
-        legend = f'<div id="pincal-legend">{self.legend}</div>' if self.legend else ""
-        return _PAGE.format(title=self.title, legend=legend, viewer_js=viewer_js, commands=commands)
-
-    def open(self):
-        if self.forward is None:
-            raise PincalError("no meshcat server runs for this view (it was made for a static page)")
-        return self.forward.open()
-
-    def wait(self):
-        return None if self.forward is None else self.forward.wait()
-
-    def get_image(self):
-        if self.forward is None:
-            raise PincalError("no meshcat server runs for this view (it was made for a static page)")
-        return self.forward.get_image()
-
-
-def _serve_localhost() -> None:
-    """Child process: a meshcat server whose sockets listen on 127.0.0.1 only."""
-    warnings.simplefilter("ignore", DeprecationWarning)
-    import tornado.web
-    from meshcat.servers import zmqserver as zs
-
-    class LocalApplication(tornado.web.Application):
-        def listen(self, port, address=None, **kwargs):
-            return super().listen(port, address=LOCALHOST, **kwargs)
-
-    class LocalBridge(zs.ZMQWebSocketBridge):
-        def make_app(self):
-            return LocalApplication([
-                (r"/static/(.*)", zs.StaticFileHandlerNoCache,
-                 {"path": zs.VIEWER_ROOT, "default_filename": zs.VIEWER_HTML}),
-                (r"/", zs.WebSocketHandler, {"bridge": self}),
-            ])
-
-    bridge = LocalBridge(host=LOCALHOST)
-    sys.stdout.write(f"zmq_url={bridge.zmq_url}\nweb_url={bridge.web_url}\n")
-    sys.stdout.flush()
-    bridge.run()
-
-
-class _LocalServer:
-    """The meshcat server child process (127.0.0.1 only) and a window connected to it."""
-
-    def __init__(self):
-        meshcat = _meshcat()
-        code = "from pincal.viewer import _serve_localhost; _serve_localhost()"
-        self.process = subprocess.Popen(
-            [sys.executable, "-u", "-c", code],
-            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, start_new_session=True,
-        )
-        atexit.register(self.close)
-        urls = {}
-        while len(urls) < 2:
-            line = self.process.stdout.readline().decode("utf-8").strip()
-            if not line and self.process.poll() is not None:
-                raise PincalError(f"the meshcat server exited with status {self.process.returncode}")
-            key, _, value = line.partition("=")
-            if key in ("zmq_url", "web_url"):
-                urls[key] = value
-        # A ViewerWindow on the known URLs, without its __init__, which prints the
-        # URL and asks the server for it over a socket it then leaves open.
-        window = meshcat.visualizer.ViewerWindow.__new__(meshcat.visualizer.ViewerWindow)
-        window.server_proc, window.zmq_url, window.web_url = None, urls["zmq_url"], urls["web_url"]
-        window.connect_zmq()
-        self.window = window
-        self.web_url = urls["web_url"]
-
-    def close(self) -> None:
-        if self.process.poll() is None:
-            self.process.kill()
-            self.process.wait()
-        if self.process.stdout is not None:
-            self.process.stdout.close()
-        if getattr(self, "window", None) is not None:
-            self.window.zmq_socket.close(linger=0)
-
-
-# --- Geometry of the two robots ----------------------------------------------------------------
-
-
-def _geometry(robot: Robot, package_dirs: Sequence[str]) -> pin.GeometryModel:
-    """The robot's collision geometry (its visual geometry if it has none)."""
-    xml = etree.tostring(parse_urdf_xml(robot.urdf_path), encoding="unicode")
-    dirs = [str(d) for d in package_dirs]
-    try:
-        geom = pin.buildGeomFromUrdfString(robot.model, xml, pin.GeometryType.COLLISION, package_dirs=dirs)
-        if geom.ngeoms == 0:
-            geom = pin.buildGeomFromUrdfString(robot.model, xml, pin.GeometryType.VISUAL, package_dirs=dirs)
-            warnings.warn(
-                f"{robot.urdf_path}: no collision geometry; showing the visual meshes, whose "
-                "colours meshcat ignores if they are .dae files (use --offset to tell the robots apart)",
-                PincalWarning, stacklevel=3,
-            )
-    except (RuntimeError, ValueError) as exc:
-        raise RobotModelError(robot.urdf_path, f"cannot load its geometry: {exc}") from None
-    return geom
-
-
-_STL_FACET = np.dtype([("normal", "<f4", (3,)), ("vertices", "<f4", (3, 3)), ("attribute", "<u2")])
-
-
-def _stl_with_normals(path: str | Path) -> bytes:
-    """A binary STL's bytes with its facet normals computed where the file leaves them zero.
-
-    three.js shades an STL by its facet normals; some exporters write zeros
-    (the UR5's collision meshes), which meshcat draws black whatever the
-    colour. ASCII STL and well-formed binaries come back unchanged.
-    """
-    raw = Path(path).read_bytes()
-    if len(raw) < 84:
-        return raw
-    count = int.from_bytes(raw[80:84], "little")
-    if len(raw) != 84 + _STL_FACET.itemsize * count:
-        return raw  # ASCII
-    facets = np.frombuffer(raw, dtype=_STL_FACET, count=count, offset=84).copy()
-    missing = ~np.any(facets["normal"], axis=1)
-    if not missing.any():
-        return raw
-    v = facets["vertices"][missing].astype(float)
-    normal = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
-    length = np.linalg.norm(normal, axis=1, keepdims=True)
-    facets["normal"][missing] = np.divide(normal, length, out=np.zeros_like(normal), where=length > 0)
-    return raw[:84] + facets.tobytes()
-
-
-def _visualizer_class():
-    """``MeshcatVisualizer`` drawing STL meshes with their facet normals (``_stl_with_normals``)."""
-    from pinocchio.visualize import MeshcatVisualizer
-
-    class Visualizer(MeshcatVisualizer):
-        def loadMeshFromFile(self, geometry_object):
-            if Path(geometry_object.meshPath).suffix.lower() == ".stl":
-                import meshcat.geometry as mg
-
-                return mg.StlMeshGeometry.from_stream(io.BytesIO(_stl_with_normals(geometry_object.meshPath)))
-            return super().loadMeshFromFile(geometry_object)
-
-    return Visualizer
-
-
-def _rgb(color: Sequence[float]) -> int:
-    return int(color[0] * 255) << 16 | int(color[1] * 255) << 8 | int(color[2] * 255)
-
-
-def _rgb_hex(color: int) -> str:
-    return f"#{color:06x}"
-
-
-def _translation(x: float, y: float, z: float) -> np.ndarray:
-    out = np.eye(4)
-    out[:3, 3] = (x, y, z)
-    return out
 
 
 def _robot_size(robot: Robot) -> float:
@@ -352,10 +74,8 @@ def _robot_size(robot: Robot) -> float:
 
 
 def _circle_points(center: np.ndarray, normal: np.ndarray, radius: float, count: int = 96) -> np.ndarray:
-    helper = np.eye(3)[np.argmin(np.abs(normal))]
-    u = np.cross(normal, helper)
-    u /= np.linalg.norm(u)
-    v = np.cross(normal, u)
+    """(count, 3) points on a circle [m]."""
+    u, v = perpendicular_basis(normal)
     t = 2 * np.pi * np.arange(count) / count
     return center + radius * (np.cos(t)[:, None] * u + np.sin(t)[:, None] * v)
 
@@ -386,7 +106,7 @@ class SideBySide:
     calibration: "Calibration | None"
     offset: float
     q: np.ndarray
-    server: _LocalServer | None = None
+    server: LocalServer | None = None
 
     @property
     def layer_names(self) -> tuple[str, ...]:
@@ -499,7 +219,7 @@ def _point_cloud(points: np.ndarray, color: int, size: float):
 def _draw_calibration(viewer, cal: "Calibration") -> None:
     import meshcat.geometry as mg
 
-    to_base = np.linalg.inv(cal.device_pose)
+    to_base = np.linalg.inv(cal.base_in_device)
 
     def in_base(points: np.ndarray) -> np.ndarray:
         return points @ to_base[:3, :3].T + to_base[:3, 3]
@@ -509,7 +229,7 @@ def _draw_calibration(viewer, cal: "Calibration") -> None:
     reach = float(np.ptp(in_base(meas.points), axis=0).max())
     point_size = max(0.004, 0.006 * reach)
     for j, (name, circle) in enumerate(zip(names, cal.circles)):
-        color = _SWEEP_COLORS[j % len(_SWEEP_COLORS)]
+        color = colors.SWEEP_COLORS[j % len(colors.SWEEP_COLORS)]
         points = in_base(meas.points[meas.sweep_rows(j)])
         viewer[f"points/{name}"].set_object(_point_cloud(points, color, point_size))
         ring = _circle_points(to_base[:3, :3] @ circle.center + to_base[:3, 3],
@@ -519,12 +239,12 @@ def _draw_calibration(viewer, cal: "Calibration") -> None:
         )
     base_points = in_base(meas.points[meas.base_rows()])
     if len(base_points):
-        viewer["points/base"].set_object(_point_cloud(base_points, _BASE_COLOR, point_size))
+        viewer["points/base"].set_object(_point_cloud(base_points, colors.BASE_COLOR, point_size))
     half = 0.25 * max(reach, 0.4)
     for name, axis in zip(names, cal.chain.axes):
         segment = np.array([-half * axis, half * axis], dtype=np.float32)
         viewer[f"axes/{name}"].set_object(
-            mg.LineSegments(mg.PointsGeometry(segment.T), mg.LineBasicMaterial(color=_AXIS_COLOR))
+            mg.LineSegments(mg.PointsGeometry(segment.T), mg.LineBasicMaterial(color=colors.AXIS_COLOR))
         )
     for k in range(1, len(names) + 2):
         viewer[f"frames/frame_{k}"].set_object(mg.triad(0.08 * max(reach, 0.5)))
@@ -559,7 +279,7 @@ def show_side_by_side(
         RobotModelError: unreadable URDF, missing meshes, different chains.
         ImportError: meshcat is not installed (with the install command).
     """
-    _meshcat()  # fail early, with the install command
+    import_meshcat()  # fail early, with the install command
     robots = [r if isinstance(r, Robot) else load_robot(r) for r in (nominal_urdf, calibrated_urdf)]
     nominal_robot, calibrated_robot = robots
     if nominal_robot.joint_names != calibrated_robot.joint_names:
@@ -569,12 +289,12 @@ def show_side_by_side(
             f"robot's {list(nominal_robot.joint_names)}",
         )
     legend = (
-        f'<b style="color:{_rgb_hex(_rgb(NOMINAL_COLOR))}">nominal</b> (translucent) vs '
-        f'<b style="color:{_rgb_hex(_rgb(CALIBRATED_COLOR))}">calibrated</b>'
+        f'<b style="color:{colors.hex_color(colors.NOMINAL_COLOR)}">nominal</b> (translucent) vs '
+        f'<b style="color:{colors.hex_color(colors.CALIBRATED_COLOR)}">calibrated</b>'
         + (f" &middot; nominal shifted {offset:+.3g} m along y" if offset else "")
         + " &middot; collision meshes"
     )
-    server = _LocalServer() if html is None else None
+    server = LocalServer() if html is None else None
     try:
         view = _build(nominal_robot, calibrated_robot, package_dirs, calibration, q, offset, legend, server)
     except BaseException:
@@ -590,9 +310,9 @@ def show_side_by_side(
 
 def _build(nominal_robot, calibrated_robot, package_dirs, calibration, q, offset, legend, server) -> SideBySide:
     """The scene of ``show_side_by_side`` on a recording window (forwarding to ``server`` if any)."""
-    meshcat = _meshcat()
-    visualizer = _visualizer_class()
-    window = _SceneRecorder(None if server is None else server.window, legend=legend)
+    meshcat = import_meshcat()
+    visualizer = visualizer_class()
+    window = SceneRecorder(None if server is None else server.window, legend=legend)
     viewer = meshcat.Visualizer(window=window)
     viewer["/Background"].set_property("top_color", [1.0, 1.0, 1.0])
     viewer["/Background"].set_property("bottom_color", [0.85, 0.87, 0.9])
@@ -603,14 +323,14 @@ def _build(nominal_robot, calibrated_robot, package_dirs, calibration, q, offset
         (calibrated_robot, "calibrated", CALIBRATED_COLOR),
     ):
         dirs = [*(package_dirs or ()), *robot.package_dirs]
-        geom = _geometry(robot, dirs)
+        geom = robot_geometry(robot, dirs)
         viz = visualizer(robot.model, None, geom)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)  # e.g. "no get_image" checks
             viz.initViewer(viewer=viewer)
         viz.loadViewerModel(rootNodeName=root, visual_color=list(color), collision_color=list(color))
         vizs.append(viz)
-    viewer["nominal"].set_transform(_translation(0.0, offset, 0.0))
+    viewer["nominal"].set_transform(translation(0.0, offset, 0.0))
     if calibration is not None:
         _draw_calibration(viewer, calibration)
 
@@ -618,7 +338,7 @@ def _build(nominal_robot, calibrated_robot, package_dirs, calibration, q, offset
     size = _robot_size(nominal_robot)
     target = np.array([0.0, offset / 2, 0.4 * size])
     eye = target + (1.0 * size + 0.6 * abs(offset)) * np.array([1.0, -0.9, 0.55])
-    viewer["/Cameras/default"].set_transform(_translation(*target))
+    viewer["/Cameras/default"].set_transform(translation(*target))
     # The camera's position is in three.js axes (y up) relative to its node.
     rel = eye - target
     viewer["/Cameras/default/rotated/<object>"].set_property("position", [rel[0], rel[2], -rel[1]])
@@ -645,57 +365,3 @@ def demo_motion(robot: Robot, steps: int = 60) -> np.ndarray:
         q[:, j] = np.clip(mid[j] + amplitude[j] * s, robot.lower[j], robot.upper[j])
         out.append(q)
     return np.vstack(out)
-
-
-def run_view(args: argparse.Namespace, out: TextIO | None = None) -> int:
-    """``pincal view``: the CLI's entry point; returns the exit status.
-
-    ``args`` attributes (missing optional ones count as not given):
-        nominal, calibrated: the two URDF paths.
-        q: joint readings [deg] (sequence of n floats), or ``None`` for zero.
-        offset: shift of the nominal robot along y [m].
-        html: write the static page there instead of serving, or ``None``.
-        animate: add the demo motion (each joint swings in turn).
-        measurements: a measurement file; it is identified against the
-            nominal robot and drawn as the points / circles / axes / frames layers.
-        open: open the live page in the default browser.
-
-    Serving blocks until Ctrl-C.
-    """
-    out = sys.stdout if out is None else out
-    nominal = load_robot(args.nominal)
-    calibration = None
-    measurements = getattr(args, "measurements", None)
-    if measurements is not None:
-        from .identify import identify
-        from .measurements import read_measurements
-
-        meas = read_measurements(measurements, nominal)
-        calibration = identify(meas, nominal)
-    q = getattr(args, "q", None)
-    if q is not None:
-        if len(q) != nominal.n_joints:
-            raise PincalError(f"--q: {len(q)} values for {nominal.n_joints} joints")
-        q = np.deg2rad(np.asarray(q, dtype=float))
-    html = getattr(args, "html", None)
-    view = show_side_by_side(
-        nominal, args.calibrated, calibration=calibration, q=q,
-        offset=float(getattr(args, "offset", 0.0) or 0.0), html=None if html is None else Path(html),
-        open=bool(getattr(args, "open", False)) and html is None,
-    )
-    if getattr(args, "animate", False):
-        view.animate(demo_motion(nominal), dt=1 / 30, repetitions=1)
-        if html is not None:
-            view.save_html(html)  # again, with the animation
-    if html is not None:
-        out.write(f"wrote {html}\n")
-        return 0
-    out.write(f"meshcat: {view.url} (127.0.0.1 only; layers: {', '.join(view.layer_names)}); Ctrl-C to stop\n")
-    out.flush()
-    try:
-        view.server.process.wait()
-    except KeyboardInterrupt:
-        pass
-    finally:
-        view.close()
-    return 0

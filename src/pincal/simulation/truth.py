@@ -1,17 +1,21 @@
-"""The truth behind a simulated campaign, written for checking a calibration."""
+"""The truth behind a simulated campaign: written for checking a calibration, and compared with one."""
 
 from __future__ import annotations
 
 import json
 from pathlib import Path
 
+import numpy as np
 
-from .output import staged_directory
-from .robots import Robot
+from ..calibration import Calibration, nominal_axes
+from ..dh import DHChain, extract_chain
+from ..lines import Plane
+from ..output import staged_directory
+from ..robots import Robot
+from ..urdf import chain_urdf, write_urdf
 from .simulate import Perturbation, SimulatedCampaign
-from .urdf import chain_urdf, write_urdf
 
-__all__ = ["write_truth"]
+__all__ = ["truth_chain", "truth_points", "write_truth"]
 
 
 def write_truth(
@@ -37,7 +41,7 @@ def write_truth(
                 "rotation_rad": perturbation.rotation,
                 "twists": {n: [float(v) for v in t] for n, t in zip(nominal.joint_names, perturbation.twists)},
             },
-            "device_pose_in_root": [[float(v) for v in row] for row in campaign.device_pose],
+            "device_pose_in_root": [[float(v) for v in row] for row in campaign.device_in_root],
             "point_in_last_joint_m": [float(v) for v in campaign.point_in_last],
             "fixture_in_tip_m": [float(v) for v in plan.fixture],
             "tip_frame": nominal.tip_frame,
@@ -52,3 +56,22 @@ def write_truth(
             },
         }
         (tmp / "perturbation.json").write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
+
+
+def truth_chain(truth: Robot, point_in_last: np.ndarray, like: Calibration) -> DHChain:
+    """DH frames of a known robot (e.g. a simulation's truth) under the
+    conventions of ``like``: same pair kinds, base plane z = 0 of its root,
+    the nominal heading. Frames are in the truth's root frame."""
+    axes, frames = nominal_axes(truth)
+    point = frames[-1][:3, :3] @ point_in_last + frames[-1][:3, 3]
+    kinds = list(like.identified.params.kind[:-1])
+    root_plane = Plane(np.array([0.0, 0.0, 1.0]), 0.0)
+    return extract_chain(axes, root_plane, point, kinds, heading_angle=like.nominal.heading_angle)
+
+
+def truth_points(truth: Robot, point_in_last: np.ndarray, like: Calibration, q: np.ndarray) -> np.ndarray:
+    """(N, 3) a known robot's measured point at readings ``q`` (N, n), in its
+    base frame under ``like``'s conventions, comparable with ``like.predict(q)``."""
+    base_inv = np.linalg.inv(truth_chain(truth, point_in_last, like).base)
+    pts = truth.chain().points(q, point_in_last)
+    return pts @ base_inv[:3, :3].T + base_inv[:3, 3]
