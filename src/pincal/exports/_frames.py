@@ -1,0 +1,76 @@
+"""Small helpers shared by the export modules: chain geometry at zero, poses as xyz rpy."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from ..lines import Line
+from ..robots import Robot
+
+
+def read_only(array) -> np.ndarray:
+    """A read-only float copy of ``array``."""
+    out = np.array(array, dtype=float)
+    out.flags.writeable = False
+    return out
+
+
+def root_link(robot: Robot) -> str:
+    """Name of the URDF root link (the frame Pinocchio's universe sits in)."""
+    for frame in robot.model.frames:
+        if frame.type == pin.FrameType.BODY and frame.parentJoint == 0:
+            return frame.name
+    return "universe"
+
+
+def joint_frames_at_zero(robot: Robot) -> np.ndarray:
+    """(n, 4, 4) chain joint frames in the root link at zero readings [m]."""
+    chain = robot.chain()
+    current, out = np.eye(4), []
+    for placement in chain.placements:
+        current = current @ placement
+        out.append(current)
+    return np.array(out)
+
+
+def axis_lines(robot: Robot) -> list[Line]:
+    """Chain joint axes in the root link at zero readings, oriented as the joints turn."""
+    frames = joint_frames_at_zero(robot)
+    return [Line.through(f[:3, 3], f[:3, :3] @ a) for f, a in zip(frames, robot.chain().axes)]
+
+
+def tool_frames(robot: Robot) -> tuple[tuple[str, ...], np.ndarray]:
+    """Names and (k, 4, 4) placements, in the last chain joint frame, of the
+    tip link and (if on the last link) the ``measured_point`` frame."""
+    model = robot.model
+    names, placements = [robot.tip_frame], [robot.tip_placement().homogeneous]
+    last = robot.joint_ids[-1]
+    for frame in model.frames:
+        if frame.name == "measured_point" and frame.parentJoint == last and frame.name not in names:
+            names.append(frame.name)
+            placements.append(frame.placement.homogeneous)
+    tip = model.frames[model.getFrameId(robot.tip_frame)]
+    if tip.parentJoint != last:  # load_robot guarantees it; keep the contract visible
+        raise ValueError(f"tip frame {robot.tip_frame!r} is not on the last chain joint")
+    return tuple(names), np.array(placements)
+
+
+def pose_to_xyzrpy(placement: np.ndarray) -> np.ndarray:
+    """(6,) x y z [m] roll pitch yaw [rad] of a (4, 4) placement (URDF rpy:
+    R = Rz(yaw) Ry(pitch) Rx(roll))."""
+    return np.concatenate([placement[:3, 3], pin.rpy.matrixToRpy(placement[:3, :3])])
+
+
+def xyzrpy_to_pose(values) -> np.ndarray:
+    """(4, 4) placement of x y z roll pitch yaw (URDF rpy)."""
+    x, y, z, roll, pitch, yaw = (float(v) for v in values)
+    out = np.eye(4)
+    out[:3, :3] = pin.rpy.rpyToMatrix(roll, pitch, yaw)
+    out[:3, 3] = (x, y, z)
+    return out
+
+
+def fmt(value: float) -> str:
+    """Full-precision text of a float (``repr``, round-trips exactly)."""
+    return repr(float(value))
