@@ -9,6 +9,7 @@ import pinocchio as pin
 import pytest
 import yaml
 
+from pincal.errors import RobotModelError
 from pincal.exports import (
     modified_dh_table,
     standard_dh_table,
@@ -117,12 +118,23 @@ def _robots(request):
     name = request.param
     if name == "calibrated_ur5":
         return request.getfixturevalue("calibrated_ur5")
+    if name.startswith("random_"):
+        # Any geometry: every chain joint placement replaced by a random SE(3) (axis 1 anywhere).
+        base = load_robot(name.split("_", 1)[1])
+        model = base.model.copy()
+        rng = np.random.default_rng(11)
+        for jid in base.joint_ids:
+            rotation = pin.exp3(rng.normal(size=3))
+            model.jointPlacements[jid] = pin.SE3(rotation, rng.uniform(-0.3, 0.3, 3))
+        return base.with_model(model)
     if name.startswith("perturbed_"):
         return perturb_robot(load_robot(name.split("_", 1)[1]), 5e-3, np.deg2rad(2.0), seed=3)[0]
     return load_robot(name)
 
 
-@pytest.fixture(params=["kr5", "ur5", "panda", "perturbed_kr5", "perturbed_panda", "calibrated_ur5"])
+@pytest.fixture(params=[
+    "kr5", "ur5", "panda", "perturbed_kr5", "perturbed_panda", "calibrated_ur5", "random_panda", "random_kr5",
+])
 def robot(request):
     return _robots(request)
 
@@ -258,10 +270,19 @@ def test_a_urdf_in_ur_description_layout_comes_back_unchanged(tmp_path):
     assert max(frame_errors(again.tool, np.eye(4))) < 1e-12
 
 
+def test_yaml_values_stay_floats_for_yaml_readers(tmp_path):
+    # repr(1e-05) is "1e-05", which YAML 1.1 readers (PyYAML, xacro) take as a string.
+    values = ur_kinematics(load_robot("ur5")).values.copy()
+    values[0, 0], values[2, 1], values[3, 5] = 1e-05, -2e-20, 3e+16
+    robot = load_robot(_ur_description_urdf(values, tmp_path / "ur.urdf"))
+    origins, _, _ = read_ur_yaml(write_exports(robot, tmp_path / "out")[2])  # asserts floats
+    assert origins[0][0, 3] == 1e-05 and origins[2][1, 3] == -2e-20
+
+
 @pytest.mark.parametrize("name", ["kr5", "panda"])
 def test_non_ur_robot_gets_no_yaml(name, tmp_path):
     written = write_exports(load_robot(name), tmp_path)
     assert [p.name for p in written] == ["dh_standard.csv", "dh_modified.csv"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["dh_modified.csv", "dh_standard.csv"]
-    with pytest.raises(ValueError):
+    with pytest.raises(RobotModelError, match="not a UR arm"):
         ur_kinematics(load_robot(name))

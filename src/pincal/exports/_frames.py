@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from ..errors import RobotModelError
 from ..lines import Line
 from ..robots import Robot
 
@@ -46,13 +47,13 @@ def tool_frames(robot: Robot) -> tuple[tuple[str, ...], np.ndarray]:
     model = robot.model
     names, placements = [robot.tip_frame], [robot.tip_placement().homogeneous]
     last = robot.joint_ids[-1]
+    tip = model.frames[model.getFrameId(robot.tip_frame)]
+    if tip.parentJoint != last:  # load_robot guarantees it; keep the contract visible
+        raise RobotModelError(robot.urdf_path, f"tip frame {robot.tip_frame!r} is not on the last chain joint")
     for frame in model.frames:
         if frame.name == "measured_point" and frame.parentJoint == last and frame.name not in names:
             names.append(frame.name)
             placements.append(frame.placement.homogeneous)
-    tip = model.frames[model.getFrameId(robot.tip_frame)]
-    if tip.parentJoint != last:  # load_robot guarantees it; keep the contract visible
-        raise ValueError(f"tip frame {robot.tip_frame!r} is not on the last chain joint")
     return tuple(names), np.array(placements)
 
 

@@ -10,7 +10,7 @@ Pairs of axes within ``pincal.dh.PARALLEL_THRESHOLD`` (5°) of parallel are
 Hayati rows. Rows 1..n-1 come from ``pincal.dh.extract_chain`` on the axis
 lines at zero readings. Frame 1 is the foot of the root origin on axis 1,
 its x the root x projected on the plane normal to axis 1 (root y if axis 1
-is along root x). The last row, free in DH, puts frame n+1 at the tip link's
+is within 26° of root x). The last row, free in DH, puts frame n+1 at the tip link's
 origin (α_n = 0; with the origin on axis n, a_n = 0 and θ_n points x_{n+1}
 along the tip's x projected), so the tip's tool transform is a rotation.
 

@@ -34,6 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from ..errors import RobotModelError
 from ..robots import Robot
 from ._frames import pose_to_xyzrpy, read_only, root_link, tool_frames, xyzrpy_to_pose
 
@@ -132,10 +133,12 @@ def ur_kinematics(robot: Robot) -> URKinematics:
     """ur_description kinematics of a UR arm's chain (its model as loaded).
 
     Raises:
-        ValueError: the chain is not a UR arm (``is_ur_robot``).
+        RobotModelError: the chain is not a UR arm (``is_ur_robot``).
     """
     if not is_ur_robot(robot):
-        raise ValueError(f"{robot.name}: joints {robot.joint_names} are not a UR arm's")
+        raise RobotModelError(
+            robot.urdf_path, f"chain joints {', '.join(robot.joint_names)} are not a UR arm's {', '.join(UR_JOINTS)}"
+        )
     chain = robot.chain()
     reference, base = _reference(robot)
     turns = [_z_to(axis) for axis in chain.axes]
