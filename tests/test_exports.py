@@ -127,6 +127,8 @@ def _robots(request):
             rotation = pin.exp3(rng.normal(size=3))
             model.jointPlacements[jid] = pin.SE3(rotation, rng.uniform(-0.3, 0.3, 3))
         return base.with_model(model)
+    if name.endswith("_tool0"):
+        return load_robot(name.split("_")[0], tip="tool0")
     if name.startswith("perturbed_"):
         return perturb_robot(load_robot(name.split("_", 1)[1]), 5e-3, np.deg2rad(2.0), seed=3)[0]
     return load_robot(name)
@@ -139,7 +141,7 @@ def robot(request):
     return _robots(request)
 
 
-@pytest.fixture(params=["ur5", "ur10", "perturbed_ur5", "calibrated_ur5"])
+@pytest.fixture(params=["ur5", "ur10", "perturbed_ur5", "calibrated_ur5", "ur5_tool0"])
 def ur_robot(request):
     return _robots(request)
 
@@ -229,6 +231,18 @@ def test_ur_yaml_rebuilt_as_ur_description_matches_pinocchio(ur_robot, tmp_path)
             worst[3] = max(worst[3], np.linalg.norm(gap - (gap @ axis) * axis))
     assert worst.max() < TOL, worst
     assert digest == ur_kinematics(ur_robot).hash
+
+
+def test_ur_tool_is_the_nearest_turn_and_slide_along_axis_6():
+    # Old-layout UR5 tool0: on axis 6 at the flange, z along the axis: ur_description's wrist_3_link is it.
+    assert max(frame_errors(ur_kinematics(load_robot("ur5", tip="tool0")).tool, np.eye(4))) < 1e-9
+    # Any tip: the tool's offset is normal to axis 6 and no turn about the axis makes its rotation smaller.
+    robot = perturb_robot(load_robot("ur5", tip="ee_link"), 5e-3, 0.05, seed=5)[0]
+    tool = ur_kinematics(robot).tool
+    assert abs(tool[2, 3]) < 1e-12
+    angle = frame_errors(tool, np.eye(4))[1]
+    for phi in np.linspace(-np.pi, np.pi, 721):
+        assert angle <= frame_errors(rz(phi) @ tool, np.eye(4))[1] + 1e-12
 
 
 def test_ur_hash_is_deterministic_and_follows_the_parameters(tmp_path):

@@ -24,6 +24,14 @@ any other change would tilt the axis off z or move it. The smallest ``S_i``
 keeps a URDF already in ur_description's layout unchanged: its origins come
 back as they are and ``tool`` is the identity. Same readings, same axes,
 same flange for all q.
+
+Joint 6 uses that freedom for the tool: ``S_6 = S · Tz(s) · Rz(φ)`` with
+``S`` the smallest rotation, ``P = S⁻¹ · T`` (rotation A), ``s`` the height
+of the tip origin along axis 6 (``P``'s z) and ``φ = atan2(A10 − A01, A00 +
+A11)``, the turn about z nearest A (it maximises trace(Rz(−φ) A)). So
+ur_description's wrist_3_link sits at the tip's foot on axis 6, turned as
+near the tip frame as a turn about the axis allows: a tip at the flange
+with z along axis 6 (``tool0``) gives tool = identity.
 """
 
 from __future__ import annotations
@@ -145,7 +153,14 @@ def ur_kinematics(robot: Robot) -> URKinematics:
     origins = [np.linalg.inv(_RZ_PI) @ np.linalg.inv(base) @ chain.placements[0] @ turns[0]]
     for i in range(1, 6):
         origins.append(np.linalg.inv(turns[i - 1]) @ chain.placements[i] @ turns[i])
-    tool = np.linalg.inv(turns[-1]) @ tool_frames(robot)[1][0]
+    tip = np.linalg.inv(turns[-1]) @ tool_frames(robot)[1][0]
+    rot = tip[:3, :3]
+    phi = float(np.arctan2(rot[1, 0] - rot[0, 1], rot[0, 0] + rot[1, 1]))
+    slide = np.eye(4)
+    slide[:3, :3] = pin.utils.rotate("z", phi)
+    slide[2, 3] = tip[2, 3]
+    origins[-1] = origins[-1] @ slide
+    tool = np.linalg.inv(slide) @ tip
     return URKinematics(
         values=read_only([pose_to_xyzrpy(o) for o in origins]),
         reference=reference, tool_name=robot.tip_frame, tool=read_only(tool),
