@@ -1,7 +1,9 @@
 """A robot's chain as classic (standard) and modified (Craig) DH tables.
 
 Standard DH (rows i = 1..n, frames 1..n+1, frame i on joint axis i, fixed in
-link i-1; ``pincal.dh``'s convention with ``d`` for the paper's ``b``):
+link i-1; ``pincal.dh``'s convention with ``d`` for the paper's ``b``; in
+the textbook numbering where A_i maps frame i-1 to frame i, subtract one
+from every frame number: the base transform gives frame 0):
 
     frame i+1 = frame i · Rz(θ_i + q_i) Tz(d_i) Tx(a_i) Rx(α_i)        kind "dh"
     frame i+1 = frame i · Rz(θ_i + q_i) Tx(a_i) Rx(α_i) Ry(β_i)        kind "hayati", d_i = 0

@@ -7,7 +7,8 @@ CSV table, SI units (m, rad), floats in full precision (``repr``)::
     joint,kind,alpha,a,beta,theta,d,x,y,z,roll,pitch,yaw        (dh_modified.csv)
 
 - one ``base`` row first: ``joint`` names the root link, ``x..yaw`` give
-  DH frame 1 (standard) or frame 0 (modified) in it;
+  the first DH frame (standard: on axis 1, before joint 1 turns; modified:
+  frame 0) in it;
 - one row per chain joint, base to tip, ``kind`` ``dh`` or ``hayati``,
   the DH columns filled (formulas in ``pincal.exports.dh_tables``);
 - ``tool`` rows last: ``joint`` names a link (the tip link, then
@@ -77,7 +78,8 @@ def standard_dh_csv(table: DHTable, source: str = "") -> str:
         f"# pincal standard DH table{' of ' + source if source else ''}; units m, rad",
         "# dh rows:     frame i+1 = frame i * Rz(theta + q_i) * Tz(d) * Tx(a) * Rx(alpha)",
         "# hayati rows: frame i+1 = frame i * Rz(theta + q_i) * Tx(a) * Rx(alpha) * Ry(beta)  (d = 0)",
-        f"# base row: DH frame 1 in the root link {table.root}; tool rows: that link's frame in DH frame n+1",
+        f"# base row: the first DH frame (on axis 1) in the root link {table.root};"
+        " tool rows: that link's frame in the last DH frame",
         _POSE_NOTE,
         "# tip(q) = base * A_1(q_1) * ... * A_n(q_n) * tool",
     ]
