@@ -38,7 +38,8 @@ def test_identify_writes_outputs(kr5_files, tmp_path, capsys):
     meas, _ = kr5_files
     out = tmp_path / "out"
     assert main(["identify", str(meas), "--robot", "kr5", "--out", str(out), "--no-refine"]) == 0
-    assert sorted(p.name for p in out.iterdir()) == ["calibrated.urdf", "dh.csv", "report.json"]
+    written = ["dh.csv", "report.json", "calibrated.urdf", "dh_standard.csv", "dh_modified.csv"]
+    assert sorted(p.name for p in out.iterdir()) == sorted(written)
     report = json.loads((out / "report.json").read_text())
     assert [s["joint"] for s in report["sweeps"]] == [f"joint_a{i}" for i in range(1, 7)]
     for sweep in report["sweeps"]:
@@ -50,6 +51,7 @@ def test_identify_writes_outputs(kr5_files, tmp_path, capsys):
     assert len(dh) == 1 + 1 + 6
     printed = capsys.readouterr().out
     assert "joint_a1" in printed and "θ °" in printed
+    assert f"wrote {out}/: {', '.join(written)}" in printed  # every file, listed
 
 
 def test_identify_urdf_path_equals_robot_name(kr5_files, tmp_path):

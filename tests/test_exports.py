@@ -17,7 +17,7 @@ from pincal.exports import (
     write_exports,
 )
 from pincal.robots import load_robot
-from pincal.simulate import perturb_robot
+from pincal.simulation import perturb_robot
 from pincal.urdf import chain_urdf, write_urdf
 
 TOL = 1e-9

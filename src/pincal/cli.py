@@ -200,12 +200,12 @@ def _cmd_identify(args) -> int:
         lines = ", ".join(str(v) for v in cal.rejected_lines)
         print(f"rejected {len(cal.rejected_lines)} outlier(s) at {args.measurements} lines {lines}")
     with staged_directory(args.out, args.force) as tmp:
-        write_outputs(cal, tmp, plots=args.plots)
+        names = [p.name for p in write_outputs(cal, tmp, plots=args.plots)]
     std = cal.refinement.parameter_std() if cal.refinement is not None else None
     print(table2(robot.joint_names, {"nominal": cal.nominal, "identified": cal.identified}, reference="nominal", std=std))
     if cal.refinement is not None:
         print(refinement_summary(cal.refinement))
-    print(f"wrote {args.out}/dh.csv, report.json, calibrated.urdf")
+    print(f"wrote {args.out}/: {', '.join(names)}")
     return 0
 
 

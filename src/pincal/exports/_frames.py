@@ -6,7 +6,6 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import RobotModelError
-from ..lines import Line
 from ..robots import Robot
 
 
@@ -23,22 +22,6 @@ def root_link(robot: Robot) -> str:
         if frame.type == pin.FrameType.BODY and frame.parentJoint == 0:
             return frame.name
     return "universe"
-
-
-def joint_frames_at_zero(robot: Robot) -> np.ndarray:
-    """(n, 4, 4) chain joint frames in the root link at zero readings [m]."""
-    chain = robot.chain()
-    current, out = np.eye(4), []
-    for placement in chain.placements:
-        current = current @ placement
-        out.append(current)
-    return np.array(out)
-
-
-def axis_lines(robot: Robot) -> list[Line]:
-    """Chain joint axes in the root link at zero readings, oriented as the joints turn."""
-    frames = joint_frames_at_zero(robot)
-    return [Line.through(f[:3, 3], f[:3, :3] @ a) for f, a in zip(frames, robot.chain().axes)]
 
 
 def tool_frames(robot: Robot) -> tuple[tuple[str, ...], np.ndarray]:

@@ -36,9 +36,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..dh import extract_chain, link_transform, pair_kinds
-from ..lines import Plane, cross3
+from ..calibration import nominal_axes
+from ..geometry import cross3, rot_x, rot_y, rot_z, translation
+from ..lines import Plane
 from ..robots import Robot
-from ._frames import axis_lines, joint_frames_at_zero, read_only, root_link, tool_frames
+from ._frames import read_only, root_link, tool_frames
 
 __all__ = [
     "DHTable",
@@ -48,22 +50,6 @@ __all__ = [
     "modified_dh_table",
     "standard_dh_table",
 ]
-
-
-def _rx(a):
-    return link_transform("dh", 0.0, 0.0, 0.0, a, 0.0)
-
-
-def _ry(b):
-    return link_transform("hayati", 0.0, 0.0, 0.0, 0.0, b)
-
-
-def _rz_tz(theta, d):
-    return link_transform("dh", d, theta, 0.0, 0.0, 0.0)
-
-
-def _tx(a):
-    return link_transform("dh", 0.0, 0.0, a, 0.0, 0.0)
 
 
 @dataclass(frozen=True, eq=False)
@@ -158,7 +144,7 @@ def _last_row(frame_n: np.ndarray, tip: np.ndarray) -> tuple[float, float, float
 
 def standard_dh_table(robot: Robot) -> DHTable:
     """The robot's chain (its model as loaded) as a standard DH table."""
-    axes = axis_lines(robot)
+    axes = nominal_axes(robot)[0]
     n = len(axes)
     kinds = pair_kinds(axes)
     z1 = axes[0].direction
@@ -170,12 +156,12 @@ def standard_dh_table(robot: Robot) -> DHTable:
     chain = extract_chain(axes, Plane(z1, 0.0), last.point + _unit(off), kinds, x_base=x_ref)
     p = chain.params
     # Frame 1 on the plane normal to axis 1 through the root origin: the tilt is the identity.
-    base = chain.base @ _rx(p.base_tilt[0]) @ _ry(p.base_tilt[1])
+    base = chain.base @ rot_x(p.base_tilt[0]) @ rot_y(p.base_tilt[1])
     frames = [base]
     for i in range(n - 1):
         frames.append(frames[-1] @ link_transform(kinds[i], p.b[i], p.theta[i], p.a[i], p.alpha[i], p.beta[i]))
     names, tools_in_joint = tool_frames(robot)
-    joint_n = joint_frames_at_zero(robot)[-1]
+    joint_n = nominal_axes(robot)[1][-1]
     tip = joint_n @ tools_in_joint[0]
     d_n, theta_n, a_n = _last_row(frames[-1], tip)
     frame_end = frames[-1] @ link_transform("dh", d_n, theta_n, a_n, 0.0, 0.0)
@@ -197,7 +183,7 @@ def modified_dh_table(robot_or_table: Robot | DHTable) -> ModifiedDHTable:
     n = len(t.joints)
     shift = lambda v: read_only(np.concatenate([[0.0], v[:-1]]))  # noqa: E731
     # Standard frame n+1 = Craig frame n · Tx(a_n) Rx(α_n).
-    last = _tx(t.a[-1]) @ _rx(t.alpha[-1])
+    last = translation(t.a[-1], 0.0, 0.0) @ rot_x(t.alpha[-1])
     return ModifiedDHTable(
         joints=t.joints,
         kind=("dh",) + t.kind[: n - 1],
@@ -236,9 +222,9 @@ def modified_dh_forward(table: ModifiedDHTable, q: np.ndarray) -> np.ndarray:
     for c, reading in enumerate(q):
         current = table.base
         for i in range(len(table.joints)):
-            step = _rx(table.alpha[i]) @ _tx(table.a[i])
+            step = rot_x(table.alpha[i]) @ translation(table.a[i], 0.0, 0.0)
             if table.kind[i] == "hayati":
-                step = step @ _ry(table.beta[i])
-            current = current @ step @ _rz_tz(table.theta[i] + reading[i], table.d[i])
+                step = step @ rot_y(table.beta[i])
+            current = current @ step @ rot_z(table.theta[i] + reading[i]) @ translation(0.0, 0.0, table.d[i])
         out[c] = current @ table.tools
     return out

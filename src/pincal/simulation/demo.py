@@ -78,8 +78,8 @@ def run_demo(points: int = 360, seed: int = 0, out: Path | None = None, force: b
             ]
             if out is not None and truth is perturbed and noise == 1e-4:
                 with staged_directory(out, force) as tmp:
-                    write_outputs(cal, tmp)
-                text.append(f"wrote {out}/dh.csv, report.json, calibrated.urdf")
+                    names = [p.name for p in write_outputs(cal, tmp)]
+                text.append(f"wrote {out}/: {', '.join(names)}")
     return "\n".join(text)
 
 
