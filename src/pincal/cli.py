@@ -30,8 +30,11 @@ def _floats(text: str) -> tuple[float, ...]:
 
 def _add_robot(parser: argparse.ArgumentParser, required: bool = True) -> None:
     group = parser.add_mutually_exclusive_group(required=required)
-    group.add_argument("--robot", metavar="NAME", help="kr5, or an example-robot-data arm: ur5, ur10, panda, ...")
-    group.add_argument("--urdf", metavar="PATH", type=Path, help="nominal URDF of the robot")
+    group.add_argument("--robot", metavar="NAME", help="kr5, ur3, ur5, ur10, panda, xarm7, z1, so100, ... (any case)")
+    group.add_argument("--urdf", metavar="PATH", type=Path, help="nominal URDF of the robot, or a xacro file (*.xacro)")
+    parser.add_argument("--package-dir", metavar="DIR", action="append", default=[],
+                        help="folder of ROS packages, or a package, for $(find pkg) and package:// "
+                        "(repeatable; searched before ROS_PACKAGE_PATH)")
     parser.add_argument("--tip", metavar="LINK", help="tip link of the chain (default: the arm's last link)")
 
 
@@ -128,7 +131,7 @@ def _build_parser() -> argparse.ArgumentParser:
 def _load(args):
     from .robots import load_robot
 
-    return load_robot(args.robot if args.robot else args.urdf, tip=args.tip)
+    return load_robot(args.robot if args.robot else args.urdf, tip=args.tip, package_dirs=args.package_dir)
 
 
 def _lock(text: str, robot, seed: int) -> np.ndarray:

@@ -74,6 +74,26 @@ class RobotModelError(PincalError):
         super().__init__(f"{self.source}: {reason}")
 
 
+class PackageNotFoundError(RobotModelError):
+    """A ROS package named by ``$(find pkg)`` or ``package://pkg/...`` is in no folder searched.
+
+    Attributes:
+        package: The package name.
+        searched: The folders searched, in order (``--package-dir``, then
+            ``ROS_PACKAGE_PATH``).
+        source: The file or URI that asks for the package, or ``None``.
+    """
+
+    def __init__(self, package: str, searched: tuple[str, ...], source: str | Path | None = None):
+        self.package = package
+        self.searched = tuple(searched)
+        where = ", ".join(self.searched) if self.searched else "none given"
+        super().__init__(
+            source if source is not None else package,
+            f"package {package!r} not found in --package-dir or ROS_PACKAGE_PATH (searched: {where})",
+        )
+
+
 class IdentificationError(PincalError):
     """The measurements do not determine the kinematics (e.g. a point on an axis)."""
 

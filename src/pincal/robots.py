@@ -1,4 +1,18 @@
-"""Load a nominal robot: ``kr5``, an example-robot-data arm by name, or a URDF path.
+"""Load a nominal robot: ``kr5``, an arm by name, a URDF path or a xacro path.
+
+Names are pincal's own table (:data:`ARM_LOADERS`) of serial arms with a
+revolute chain, matched case-insensitively; each maps to an
+example-robot-data loader class checked against its URDF file by the tests
+(the upstream ``ROBOTS`` table is not used: in 5.0.0 it maps ``ur3`` to the
+UR5). Humanoids, quadrupeds and mobile bases are refused by name, since
+their "longest revolute chain" would be a leg; their URDFs still load by path.
+
+A path ending in ``.xacro`` is expanded in-process by the ``xacro`` package,
+``$(find pkg)`` resolving from the package folders (``package_dirs`` then
+``ROS_PACKAGE_PATH``, see :mod:`pincal.packages`). The expanded URDF is
+written to a per-process temporary folder (removed at exit), so that
+``Robot.urdf_path`` is a plain URDF file for the URDF writer and the viewer
+while ``Robot.source_path`` keeps the xacro file.
 
 The calibrated chain is the revolute joints from the root to the tip link;
 other branches (fingers, sensors) stay in the model but out of the chain.
@@ -8,6 +22,14 @@ before Pinocchio sees them.
 
 from __future__ import annotations
 
+import atexit
+import difflib
+import hashlib
+import io
+import shutil
+import tempfile
+import threading
+from contextlib import redirect_stderr, redirect_stdout
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -18,8 +40,11 @@ from lxml import etree
 from .errors import RobotModelError
 from .kinematics import REVOLUTE_AXES as _REVOLUTE_AXES
 from .kinematics import SerialChain
+from .packages import find_package, mesh_package_dirs, resolve_package_uri
 
-__all__ = ["Robot", "load_robot", "parse_urdf_xml", "robot_names"]
+__all__ = [
+    "ARM_LOADERS", "Robot", "expand_xacro", "load_robot", "parse_urdf_xml", "resolve_package_uri", "robot_names",
+]
 
 #: URDFs shipped with pincal (a link to the repository's top-level ``urdf/``).
 _PINCAL_URDF_DIR = Path(__file__).resolve().parent / "urdf"
@@ -36,11 +61,30 @@ def _rtb_data_kuka_dir() -> str | None:
     return str(folder) if (folder / "kuka_kr5").is_dir() else None
 
 
-def robot_names() -> list[str]:
-    """Names ``load_robot`` accepts besides URDF paths."""
-    from example_robot_data.robots_loader import ROBOTS
+#: pincal's robot names: arm name -> (example-robot-data loader class, default tip link
+#: or ``None`` for the end of the longest revolute chain). Serial arms only; grippers'
+#: joints are left out of the chain by the default tip. ``kr5`` is pincal's own URDF.
+ARM_LOADERS: dict[str, tuple[str, str | None]] = {
+    "panda": ("PandaLoader", None),
+    "panda_collision": ("PandaLoaderCollision", None),
+    "so100": ("SO100Loader", "gripper"),
+    "so101": ("SO101Loader", "gripper_link"),
+    "ur3": ("UR3Loader", None),
+    "ur3_gripper": ("UR3GripperLoader", None),
+    "ur3_limited": ("UR3LimitedLoader", None),
+    "ur5": ("UR5Loader", None),
+    "ur5_gripper": ("UR5GripperLoader", None),
+    "ur5_limited": ("UR5LimitedLoader", None),
+    "ur10": ("UR10Loader", None),
+    "ur10_limited": ("UR10LimitedLoader", None),
+    "xarm7": ("xArm7Loader", None),
+    "z1": ("Z1Loader", "link06"),
+}
 
-    return sorted({"kr5", *ROBOTS})
+
+def robot_names() -> list[str]:
+    """Names ``load_robot`` accepts besides paths (lower case; matched case-insensitively)."""
+    return sorted({"kr5", *ARM_LOADERS})
 
 
 @dataclass(frozen=True, eq=False)
@@ -49,14 +93,18 @@ class Robot:
 
     Attributes:
         name: Robot name or URDF file stem.
-        urdf_path: The URDF the model was built from.
-        package_dirs: Folders where ``package://`` mesh URIs resolve.
+        urdf_path: The URDF the model was built from (for a xacro source,
+            its expansion in a temporary file that lives as long as the process).
+        package_dirs: Folders where ``package://`` mesh URIs resolve, for
+            Pinocchio's lookup (``packages.mesh_package_dirs``).
         model: The Pinocchio model (all joints, chain or not).
         joint_names: Chain joint names, base to tip, as in the URDF.
         joint_ids: Pinocchio joint ids of the chain, base to tip.
         tip_frame: Name of the tip link (a Pinocchio body frame).
         lower: (n,) joint lower limits [rad].
         upper: (n,) joint upper limits [rad].
+        source_path: The file the robot was loaded from: the ``.xacro`` file
+            for xacro input, else ``urdf_path``.
     """
 
     name: str
@@ -68,6 +116,11 @@ class Robot:
     tip_frame: str
     lower: np.ndarray
     upper: np.ndarray
+    source_path: Path | None = None
+
+    def __post_init__(self):
+        if self.source_path is None:
+            object.__setattr__(self, "source_path", self.urdf_path)
 
     @property
     def n_joints(self) -> int:
@@ -97,7 +150,7 @@ class Robot:
 
     def tip_placement(self) -> pin.SE3:
         """Placement of the tip frame in the last chain joint frame."""
-        frame = self.model.frames[self.model.getFrameId(self.tip_frame)]
+        frame = self.model.frames[self.model.getFrameId(self.tip_frame, pin.FrameType.BODY)]
         return frame.placement
 
     def with_model(self, model: pin.Model) -> "Robot":
@@ -105,6 +158,7 @@ class Robot:
         return Robot(
             self.name, self.urdf_path, self.package_dirs, model, self.joint_names,
             self.joint_ids, self.tip_frame, self.lower.copy(), self.upper.copy(),
+            self.source_path,
         )
 
 
@@ -135,31 +189,151 @@ def parse_urdf_xml(path: str | Path) -> etree._ElementTree:
     return tree
 
 
-def _resolve_source(source: str | Path) -> tuple[str, Path, tuple[str, ...]]:
-    """(name, URDF path, package dirs) of a robot name or URDF path."""
+_XACRO_NS = "http://www.ros.org/wiki/xacro"
+_XACRO_HINT = "it holds xacro macros: give pincal the file with a .xacro suffix to expand it"
+
+
+@dataclass(frozen=True)
+class _Source:
+    name: str
+    urdf: Path
+    package_dirs: tuple[str, ...]
+    tip: str | None = None
+    xacro: Path | None = None
+
+
+def _looks_like_path(text: str) -> bool:
+    suffix = Path(text).suffix.lower()
+    return suffix in (".urdf", ".xml", ".xacro") or "/" in text or Path(text).is_file()
+
+
+def _resolve_source(source: str | Path, package_dirs: tuple[str, ...]) -> _Source:
+    """Name, URDF path, package dirs and default tip of a robot name or a path."""
     text = str(source)
-    if text == "kr5":
-        dirs = _rtb_data_kuka_dir()
-        return "kr5", _PINCAL_URDF_DIR / "kr5_arc.urdf", (dirs,) if dirs else ()
-    path = Path(text)
-    if path.suffix.lower() in (".urdf", ".xml") or path.exists():
-        # package:// URIs resolve from the URDF's parents and the usual places.
-        dirs = [str(p) for p in path.resolve().parents][:4]
+    if isinstance(source, Path) or _looks_like_path(text):
+        path = Path(text)
+        # package:// URIs resolve from the given folders, the file's parents and the usual places.
+        dirs = [*package_dirs, *(str(p) for p in path.resolve().parents[:4])]
         kuka = _rtb_data_kuka_dir()
         if kuka:
             dirs.append(kuka)
         dirs.append(_example_robot_data_share())
-        return path.stem, path, tuple(dirs)
+        if path.suffix.lower() == ".xacro":
+            stem = path.name[: -len(".xacro")]
+            stem = stem[: -len(".urdf")] if stem.lower().endswith(".urdf") else stem
+            urdf = _expanded_file(stem, expand_xacro(path, package_dirs))
+            return _Source(stem, urdf, mesh_package_dirs(dirs), xacro=path)
+        return _Source(path.stem, path, mesh_package_dirs(dirs))
+    key = text.lower()
+    if key == "kr5":
+        kuka = _rtb_data_kuka_dir()
+        return _Source("kr5", _PINCAL_URDF_DIR / "kr5_arc.urdf", mesh_package_dirs([*package_dirs, *([kuka] if kuka else [])]))
+    if key not in ARM_LOADERS:
+        raise RobotModelError(text, _unknown_name_reason(key))
+    import example_robot_data.robots_loader as erd
+
+    loader_name, tip = ARM_LOADERS[key]
+    loader = getattr(erd, loader_name)
+    share = _example_robot_data_share()
+    robots_dir = Path(share) / "example-robot-data" / "robots"
+    urdf = robots_dir / loader.path / loader.urdf_subpath / loader.urdf_filename
+    return _Source(key, urdf, mesh_package_dirs([*package_dirs, share]), tip=tip)
+
+
+def _unknown_name_reason(key: str) -> str:
+    """Why a name is refused, with the closest arm names (difflib)."""
+    names = robot_names()
+    close = difflib.get_close_matches(key, names, n=3, cutoff=0.5)
+    hint = f"did you mean {', '.join(close)}?" if close else f"the arms are {', '.join(names)}."
     from example_robot_data.robots_loader import ROBOTS
 
-    if text not in ROBOTS:
-        raise RobotModelError(
-            text, f"unknown robot; use a URDF path or one of: {', '.join(robot_names())}"
+    if key in {k.lower() for k in ROBOTS}:
+        return (
+            "not among the arms pincal loads by name (example-robot-data has it, but humanoids, "
+            f"legged and mobile robots are left out); {hint} Or give its URDF (--urdf) and the chain's --tip"
         )
-    loader = ROBOTS[text]
-    robots_dir = Path(_example_robot_data_share()) / "example-robot-data" / "robots"
-    urdf = robots_dir / loader.path / loader.urdf_subpath / loader.urdf_filename
-    return text, urdf, (_example_robot_data_share(),)
+    return f"unknown robot; {hint} Or give a URDF path (--urdf)"
+
+
+_XACRO_LOCK = threading.Lock()  # xacro keeps its state in module globals
+_EXPANDED_DIR: list[Path] = []
+
+
+def _expanded_file(stem: str, xml: str) -> Path:
+    """A file holding ``xml``, in this process's temporary folder (removed at exit)."""
+    if not _EXPANDED_DIR:
+        folder = Path(tempfile.mkdtemp(prefix="pincal-xacro-"))
+        atexit.register(shutil.rmtree, folder, ignore_errors=True)
+        _EXPANDED_DIR.append(folder)
+    digest = hashlib.sha256(xml.encode()).hexdigest()[:16]
+    path = _EXPANDED_DIR[0] / f"{stem}-{digest}.urdf"
+    if not path.is_file():
+        tmp = path.with_suffix(".part")
+        tmp.write_text(xml, encoding="utf-8")
+        tmp.replace(path)
+    return path
+
+
+def _own_error(exc: BaseException | None) -> RobotModelError | None:
+    """A pincal error wrapped (``exc``, ``__cause__``, ``__context__``) in a xacro exception."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        seen.add(id(exc))
+        if isinstance(exc, RobotModelError):
+            return exc
+        exc = getattr(exc, "exc", None) or exc.__cause__ or exc.__context__
+    return None
+
+
+def expand_xacro(path: str | Path, package_dirs: tuple[str, ...] | list[str] = ()) -> str:
+    """The URDF text of a xacro file, expanded in-process by the ``xacro`` package.
+
+    ``$(find pkg)`` and ``${find('pkg')}`` resolve by ``packages.find_package``
+    (``package_dirs``, then ``ROS_PACKAGE_PATH``); xacro's own lookup (the
+    ROS 2 ament index) is not used. xacro's messages are swallowed.
+
+    Raises:
+        PackageNotFoundError: a ``$(find pkg)`` names a package in no folder.
+        RobotModelError: no such file, or xacro fails (the cause in one line).
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise RobotModelError(path, "no such xacro file")
+    try:
+        import xacro
+        import xacro.substitution_args as subst
+    except ImportError:
+        raise RobotModelError(path, "expanding xacro needs the xacro package: pip install 'xacro>=2.1,<3'") from None
+
+    def find(pkg: str) -> str:
+        return str(find_package(pkg, package_dirs, source=path))
+
+    with _XACRO_LOCK:
+        saved = subst._eval_find, subst._eval_dict.get("find")
+        subst._eval_find = subst._eval_dict["find"] = find
+        try:
+            with redirect_stderr(io.StringIO()), redirect_stdout(io.StringIO()):
+                doc = xacro.process_file(str(path), verbosity=0)
+            return doc.toprettyxml(indent="  ")
+        except Exception as exc:  # xacro raises XacroException, expat, OSError, NameError...
+            own = _own_error(exc)
+            if own is not None:
+                raise own from None
+            reason = " ".join(str(exc).split()) or type(exc).__name__
+            raise RobotModelError(path, f"xacro cannot expand it: {reason}") from None
+        finally:
+            subst._eval_find, subst._eval_dict["find"] = saved
+
+
+def _check_not_xacro(tree: etree._ElementTree, urdf: Path) -> None:
+    """Refuse a plain URDF that still holds xacro macros, with the hint."""
+    root = tree.getroot()
+    for el in root.iter():
+        if isinstance(el.tag, str) and el.tag.startswith("{" + _XACRO_NS + "}"):
+            raise RobotModelError(urdf, f"<xacro:{etree.QName(el).localname}> at line {el.sourceline}: {_XACRO_HINT}")
+        for value in el.attrib.values():
+            if "${" in value or "$(" in value:
+                raise RobotModelError(urdf, f"xacro expression {value!r} at line {el.sourceline}: {_XACRO_HINT}")
 
 
 def _example_robot_data_share() -> str:
@@ -182,21 +356,37 @@ def _default_tip(model: pin.Model) -> int:
     return best
 
 
-def load_robot(source: str | Path, tip: str | None = None) -> Robot:
+def load_robot(
+    source: str | Path, tip: str | None = None, package_dirs: tuple[str | Path, ...] | list[str | Path] = ()
+) -> Robot:
     """Load a nominal robot and find its calibrated chain.
 
     Args:
-        source: ``"kr5"``, an example-robot-data name (``"ur5"``, ``"panda"``...)
-            or a URDF path.
-        tip: Tip link of the chain; default: the child link of the last joint
-            of the longest revolute chain from the root.
+        source: ``"kr5"``, an arm name of :func:`robot_names` (any case:
+            ``"UR5"``, ``"panda"``...), a URDF path, or a xacro path (ending
+            in ``.xacro``; expanded by :func:`expand_xacro`).
+        tip: Tip link of the chain; default: the arm's table entry, else the
+            child link of the last joint of the longest revolute chain from the root.
+        package_dirs: Folders where ``$(find pkg)`` and ``package://pkg``
+            resolve, searched before ``ROS_PACKAGE_PATH``'s.
 
     Raises:
-        RobotModelError: unknown name, unreadable URDF, unsupported joint in
-            the chain, tip link not in the model.
+        RobotModelError: unknown name (with the closest names), unreadable
+            URDF, xacro error, URDF holding xacro macros, unsupported joint
+            in the chain, tip link not in the model.
+        PackageNotFoundError: a ``$(find pkg)`` names a package in no folder.
     """
-    name, urdf, package_dirs = _resolve_source(source)
-    tree = parse_urdf_xml(urdf)
+    resolved = _resolve_source(source, tuple(str(d) for d in package_dirs))
+    name, urdf, package_dirs = resolved.name, resolved.urdf, resolved.package_dirs
+    tip = tip if tip is not None else resolved.tip
+    try:
+        tree = parse_urdf_xml(urdf)
+    except RobotModelError as exc:
+        if resolved.xacro is None and "Namespace prefix xacro" in exc.reason:
+            raise RobotModelError(urdf, f"{exc.reason}: {_XACRO_HINT}") from None
+        raise
+    if resolved.xacro is None:
+        _check_not_xacro(tree, urdf)
     xml = etree.tostring(tree, encoding="unicode")
     try:
         model = pin.buildModelFromXML(xml)
@@ -207,9 +397,9 @@ def load_robot(source: str | Path, tip: str | None = None) -> Robot:
         if last == 0:
             raise RobotModelError(urdf, "no revolute joint attached to the root")
         tip = _child_link(tree, model.names[last], urdf)
-    if not model.existFrame(tip):
+    if not model.existFrame(tip, pin.FrameType.BODY):
         raise RobotModelError(urdf, f"tip link {tip!r} is not in the model")
-    frame = model.frames[model.getFrameId(tip)]
+    frame = model.frames[model.getFrameId(tip, pin.FrameType.BODY)]
     chain = []
     jid = frame.parentJoint
     while jid > 0:
@@ -239,6 +429,7 @@ def load_robot(source: str | Path, tip: str | None = None) -> Robot:
         tip_frame=tip,
         lower=model.lowerPositionLimit[idx].copy(),
         upper=model.upperPositionLimit[idx].copy(),
+        source_path=resolved.xacro if resolved.xacro is not None else Path(urdf),
     )
 
 

@@ -53,6 +53,7 @@ import pinocchio as pin
 from lxml import etree
 
 from .errors import PincalError, PincalWarning, RobotModelError
+from .packages import absolute_mesh_uris
 from .robots import Robot, load_robot, parse_urdf_xml
 
 if TYPE_CHECKING:
@@ -273,8 +274,9 @@ class _LocalServer:
 
 def _geometry(robot: Robot, package_dirs: Sequence[str]) -> pin.GeometryModel:
     """The robot's collision geometry (its visual geometry if it has none)."""
-    xml = etree.tostring(parse_urdf_xml(robot.urdf_path), encoding="unicode")
     dirs = [str(d) for d in package_dirs]
+    # package:// resolved by pincal (same folders and ROS_PACKAGE_PATH), naming the missing package.
+    xml = etree.tostring(absolute_mesh_uris(parse_urdf_xml(robot.urdf_path), dirs), encoding="unicode")
     try:
         geom = pin.buildGeomFromUrdfString(robot.model, xml, pin.GeometryType.COLLISION, package_dirs=dirs)
         if geom.ngeoms == 0:
