@@ -362,3 +362,16 @@ def test_package_dirs_let_pinocchio_find_the_meshes(workspace, tmp_path, monkeyp
         assert {Path(g.meshPath).resolve() for g in geom.geometryObjects} == {(workspace / "meshes" / "link.stl").resolve()}
     tree = absolute_mesh_uris(parse_urdf_xml(urdf), [workspace])
     assert {m.get("filename") for m in tree.getroot().iter("mesh")} == {str((workspace / "meshes" / "link.stl").resolve())}
+
+
+def test_xacro_robot_through_simulate_and_identify(workspace, tmp_path, monkeypatch, capsys):
+    """The URDF writer re-reads Robot.urdf_path: the expansion must be a file with absolute mesh paths."""
+    monkeypatch.delenv("ROS_PACKAGE_PATH", raising=False)
+    monkeypatch.chdir(workspace.parent.parent)
+    robot_args = ["--urdf", "ws/mypkg/urdf/arm.urdf.xacro", "--package-dir", "ws"]  # relative paths
+    assert main(["simulate", *robot_args, "--out", "m.csv", "--points", "12", "--base-points", "12"]) == 0
+    assert main(["identify", "m.csv", *robot_args, "--out", "out"]) == 0
+    calibrated = load_robot(tmp_path / "out" / "calibrated.urdf")
+    assert calibrated.joint_names == ("j1", "j2", "j3")
+    meshes = {m.get("filename") for m in parse_urdf_xml(calibrated.urdf_path).getroot().iter("mesh")}
+    assert meshes == {str(workspace / "meshes" / "link.stl")}

@@ -45,10 +45,11 @@ def ros_package_path() -> tuple[str, ...]:
 
 
 def _search_dirs(package_dirs: Iterable[str | Path]) -> list[Path]:
-    """The given folders, then ``ROS_PACKAGE_PATH``'s, without repeats, in order."""
+    """The given folders, then ``ROS_PACKAGE_PATH``'s, absolute, without repeats, in order."""
     seen: dict[str, Path] = {}
     for d in (*package_dirs, *ros_package_path()):
-        seen.setdefault(str(d), Path(d))
+        folder = Path(d).absolute()
+        seen.setdefault(str(folder), folder)
     return list(seen.values())
 
 

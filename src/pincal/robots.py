@@ -7,12 +7,13 @@ example-robot-data loader class checked against its URDF file by the tests
 UR5). Humanoids, quadrupeds and mobile bases are refused by name, since
 their "longest revolute chain" would be a leg; their URDFs still load by path.
 
-A path ending in ``.xacro`` is expanded in-process by the ``xacro`` package,
-``$(find pkg)`` resolving from the package folders (``package_dirs`` then
-``ROS_PACKAGE_PATH``, see :mod:`pincal.packages`). The expanded URDF is
-written to a per-process temporary folder (removed at exit), so that
-``Robot.urdf_path`` is a plain URDF file for the URDF writer and the viewer
-while ``Robot.source_path`` keeps the xacro file.
+A path ending in ``.xacro`` is expanded in-process by the ``xacro`` package
+(:mod:`pincal.xacro_file`), ``$(find pkg)`` resolving from the package
+folders (``package_dirs`` then ``ROS_PACKAGE_PATH``, see :mod:`pincal.packages`).
+The expanded URDF is written to a per-process temporary folder (removed at
+exit), so that ``Robot.urdf_path`` is a plain URDF file for the URDF writer
+and the viewer while ``Robot.source_path`` keeps the xacro file. A ``.urdf``
+that still holds xacro is refused with a hint.
 
 The calibrated chain is the revolute joints from the root to the tip link;
 other branches (fingers, sensors) stay in the model but out of the chain.
@@ -22,14 +23,7 @@ before Pinocchio sees them.
 
 from __future__ import annotations
 
-import atexit
 import difflib
-import hashlib
-import io
-import shutil
-import tempfile
-import threading
-from contextlib import redirect_stderr, redirect_stdout
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -40,7 +34,8 @@ from lxml import etree
 from .errors import RobotModelError
 from .kinematics import REVOLUTE_AXES as _REVOLUTE_AXES
 from .kinematics import SerialChain
-from .packages import find_package, mesh_package_dirs, resolve_package_uri
+from .packages import mesh_package_dirs, resolve_package_uri
+from .xacro_file import XACRO_HINT, check_not_xacro, expand_xacro, expanded_urdf_file
 
 __all__ = [
     "ARM_LOADERS", "Robot", "expand_xacro", "load_robot", "parse_urdf_xml", "resolve_package_uri", "robot_names",
@@ -189,8 +184,6 @@ def parse_urdf_xml(path: str | Path) -> etree._ElementTree:
     return tree
 
 
-_XACRO_NS = "http://www.ros.org/wiki/xacro"
-_XACRO_HINT = "it holds xacro macros: give pincal the file with a .xacro suffix to expand it"
 
 
 @dataclass(frozen=True)
@@ -221,7 +214,7 @@ def _resolve_source(source: str | Path, package_dirs: tuple[str, ...]) -> _Sourc
         if path.suffix.lower() == ".xacro":
             stem = path.name[: -len(".xacro")]
             stem = stem[: -len(".urdf")] if stem.lower().endswith(".urdf") else stem
-            urdf = _expanded_file(stem, expand_xacro(path, package_dirs))
+            urdf = expanded_urdf_file(stem, expand_xacro(path, package_dirs))
             return _Source(stem, urdf, mesh_package_dirs(dirs), xacro=path)
         return _Source(path.stem, path, mesh_package_dirs(dirs))
     key = text.lower()
@@ -254,86 +247,6 @@ def _unknown_name_reason(key: str) -> str:
         )
     return f"unknown robot; {hint} Or give a URDF path (--urdf)"
 
-
-_XACRO_LOCK = threading.Lock()  # xacro keeps its state in module globals
-_EXPANDED_DIR: list[Path] = []
-
-
-def _expanded_file(stem: str, xml: str) -> Path:
-    """A file holding ``xml``, in this process's temporary folder (removed at exit)."""
-    if not _EXPANDED_DIR:
-        folder = Path(tempfile.mkdtemp(prefix="pincal-xacro-"))
-        atexit.register(shutil.rmtree, folder, ignore_errors=True)
-        _EXPANDED_DIR.append(folder)
-    digest = hashlib.sha256(xml.encode()).hexdigest()[:16]
-    path = _EXPANDED_DIR[0] / f"{stem}-{digest}.urdf"
-    if not path.is_file():
-        tmp = path.with_suffix(".part")
-        tmp.write_text(xml, encoding="utf-8")
-        tmp.replace(path)
-    return path
-
-
-def _own_error(exc: BaseException | None) -> RobotModelError | None:
-    """A pincal error wrapped (``exc``, ``__cause__``, ``__context__``) in a xacro exception."""
-    seen = set()
-    while exc is not None and id(exc) not in seen:
-        seen.add(id(exc))
-        if isinstance(exc, RobotModelError):
-            return exc
-        exc = getattr(exc, "exc", None) or exc.__cause__ or exc.__context__
-    return None
-
-
-def expand_xacro(path: str | Path, package_dirs: tuple[str, ...] | list[str] = ()) -> str:
-    """The URDF text of a xacro file, expanded in-process by the ``xacro`` package.
-
-    ``$(find pkg)`` and ``${find('pkg')}`` resolve by ``packages.find_package``
-    (``package_dirs``, then ``ROS_PACKAGE_PATH``); xacro's own lookup (the
-    ROS 2 ament index) is not used. xacro's messages are swallowed.
-
-    Raises:
-        PackageNotFoundError: a ``$(find pkg)`` names a package in no folder.
-        RobotModelError: no such file, or xacro fails (the cause in one line).
-    """
-    path = Path(path)
-    if not path.is_file():
-        raise RobotModelError(path, "no such xacro file")
-    try:
-        import xacro
-        import xacro.substitution_args as subst
-    except ImportError:
-        raise RobotModelError(path, "expanding xacro needs the xacro package: pip install 'xacro>=2.1,<3'") from None
-
-    def find(pkg: str) -> str:
-        return str(find_package(pkg, package_dirs, source=path))
-
-    with _XACRO_LOCK:
-        saved = subst._eval_find, subst._eval_dict.get("find")
-        subst._eval_find = subst._eval_dict["find"] = find
-        try:
-            with redirect_stderr(io.StringIO()), redirect_stdout(io.StringIO()):
-                doc = xacro.process_file(str(path), verbosity=0)
-            return doc.toprettyxml(indent="  ")
-        except Exception as exc:  # xacro raises XacroException, expat, OSError, NameError...
-            own = _own_error(exc)
-            if own is not None:
-                raise own from None
-            reason = " ".join(str(exc).split()) or type(exc).__name__
-            raise RobotModelError(path, f"xacro cannot expand it: {reason}") from None
-        finally:
-            subst._eval_find, subst._eval_dict["find"] = saved
-
-
-def _check_not_xacro(tree: etree._ElementTree, urdf: Path) -> None:
-    """Refuse a plain URDF that still holds xacro macros, with the hint."""
-    root = tree.getroot()
-    for el in root.iter():
-        if isinstance(el.tag, str) and el.tag.startswith("{" + _XACRO_NS + "}"):
-            raise RobotModelError(urdf, f"<xacro:{etree.QName(el).localname}> at line {el.sourceline}: {_XACRO_HINT}")
-        for value in el.attrib.values():
-            if "${" in value or "$(" in value:
-                raise RobotModelError(urdf, f"xacro expression {value!r} at line {el.sourceline}: {_XACRO_HINT}")
 
 
 def _example_robot_data_share() -> str:
@@ -383,10 +296,10 @@ def load_robot(
         tree = parse_urdf_xml(urdf)
     except RobotModelError as exc:
         if resolved.xacro is None and "Namespace prefix xacro" in exc.reason:
-            raise RobotModelError(urdf, f"{exc.reason}: {_XACRO_HINT}") from None
+            raise RobotModelError(urdf, f"{exc.reason}: {XACRO_HINT}") from None
         raise
     if resolved.xacro is None:
-        _check_not_xacro(tree, urdf)
+        check_not_xacro(tree, urdf)
     xml = etree.tostring(tree, encoding="unicode")
     try:
         model = pin.buildModelFromXML(xml)
