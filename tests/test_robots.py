@@ -1,4 +1,5 @@
-"""Robot loading: names, URDF paths, the chain, and refusal of bad URDFs."""
+"""Robot loading: names (each against its URDF), URDF and xacro paths, packages, the chain,
+and refusal of bad URDFs."""
 
 from __future__ import annotations
 
@@ -375,3 +376,9 @@ def test_xacro_robot_through_simulate_and_identify(workspace, tmp_path, monkeypa
     assert calibrated.joint_names == ("j1", "j2", "j3")
     meshes = {m.get("filename") for m in parse_urdf_xml(calibrated.urdf_path).getroot().iter("mesh")}
     assert meshes == {str(workspace / "meshes" / "link.stl")}
+
+
+def test_cli_unknown_robot_is_one_line_exit_2(capsys):
+    assert main(["plan", "--robot", "kr6"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "kr6: unknown robot; did you mean kr5?" in err

@@ -45,7 +45,6 @@ __all__ = [
 _PINCAL_URDF_DIR = Path(__file__).resolve().parent / "urdf"
 
 
-
 def _rtb_data_kuka_dir() -> str | None:
     """Folder holding the ``kuka_kr5`` mesh package of the installed rtb-data."""
     try:
@@ -184,10 +183,10 @@ def parse_urdf_xml(path: str | Path) -> etree._ElementTree:
     return tree
 
 
-
-
 @dataclass(frozen=True)
 class _Source:
+    """Where a robot comes from: its URDF, package folders, default tip, xacro file if any."""
+
     name: str
     urdf: Path
     package_dirs: tuple[str, ...]
@@ -196,6 +195,7 @@ class _Source:
 
 
 def _looks_like_path(text: str) -> bool:
+    """A URDF/xacro suffix, a folder in it, or an existing file: a path, not a name."""
     suffix = Path(text).suffix.lower()
     return suffix in (".urdf", ".xml", ".xacro") or "/" in text or Path(text).is_file()
 
@@ -220,7 +220,8 @@ def _resolve_source(source: str | Path, package_dirs: tuple[str, ...]) -> _Sourc
     key = text.lower()
     if key == "kr5":
         kuka = _rtb_data_kuka_dir()
-        return _Source("kr5", _PINCAL_URDF_DIR / "kr5_arc.urdf", mesh_package_dirs([*package_dirs, *([kuka] if kuka else [])]))
+        dirs = [*package_dirs, *([kuka] if kuka else [])]
+        return _Source("kr5", _PINCAL_URDF_DIR / "kr5_arc.urdf", mesh_package_dirs(dirs))
     if key not in ARM_LOADERS:
         raise RobotModelError(text, _unknown_name_reason(key))
     import example_robot_data.robots_loader as erd
@@ -246,7 +247,6 @@ def _unknown_name_reason(key: str) -> str:
             f"legged and mobile robots are left out); {hint} Or give its URDF (--urdf) and the chain's --tip"
         )
     return f"unknown robot; {hint} Or give a URDF path (--urdf)"
-
 
 
 def _example_robot_data_share() -> str:

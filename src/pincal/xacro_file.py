@@ -93,7 +93,7 @@ def expand_xacro(path: str | Path, package_dirs: tuple[str, ...] | list[str] = (
         subst._eval_find = subst._eval_dict["find"] = find
         try:
             with redirect_stderr(io.StringIO()), redirect_stdout(io.StringIO()):
-                doc = xacro.process_file(str(path), verbosity=0)
+                doc = xacro.process_file(str(path.absolute()), verbosity=0)
             return doc.toprettyxml(indent="  ")
         except Exception as exc:  # xacro raises XacroException, expat, OSError, NameError...
             own = _own_error(exc)
