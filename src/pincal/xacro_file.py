@@ -1,8 +1,8 @@
 """xacro input: expand a ``.xacro`` file in-process, and spot xacro left in a ``.urdf``.
 
-The ``xacro`` package (PyPI, 2.1) does the expansion; its ``$(find pkg)``
-and ``${find('pkg')}``, which look in the ROS 2 ament index, are pointed at
-:func:`pincal.packages.find_package` for the call (``--package-dir`` folders,
+The ``xacro`` package (PyPI, 2.1) does the expansion; its ``$(find pkg)``,
+which looks in the ROS 2 ament index (``substitution_args._eval_find``), is
+pointed at :func:`pincal.packages.find_package` for the call (``--package-dir`` folders,
 then ``ROS_PACKAGE_PATH``). xacro keeps its state in module globals, so
 expansions are serialised by a lock.
 
@@ -68,7 +68,7 @@ def _own_error(exc: BaseException | None) -> RobotModelError | None:
 def expand_xacro(path: str | Path, package_dirs: tuple[str, ...] | list[str] = ()) -> str:
     """The URDF text of a xacro file, expanded in-process by the ``xacro`` package.
 
-    ``$(find pkg)`` and ``${find('pkg')}`` resolve by ``packages.find_package``
+    ``$(find pkg)`` resolves by ``packages.find_package``
     (``package_dirs``, then ``ROS_PACKAGE_PATH``); xacro's own lookup (the
     ROS 2 ament index) is not used. xacro's messages are swallowed.
 
