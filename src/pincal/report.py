@@ -109,7 +109,7 @@ def report_dict(cal: Calibration) -> dict:
     report = {
         "format": "pincal-report v1",
         "robot": cal.robot.name,
-        "urdf": str(cal.robot.urdf_path),
+        "urdf": str(cal.robot.source_path),
         "measurements": cal.measurements.source,
         "circle_fit": cal.method,
         "sweeps": sweeps,
