@@ -1,4 +1,4 @@
-"""The ``pincal`` command line: simulate, identify, demo, plan, view.
+"""The ``pincal`` command line: simulate, join, identify, demo, plan, view.
 
 Exit status: 0 on success; 2 on bad input (measurement file, URDF, options,
 existing output), with one line on stderr and no output left behind.
@@ -72,6 +72,19 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--perturb-deg", type=float, default=0.1, help="joint placement rotation error per axis [deg] (default 0.1)")
     p.add_argument("--truth", type=Path, metavar="DIR", help="also write the truth: DIR/truth.urdf and DIR/perturbation.json")
     p.add_argument("--force", action="store_true", help="replace existing outputs")
+
+    p = sub.add_parser("join", help="join a joint log and a device's point export into a measurement file",
+                       description="Pair each row of the joint log (sweep[,target][,name],<chain joints>) with a "
+                       "point of the tracker or camera export (name x y z; ';', tab, ',' or spaces), in order or by "
+                       "name, and write a measurement file (spec v2) that declares the units; values are copied "
+                       "as written.")
+    p.add_argument("joints", type=Path, metavar="JOINTS.csv", help="joint log: one row per measured point")
+    p.add_argument("points", type=Path, metavar="POINTS.txt", help="point export: one point per line")
+    p.add_argument("--out", required=True, type=Path, metavar="MEAS.csv", help="measurement file to write")
+    p.add_argument("--length-unit", choices=("m", "mm"), default="m", help="unit of the points (default m)")
+    p.add_argument("--angle-unit", choices=("rad", "deg"), default="rad", help="unit of the joint values (default rad)")
+    _add_robot(p)
+    p.add_argument("--force", action="store_true", help="replace an existing output")
 
     p = sub.add_parser("identify", help="identify the kinematics from a measurement file",
                        description="Fit the sweeps' circles, take their axes as dual-vector lines, walk the chain to "
@@ -180,6 +193,18 @@ def _cmd_simulate(args) -> int:
     return 0
 
 
+def _cmd_join(args) -> int:
+    from .join import join_files
+    from .output import check_writable
+
+    check_writable(args.out, args.force)
+    robot = _load(args)
+    joined = join_files(args.joints, args.points, args.out, robot, length_unit=args.length_unit,
+                        angle_unit=args.angle_unit, force=args.force)
+    print(f"wrote {args.out} ({len(joined)} rows, joined by {'name' if joined.by_name else 'order'})")
+    return 0
+
+
 def _cmd_identify(args) -> int:
     from .measurements import read_measurements
     from .output import check_writable, staged_directory
@@ -236,6 +261,7 @@ def _cmd_view(args) -> int:
 
 _COMMANDS = {
     "simulate": _cmd_simulate,
+    "join": _cmd_join,
     "identify": _cmd_identify,
     "demo": _cmd_demo,
     "plan": _cmd_plan,

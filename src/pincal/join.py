@@ -1,0 +1,616 @@
+"""A measurement file (spec v2) joined from what the devices export.
+
+Two inputs, one row per measured point each:
+
+- the joint log ``JOINTS.csv`` (the robot program's targets or the
+  controller's log): comma-separated, a header line naming the columns, in
+  any order: ``sweep`` (a chain joint, ``pose`` or ``base``), optional
+  ``target`` and ``name``, and one column per chain joint, named as in the
+  URDF. ``base`` rows leave their joint cells empty; a sweep row may leave
+  the swept joint's cell empty (a points-only sweep); every other joint
+  cell is filled. One angle unit for the whole file.
+- the point export ``POINTS.txt`` of the tracker or camera: one point a
+  line, a name then x, y, z. The separator is ``;``, a tab, ``,`` or spaces,
+  found on the first line (in that order of precedence) and then required
+  of every line; trailing empty fields are allowed (Spatial Analyzer writes
+  ``P5;-274.556;-3189.212;-248.113;;;;``), and so is one header line first
+  whose coordinate fields name x, y and z (``Name;X [mm];Y [mm];Z [mm]``).
+  Decimals are ``.``: a ``,`` decimal is refused as such. One length unit.
+
+In both files blank lines and comment lines (first non-blank characters
+``#`` or ``//``) are skipped; the files are UTF-8 (a byte-order mark is
+ignored) with ``\\n`` or ``\\r\\n`` line ends.
+
+Rows are paired in order, or by name when the log has a ``name`` column.
+Every number is copied as written (no conversion, nothing rounded) and the
+units are declared in the ``# units:`` directive; the SI values are computed
+only to check that the units are plausible for the robot (its joint limits
+and reach). Whatever cannot be joined exactly is refused with a
+:class:`~pincal.errors.MeasurementFileError` naming the file, the line and
+the cause: nothing is dropped or guessed. The structure of the sweeps
+(locked joints constant, swept cells all empty or all filled) and their
+geometry are the reader's to check.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Sequence
+
+import numpy as np
+
+from .errors import MeasurementFileError, MeasurementUnitsError, PincalError
+from .output import atomic_file, check_writable
+
+if TYPE_CHECKING:
+    from .robots import Robot
+
+__all__ = [
+    "ANGLE_UNITS",
+    "LENGTH_UNITS",
+    "JoinedMeasurements",
+    "JointLog",
+    "PointExport",
+    "SourceFile",
+    "join_exports",
+    "join_files",
+    "read_joint_log",
+    "read_point_export",
+    "write_joined",
+]
+
+#: Length units a file may declare: metres per unit.
+LENGTH_UNITS = {"m": 1.0, "mm": 1e-3}
+#: Angle units a file may declare: radians per unit.
+ANGLE_UNITS = {"rad": 1.0, "deg": math.pi / 180}
+#: A joint value beyond its limit by more than this is refused [rad].
+LIMIT_SLACK = 1e-3
+#: The point cloud may span at most this many reaches of the robot...
+MAX_SPAN_REACHES = 4.0
+#: ...and at least this fraction of its reach (metres declared as millimetres span 1000x less).
+MIN_SPAN_REACHES = 0.01
+
+_UNIT_WORDS = {"m": "metres", "mm": "millimetres", "rad": "radians", "deg": "degrees"}
+_SEPARATORS = (";", "\t", ",")
+_SEPARATOR_WORDS = {";": "';'", "\t": "tabs", ",": "','", " ": "spaces"}
+# Numbers as the measurement file reader accepts them: '.' decimals, optional exponent.
+_NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
+_COMMA_DECIMAL = re.compile(r"[+-]?[0-9]*,[0-9]+(?:[eE][+-]?[0-9]+)?")
+_TARGET = re.compile(r"[A-Za-z0-9_-]+")
+
+
+@dataclass(frozen=True)
+class SourceFile:
+    """An input file as read.
+
+    Attributes:
+        path: The path as given.
+        sha256: SHA-256 of the bytes read, hexadecimal.
+    """
+
+    path: str
+    sha256: str
+
+
+@dataclass(frozen=True, eq=False)
+class JointLog:
+    """The joint log as read (N rows, n chain joints).
+
+    Attributes:
+        source: The file.
+        joint_names: (n,) chain joints, base to tip.
+        sweeps: (N,) ``sweep`` cells: a chain joint name, ``pose`` or ``base``.
+        targets: (N,) ``target`` cells (empty on base rows), or None without that column.
+        names: (N,) ``name`` cells, unique, or None without that column.
+        cells: (N,) per row its n joint cells as written, chain order, ``""`` where empty.
+        angles: (N, n) the joint values in the file's unit; NaN where empty.
+        lines: (N,) 1-based line number of each row.
+    """
+
+    source: SourceFile
+    joint_names: tuple[str, ...]
+    sweeps: tuple[str, ...]
+    targets: tuple[str, ...] | None
+    names: tuple[str, ...] | None
+    cells: tuple[tuple[str, ...], ...]
+    angles: np.ndarray
+    lines: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.sweeps)
+
+
+@dataclass(frozen=True, eq=False)
+class PointExport:
+    """The device's point export as read (M points).
+
+    Attributes:
+        source: The file.
+        separator: ``;``, ``\\t``, ``,`` or ``" "`` (runs of blanks).
+        names: (M,) point names.
+        cells: (M,) per point its x, y, z as written.
+        coordinates: (M, 3) the coordinates in the file's unit.
+        lines: (M,) 1-based line number of each point.
+    """
+
+    source: SourceFile
+    separator: str
+    names: tuple[str, ...]
+    cells: tuple[tuple[str, str, str], ...]
+    coordinates: np.ndarray
+    lines: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+
+@dataclass(frozen=True, eq=False)
+class JoinedMeasurements:
+    """A measurement file (spec v2) joined from a joint log and a point export.
+
+    Attributes:
+        joint_names: (n,) chain joints, base to tip.
+        length_unit: Declared length unit of the values (``LENGTH_UNITS``).
+        angle_unit: Declared angle unit of the values (``ANGLE_UNITS``).
+        by_name: Rows and points were paired by name (else in order).
+        has_target: The file has a ``target`` column.
+        sources: (joint log, point export).
+        rows: (N,) the data lines, cells as written in the inputs.
+        q: (N, n) the joint values [rad]; NaN where empty (for checks only).
+        points: (N, 3) the points [m] (for checks only).
+        comments: Free comment lines, without the leading ``# ``.
+    """
+
+    joint_names: tuple[str, ...]
+    length_unit: str
+    angle_unit: str
+    by_name: bool
+    has_target: bool
+    sources: tuple[SourceFile, SourceFile]
+    rows: tuple[str, ...]
+    q: np.ndarray
+    points: np.ndarray
+    comments: tuple[str, ...] = field(default=())
+
+    def __len__(self) -> int:
+        return len(self.rows)
+
+    def header(self) -> str:
+        """The column header line."""
+        return ",".join(["sweep", *(["target"] if self.has_target else []), *self.joint_names, "x", "y", "z"])
+
+    def text(self) -> str:
+        """The whole file: version line, units directive, comments, header, rows."""
+        from pincal import __version__
+
+        log, points = self.sources
+        lines = [
+            "# pincal-measurements v2",
+            f"# units: length={self.length_unit} angle={self.angle_unit}",
+            *(f"# {c}" for c in self.comments),
+            f"# source: joint readings {_printable(log.path)} (sha256 {log.sha256})",
+            f"# source: points {_printable(points.path)} (sha256 {points.sha256})",
+            f"# joined by {'name' if self.by_name else 'order'} (pincal {__version__} join)",
+            self.header(),
+            *self.rows,
+        ]
+        return "\n".join(lines) + "\n"
+
+
+# --------------------------------------------------------------------------- reading
+
+
+def _printable(text: str) -> str:
+    return text if text.isprintable() else repr(text)
+
+
+def _content_lines(path: str | Path) -> tuple[list[tuple[int, str]], SourceFile]:
+    """(line number, text) of the lines that are neither blank nor comments, and the file."""
+    try:
+        data = Path(path).read_bytes()
+    except OSError as e:
+        raise MeasurementFileError(path, None, f"cannot read the file: {e.strerror or e}") from e
+    source = SourceFile(str(path), hashlib.sha256(data).hexdigest())
+    if data.startswith(b"\xef\xbb\xbf"):
+        data = data[3:]
+    out = []
+    for number, raw in enumerate(data.split(b"\n"), 1):
+        try:
+            text = raw.decode("utf-8")
+        except UnicodeDecodeError as e:
+            raise MeasurementFileError(
+                path, number, f"not UTF-8: byte 0x{raw[e.start]:02x} at column {e.start + 1}; "
+                "save the file as UTF-8") from None
+        text = text[:-1] if text.endswith("\r") else text
+        stripped = text.strip()
+        if stripped and not stripped.startswith(("#", "//")):
+            out.append((number, text))
+    return out, source
+
+
+def _number(cell: str, path: str, line: int, what: str) -> float:
+    """The value of a number cell; refuses anything else, naming the cause."""
+    if _NUMBER.fullmatch(cell):
+        value = float(cell)
+        if math.isfinite(value):
+            return value
+        reason = f"{what} = {cell!r} is not a finite number (it overflows)"
+    elif cell.lstrip("+-").lower() in ("nan", "inf", "infinity"):
+        reason = f"{what} = {cell!r} is not a finite number"
+    elif _COMMA_DECIMAL.fullmatch(cell):
+        reason = f"{what} = {cell!r} has a comma decimal separator: export with '.' decimals"
+    else:
+        reason = f"{what} = {cell!r} is not a number"
+    raise MeasurementFileError(path, line, reason)
+
+
+def read_joint_log(path: str | Path, joint_names: Sequence[str]) -> JointLog:
+    """Read the joint log ``path`` (see the module docstring for the format).
+
+    Args:
+        path: The file.
+        joint_names: (n,) the robot's chain joints, base to tip; the file has
+            one column for each and no other joint column.
+
+    Raises:
+        MeasurementFileError: A missing, unknown or repeated column; a line
+            with the wrong number of cells, an unknown ``sweep`` label, a
+            joint value on a base row, an empty joint cell that is not the
+            swept joint's, a value that is not a finite number, an empty or
+            malformed target, an empty or repeated name; no rows.
+    """
+    names = tuple(joint_names)
+    lines, source = _content_lines(path)
+    where = source.path
+    if not lines:
+        raise MeasurementFileError(where, None, "no header line: the file holds only comments and blank lines")
+    header_line, header = lines[0]
+    columns = [c.strip() for c in header.split(",")]
+    col = _log_columns(columns, names, where, header_line)
+    if len(lines) == 1:
+        raise MeasurementFileError(where, header_line, "header only: the file has no rows")
+    labels = {"base", "pose", *names}
+    sweeps, targets, row_names, cells, angles, numbers = [], [], [], [], [], []
+    seen: dict[str, int] = {}
+    for line, text in lines[1:]:
+        row = [c.strip() for c in text.split(",")]
+        if len(row) != len(columns):
+            raise MeasurementFileError(where, line, f"{len(row)} cells, the header has {len(columns)}")
+        sweep = row[col["sweep"]]
+        if sweep not in labels:
+            raise MeasurementFileError(
+                where, line, f"sweep {sweep!r} is neither 'base', 'pose' nor a joint of the chain "
+                f"({', '.join(names)})")
+        joint_cells = tuple(row[col[j]] for j in names)
+        _check_joint_cells(sweep, joint_cells, names, where, line)
+        angles.append([_number(c, where, line, j) if c else math.nan for c, j in zip(joint_cells, names)])
+        if "target" in col:
+            targets.append(_target(row[col["target"]], sweep, where, line))
+        if "name" in col:
+            name = row[col["name"]]
+            if not name:
+                raise MeasurementFileError(where, line, "empty name: with a 'name' column every row names its point")
+            if name in seen:
+                raise MeasurementFileError(where, line, f"name {name!r} repeats line {seen[name]}")
+            seen[name] = line
+            row_names.append(name)
+        sweeps.append(sweep)
+        cells.append(joint_cells)
+        numbers.append(line)
+    return JointLog(
+        source, names, tuple(sweeps), tuple(targets) if "target" in col else None,
+        tuple(row_names) if "name" in col else None, tuple(cells),
+        np.array(angles, dtype=float).reshape(len(sweeps), len(names)), np.array(numbers, dtype=int),
+    )
+
+
+def _log_columns(columns: list[str], names: tuple[str, ...], path: str, line: int) -> dict[str, int]:
+    """Column name -> position; refuses a repeated, unknown or missing column."""
+    known = ("sweep", "target", "name", *names)
+    if len(columns) == 1 and any(s in columns[0] for s in (";", "\t")):
+        raise MeasurementFileError(path, line, "one column: the joint log is comma-separated")
+    col: dict[str, int] = {}
+    for i, c in enumerate(columns):
+        if c in col:
+            raise MeasurementFileError(path, line, f"column {c!r} twice (cells {col[c] + 1} and {i + 1})")
+        if c not in known:
+            raise MeasurementFileError(
+                path, line, f"column {c!r} is neither sweep, target, name nor a joint of the chain "
+                f"({', '.join(names)})")
+        col[c] = i
+    missing = [c for c in ("sweep", *names) if c not in col]
+    if missing:
+        raise MeasurementFileError(path, line, f"no column {missing[0]!r} (the header needs sweep and "
+                                   f"every chain joint: {', '.join(names)})")
+    return col
+
+
+def _check_joint_cells(sweep: str, cells: tuple[str, ...], names: tuple[str, ...], path: str,
+                       line: int) -> None:
+    if sweep == "base":
+        filled = [j for j, c in zip(names, cells) if c]
+        if filled:
+            raise MeasurementFileError(
+                path, line, f"a base row with a joint value ({filled[0]} = {cells[names.index(filled[0])]!r}): "
+                "the joint cells of base rows are empty")
+        return
+    for j, c in zip(names, cells):
+        if not c and j != sweep:
+            what = "a pose row needs every joint" if sweep == "pose" else \
+                "only the swept joint's cell may be empty (a points-only sweep)"
+            raise MeasurementFileError(path, line, f"{j} is empty: {what}")
+
+
+def _target(cell: str, sweep: str, path: str, line: int) -> str:
+    if sweep == "base":
+        if cell:
+            raise MeasurementFileError(path, line, f"target {cell!r} on a base row: its target cell is empty")
+        return cell
+    if not cell:
+        raise MeasurementFileError(path, line, "empty target: with a 'target' column every row but base rows names one")
+    if not _TARGET.fullmatch(cell):
+        raise MeasurementFileError(path, line, f"target {cell!r} is not a name (letters, digits, '_' and '-')")
+    return cell
+
+
+def read_point_export(path: str | Path) -> PointExport:
+    """Read the device's point export ``path`` (see the module docstring for the format).
+
+    Raises:
+        MeasurementFileError: A line that is not a name and three finite
+            numbers with the file's separator (a ``,`` decimal is named as
+            such); no points.
+    """
+    lines, source = _content_lines(path)
+    where = source.path
+    if not lines:
+        raise MeasurementFileError(where, None, "no points: the file holds only comments and blank lines")
+    first = lines[0][1]
+    sep = next((s for s in _SEPARATORS if s in first), " ")
+    if _is_header(_fields(first, sep)):
+        if len(lines) == 1:
+            raise MeasurementFileError(where, lines[0][0], "header only: the file has no points")
+        lines = lines[1:]
+    names, cells, coords = [], [], []
+    for line, text in lines:
+        fields = _fields(text, sep)
+        if len(fields) != 4 or not all(fields):
+            raise MeasurementFileError(where, line, _fields_problem(fields, sep))
+        coords.append([_number(c, where, line, a) for c, a in zip(fields[1:], "xyz")])
+        names.append(fields[0])
+        cells.append(tuple(fields[1:]))
+    return PointExport(
+        source, sep, tuple(names), tuple(cells), np.array(coords, dtype=float),
+        np.array([line for line, _ in lines], dtype=int),
+    )
+
+
+def _fields(text: str, sep: str) -> list[str]:
+    """The fields of a line, stripped, trailing empty fields left out."""
+    fields = text.split() if sep == " " else [f.strip() for f in text.split(sep)]
+    while fields and not fields[-1]:
+        fields.pop()
+    return fields
+
+
+def _is_header(fields: list[str]) -> bool:
+    return len(fields) == 4 and all(
+        axis in f.lower() and not _NUMBER.fullmatch(f) for f, axis in zip(fields[1:], "xyz"))
+
+
+def _fields_problem(fields: list[str], sep: str) -> str:
+    expected = f"expected a name then x, y, z separated by {_SEPARATOR_WORDS[sep]} (as on the file's first line)"
+    if len(fields) == 4:
+        return f"field {fields.index('') + 1} is empty: {expected}"
+    return f"{len(fields)} field{'s' if len(fields) != 1 else ''}: {expected}"
+
+
+# --------------------------------------------------------------------------- joining
+
+
+def join_exports(
+    log: JointLog,
+    points: PointExport,
+    *,
+    length_unit: str = "m",
+    angle_unit: str = "rad",
+    lower: np.ndarray | None = None,
+    upper: np.ndarray | None = None,
+    reach: float | None = None,
+    comments: tuple[str, ...] = (),
+) -> JoinedMeasurements:
+    """Pair the rows of ``log`` with the points of ``points`` into a v2 measurement file.
+
+    Args:
+        log: The joint log, values in ``angle_unit``.
+        points: The point export, values in ``length_unit``.
+        length_unit: ``m`` or ``mm``.
+        angle_unit: ``rad`` or ``deg``.
+        lower: (n,) joint lower limits [rad], or None (then -2π).
+        upper: (n,) joint upper limits [rad], or None (then 2π).
+        reach: The robot's reach [m], or None (no check of the cloud's size).
+        comments: Free comment lines to write (no line breaks).
+
+    Returns:
+        The file, rows in the log's order.
+
+    Raises:
+        MeasurementFileError: By order, the counts differ (the first row or
+            point without a partner is named); by name, a row's name is not
+            among the points, a point name repeats, or points are named by no
+            row (all listed).
+        MeasurementUnitsError: A joint value beyond its limits by more than
+            ``LIMIT_SLACK``, or a cloud spanning more than ``MAX_SPAN_REACHES``
+            or less than ``MIN_SPAN_REACHES`` reaches; the message says
+            which unit would fit.
+        ValueError: An unknown unit or a comment with a line break.
+    """
+    if length_unit not in LENGTH_UNITS or angle_unit not in ANGLE_UNITS:
+        raise ValueError(f"units must be one of {sorted(LENGTH_UNITS)} and {sorted(ANGLE_UNITS)}, "
+                         f"got {length_unit!r}, {angle_unit!r}")
+    if any("\n" in c or "\r" in c for c in comments):
+        raise ValueError("a comment holds a line break; give one comment per line")
+    order = _pair_by_name(log, points) if log.names is not None else _pair_by_order(log, points)
+    q = log.angles * ANGLE_UNITS[angle_unit]
+    p = points.coordinates[order] * LENGTH_UNITS[length_unit]
+    _check_angles(log, angle_unit, lower, upper)
+    if reach is not None:
+        _check_span(points, order, length_unit, float(reach))
+    rows = tuple(
+        ",".join([sweep, *([log.targets[i]] if log.targets is not None else []), *log.cells[i],
+                  *points.cells[k]])
+        for i, (sweep, k) in enumerate(zip(log.sweeps, order.tolist()))
+    )
+    return JoinedMeasurements(
+        log.joint_names, length_unit, angle_unit, log.names is not None, log.targets is not None,
+        (log.source, points.source), rows, q, p, tuple(comments),
+    )
+
+
+def _pair_by_order(log: JointLog, points: PointExport) -> np.ndarray:
+    n, m = len(log), len(points)
+    if m < n:
+        raise MeasurementFileError(
+            log.source.path, int(log.lines[m]), f"row {m + 1} has no point: {points.source.path} holds "
+            f"{m} points for {n} rows (joined by order; a 'name' column joins by name)")
+    if m > n:
+        raise MeasurementFileError(
+            points.source.path, int(points.lines[n]), f"point {n + 1} ({points.names[n]!r}) has no row: "
+            f"{log.source.path} holds {n} rows for {m} points (joined by order)")
+    return np.arange(n)
+
+
+def _pair_by_name(log: JointLog, points: PointExport) -> np.ndarray:
+    index: dict[str, int] = {}
+    for k, name in enumerate(points.names):
+        if name in index:
+            raise MeasurementFileError(
+                points.source.path, int(points.lines[k]), f"point name {name!r} repeats line "
+                f"{int(points.lines[index[name]])} (joined by name)")
+        index[name] = k
+    order = []
+    for name, line in zip(log.names, log.lines.tolist()):
+        if name not in index:
+            raise MeasurementFileError(log.source.path, line, f"name {name!r} is not in {points.source.path}")
+        order.append(index[name])
+    unused = sorted(set(range(len(points))) - set(order))
+    if unused:
+        listed = ", ".join(repr(points.names[k]) for k in unused[:10]) + (", ..." if len(unused) > 10 else "")
+        raise MeasurementFileError(
+            points.source.path, int(points.lines[unused[0]]), f"{len(unused)} point(s) named by no row "
+            f"of {log.source.path}: {listed}; remove them from the export or add their rows")
+    return np.array(order, dtype=int)
+
+
+def _outside(q: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    return (q < lo - LIMIT_SLACK) | (q > hi + LIMIT_SLACK)
+
+
+def _limits(limit: np.ndarray | None, n: int, default: float) -> np.ndarray:
+    if limit is None:
+        return np.full(n, default)
+    out = np.asarray(limit, dtype=float)
+    if out.shape != (n,):
+        raise ValueError(f"limits have shape {out.shape}, expected ({n},)")
+    return np.where(np.isfinite(out), out, default)
+
+
+def _check_angles(log: JointLog, unit: str, lower: np.ndarray | None, upper: np.ndarray | None) -> None:
+    """Refuse the first joint value beyond its limits, saying whether the other unit fits."""
+    n = len(log.joint_names)
+    lo, hi = _limits(lower, n, -2 * math.pi), _limits(upper, n, 2 * math.pi)
+    out = _outside(log.angles * ANGLE_UNITS[unit], lo, hi)
+    if not out.any():
+        return
+    row = int(np.flatnonzero(out.any(axis=1))[0])
+    j = int(np.flatnonzero(out[row])[0])
+    other = "deg" if unit == "rad" else "rad"
+    if not _outside(log.angles * ANGLE_UNITS[other], lo, hi).any():
+        hint = f"the values look like {_UNIT_WORDS[other]}: pass --angle-unit {other}"
+    else:
+        hint = f"is the unit ({_UNIT_WORDS[unit]}) or the reading wrong?"
+    value = log.cells[row][j] + f" {unit}" + (f" ({log.angles[row, j] * ANGLE_UNITS[unit]:.6g} rad)"
+                                              if unit != "rad" else "")
+    raise MeasurementUnitsError(
+        log.source.path, int(log.lines[row]), f"joint {log.joint_names[j]!r} = {value} is beyond its limits "
+        f"[{lo[j]:.4g}, {hi[j]:.4g}] rad by more than {LIMIT_SLACK:g} rad: {hint}")
+
+
+def _check_span(points: PointExport, order: np.ndarray, unit: str, reach: float) -> None:
+    """Refuse a cloud much wider or much smaller than the robot, saying whether the other unit fits."""
+    xyz = points.coordinates[order]
+    lo, hi = xyz.min(axis=0), xyz.max(axis=0)
+    span = float(np.linalg.norm(hi - lo))  # in the file's unit
+    smallest, largest = MIN_SPAN_REACHES * reach, MAX_SPAN_REACHES * reach
+
+    def fits(u: str) -> bool:
+        return smallest <= span * LENGTH_UNITS[u] <= largest
+
+    if fits(unit):
+        return
+    other = "mm" if unit == "m" else "m"
+    if fits(other):
+        hint = f"they look like {_UNIT_WORDS[other]}: pass --length-unit {other}"
+    else:
+        hint = f"is the unit ({_UNIT_WORDS[unit]}) wrong, or are these not this robot's points?"
+    bound = (f"more than {MAX_SPAN_REACHES:g}" if span * LENGTH_UNITS[unit] > largest
+             else f"less than {MIN_SPAN_REACHES:g}") + f" x the robot's reach {reach:.4g} m"
+    k = int(order[np.argmax(np.linalg.norm(xyz - (lo + hi) / 2, axis=1))])
+    si = f" ({span * LENGTH_UNITS[unit]:.6g} m)" if unit != "m" else ""
+    raise MeasurementUnitsError(
+        points.source.path, int(points.lines[k]), f"the points span {span:.6g} {unit}{si}, {bound} "
+        f"(farthest point: {points.names[k]!r}): {hint}")
+
+
+# --------------------------------------------------------------------------- writing
+
+
+def write_joined(path: str | Path, joined: JoinedMeasurements) -> None:
+    """Write ``joined`` to ``path`` atomically (a temporary file, then a rename)."""
+    with atomic_file(path) as tmp, open(tmp, "w", encoding="utf-8", newline="\n") as f:
+        f.write(joined.text())
+
+
+def join_files(
+    joints: str | Path,
+    points: str | Path,
+    out: str | Path,
+    robot: "Robot",
+    *,
+    length_unit: str = "m",
+    angle_unit: str = "rad",
+    force: bool = False,
+) -> JoinedMeasurements:
+    """Read ``joints`` and ``points``, join them for ``robot`` and write ``out``; one call.
+
+    Args:
+        joints: The joint log (angles in ``angle_unit``).
+        points: The point export (lengths in ``length_unit``).
+        out: The measurement file to write; an existing one is replaced only with ``force``.
+        robot: The nominal robot: chain joint names, limits, reach.
+        length_unit: ``m`` or ``mm``.
+        angle_unit: ``rad`` or ``deg``.
+        force: Replace an existing ``out``.
+
+    Raises:
+        OutputExistsError: ``out`` exists and not ``force``.
+        PincalError: ``out`` is one of the inputs.
+        MeasurementFileError: See :func:`read_joint_log`, :func:`read_point_export`, :func:`join_exports`.
+    """
+    out = check_writable(out, force)
+    for source in (joints, points):
+        if out.exists() and Path(source).exists() and os.path.samefile(out, source):
+            raise PincalError(f"{out}: is an input of the join; write the measurement file elsewhere")
+    log = read_joint_log(joints, robot.joint_names)
+    export = read_point_export(points)
+    joined = join_exports(
+        log, export, length_unit=length_unit, angle_unit=angle_unit, lower=robot.lower,
+        upper=robot.upper, reach=robot.reach, comments=(f"robot: {_printable(robot.name)}",),
+    )
+    write_joined(out, joined)
+    return joined

@@ -1,0 +1,272 @@
+"""``pincal join``: device exports joined into a measurement file, exactly, or refused.
+
+The exports are written here from a simulated campaign (the oracle: its SI
+values, formatted by the test as a tracker and a robot log would write
+them); the refusals come from the corpus ``data/bad_join`` made by
+``data/make_bad_join.py``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pincal.cli import main
+from pincal.join import join_exports, read_joint_log, read_point_export
+from pincal.measurements import read_measurements, write_measurements
+from pincal.pipeline import calibrate
+from pincal.simulate import SweepPlan, perturb_robot, simulate
+
+from conftest import robot as load
+
+CORPUS = Path(__file__).parent / "data" / "bad_join"
+CASES = json.loads((CORPUS / "cases.json").read_text())
+MM_DEG = ["--length-unit", "mm", "--angle-unit", "deg"]
+
+
+@pytest.fixture(scope="module")
+def campaign():
+    """A simulated KR5 campaign: base points, a sweep per joint, poses (SI, in memory)."""
+    kr5 = load("kr5")
+    truth, _ = perturb_robot(kr5, seed=3)
+    plan = SweepPlan(points=10, base_points=6, poses=4, lock=tuple(np.radians([10, -80, 100, 20, 40, -30])))
+    return simulate(truth, plan, seed=3).measurements
+
+
+def _q_cells(meas, to_unit) -> list[list[str]]:
+    return [["" if math.isnan(v) else repr(to_unit(v)) for v in q] for q in meas.q.tolist()]
+
+
+def _p_cells(meas, scale: float) -> list[list[str]]:
+    return [[repr(v * scale) for v in p] for p in meas.points.tolist()]
+
+
+def write_exports(directory: Path, meas, *, si: bool = False, named: bool = False, shuffle: bool = False,
+                  sep: str = ";", header: bool = True, target: bool = False):
+    """Write a joint log and a point export of ``meas``; return their paths and the expected cells.
+
+    mm and deg unless ``si``; the points file is Spatial-Analyzer-like (a header,
+    ``P1;x;y;z;;;;``) unless ``sep``/``header`` say otherwise.
+    """
+    q = _q_cells(meas, float if si else math.degrees)
+    p = _p_cells(meas, 1.0 if si else 1000.0)
+    labels = [meas.sweep_name(k) for k in meas.kind.tolist()]
+    names = [f"P{i + 1}" for i in range(len(meas))]
+    columns = ["sweep", *(["target"] if target else []), *(["name"] if named else []), *meas.joint_names]
+    rows = [",".join([s, *([("" if s == "base" else "smr1")] if target else []), *([n] if named else []), *c])
+            for s, n, c in zip(labels, names, q)]
+    joints = directory / "joints.csv"
+    joints.write_text("\n".join([",".join(columns), *rows]) + "\n")
+    order = np.random.default_rng(0).permutation(len(meas)) if shuffle else np.arange(len(meas))
+    trail = sep * 4 if sep != " " else ""
+    lines = ([sep.join(["Point", "X", "Y", "Z"])] if header else []) + [
+        sep.join([names[i], *p[i]]) + trail for i in order]
+    points = directory / "points.txt"
+    points.write_text("\n".join(lines) + "\n")
+    return joints, points, labels, q, p
+
+
+def _data_rows(path: Path) -> list[list[str]]:
+    lines = path.read_text().splitlines()
+    return [line.split(",") for line in lines[lines.index(_header(lines)) + 1:]]
+
+
+def _header(lines: list[str]) -> str:
+    return next(line for line in lines if line.startswith("sweep,"))
+
+
+def _join(joints, points, out, *options) -> int:
+    return main(["join", str(joints), str(points), "--out", str(out), "--robot", "kr5", *options])
+
+
+def test_join_by_order_copies_millimetres_and_degrees_as_written(campaign, tmp_path, capsys):
+    joints, points, labels, q, p = write_exports(tmp_path, campaign)
+    out = tmp_path / "meas.csv"
+    assert _join(joints, points, out, *MM_DEG) == 0
+    assert "joined by order" in capsys.readouterr().out
+    lines = out.read_text().splitlines()
+    assert lines[0] == "# pincal-measurements v2"
+    assert lines[1] == "# units: length=mm angle=deg"
+    for path in (joints, points):
+        digest = hashlib.sha256(path.read_bytes()).hexdigest()
+        assert any(line.startswith("# source:") and str(path) in line and digest in line for line in lines)
+    assert _header(lines) == "sweep," + ",".join(campaign.joint_names) + ",x,y,z"
+    assert all(line.startswith("#") for line in lines[:lines.index(_header(lines))])
+    rows = _data_rows(out)
+    assert [r[0] for r in rows] == labels
+    assert [r[1:7] for r in rows] == q  # the strings the log holds: repr(degrees)
+    assert [r[7:] for r in rows] == p  # the strings the export holds: repr(1000 x metres)
+    values = np.array([[float(c) if c else np.nan for c in r[1:]] for r in rows])
+    np.testing.assert_allclose(np.radians(values[:, :6]), campaign.q, rtol=1e-12, atol=0)
+    np.testing.assert_allclose(values[:, 6:] / 1000, campaign.points, rtol=1e-12, atol=0)
+
+
+def test_join_by_name_on_a_shuffled_export_equals_join_by_order(campaign, tmp_path):
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    write_exports(tmp_path / "a", campaign)
+    joints, points, *_ = write_exports(tmp_path / "b", campaign, named=True, shuffle=True)
+    assert points.read_text().splitlines()[1].split(";")[0] != "P1"  # shuffled indeed
+    assert _join(tmp_path / "a" / "joints.csv", tmp_path / "a" / "points.txt", tmp_path / "a.csv", *MM_DEG) == 0
+    assert _join(joints, points, tmp_path / "b.csv", *MM_DEG) == 0
+    assert _data_rows(tmp_path / "b.csv") == _data_rows(tmp_path / "a.csv")
+    assert "# joined by name" in (tmp_path / "b.csv").read_text()
+
+
+def test_si_join_read_by_v1_reader_calibrates_identically(campaign, tmp_path):
+    """Metres and radians, the v2 lines left out: the v1 reader reads the very floats
+    of the simulated file, and the calibration is the same."""
+    kr5 = load("kr5")
+    original = tmp_path / "sim.csv"
+    write_measurements(original, campaign)
+    joints, points, *_ = write_exports(tmp_path, campaign, si=True)
+    out = tmp_path / "joined.csv"
+    assert _join(joints, points, out) == 0
+    lines = out.read_text().splitlines()
+    assert lines[:2] == ["# pincal-measurements v2", "# units: length=m angle=rad"]
+    v1 = tmp_path / "joined_v1.csv"
+    v1.write_text("\n".join(lines[2:]) + "\n")
+    args = dict(lower=kr5.lower, upper=kr5.upper, reach=kr5.reach)
+    a, b = read_measurements(original, kr5.joint_names, **args), read_measurements(v1, kr5.joint_names, **args)
+    np.testing.assert_array_equal(a.kind, b.kind)
+    np.testing.assert_array_equal(a.q, b.q)
+    np.testing.assert_array_equal(a.points, b.points)
+    cal_a, cal_b = calibrate(a, kr5, refine=False), calibrate(b, kr5, refine=False)
+    np.testing.assert_allclose(cal_b.chain.placements, cal_a.chain.placements, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("sep,header,crlf", [
+    (";", True, False), (";", False, False), ("\t", True, False), (",", True, True), (" ", True, False),
+])
+def test_separators_header_line_ends(campaign, tmp_path, sep, header, crlf):
+    (tmp_path / "ref").mkdir()
+    ref_j, ref_p, *_ = write_exports(tmp_path / "ref", campaign)
+    assert _join(ref_j, ref_p, tmp_path / "ref.csv", *MM_DEG) == 0
+    joints, points, *_ = write_exports(tmp_path, campaign, sep=sep, header=header)
+    text = points.read_text()
+    lines = text.splitlines()
+    # Comments, blank lines and a byte-order mark are skipped; CRLF line ends are read.
+    text = "\n".join(["// exported by the tracker", lines[0], "", "# a comment", *lines[1:], "   "]) + "\n"
+    if crlf:
+        text = text.replace("\n", "\r\n")
+    points.write_bytes(b"\xef\xbb\xbf" + text.encode())
+    export = read_point_export(points)
+    assert export.separator == sep and len(export) == len(campaign)
+    assert _join(joints, points, tmp_path / "meas.csv", *MM_DEG) == 0
+    assert _data_rows(tmp_path / "meas.csv") == _data_rows(tmp_path / "ref.csv")
+
+
+def test_targets_and_points_only_sweep_pass_through(campaign, tmp_path):
+    kr5 = load("kr5")
+    joints, points, labels, q, p = write_exports(tmp_path, campaign, target=True)
+    a2 = kr5.joint_names.index("joint_a2")
+    lines = joints.read_text().splitlines()
+    for i, label in enumerate(labels):
+        if label == "joint_a2":  # a points-only sweep: nobody logged the swept joint
+            cells = lines[i + 1].split(",")
+            cells[2 + a2] = ""
+            lines[i + 1] = ",".join(cells)
+            q[i][a2] = ""
+    joints.write_text("\n".join(lines) + "\n")
+    out = tmp_path / "meas.csv"
+    assert _join(joints, points, out, *MM_DEG) == 0
+    assert _header(out.read_text().splitlines()) == "sweep,target," + ",".join(kr5.joint_names) + ",x,y,z"
+    rows = _data_rows(out)
+    assert [r[1] for r in rows] == ["" if s == "base" else "smr1" for s in labels]
+    assert [r[2:8] for r in rows] == q
+    assert sum(r[0] == "joint_a2" and r[2 + a2] == "" for r in rows) == 10
+
+
+def test_library_value_carries_si(campaign, tmp_path):
+    kr5 = load("kr5")
+    joints, points, *_ = write_exports(tmp_path, campaign)
+    joined = join_exports(read_joint_log(joints, kr5.joint_names), read_point_export(points),
+                          length_unit="mm", angle_unit="deg", lower=kr5.lower, upper=kr5.upper, reach=kr5.reach)
+    np.testing.assert_allclose(joined.points, campaign.points, rtol=1e-12, atol=0)
+    np.testing.assert_allclose(joined.q, campaign.q, rtol=1e-12, atol=0)
+    assert len(joined) == len(campaign) and not joined.by_name
+    with pytest.raises(ValueError):
+        join_exports(read_joint_log(joints, kr5.joint_names), read_point_export(points), length_unit="cm")
+
+
+# --------------------------------------------------------------------------- refusals
+
+
+def test_corpus_good_pair_joins(tmp_path):
+    good = CORPUS / "good"
+    for log in ("joints.csv", "named_joints.csv"):
+        out = tmp_path / f"{log}.meas"
+        assert _join(good / log, good / "points.txt", out, *MM_DEG) == 0
+        ref = read_measurements(CORPUS.parent / "good" / "kr5_sweeps.csv", load("kr5").joint_names)
+        rows = _data_rows(out)
+        values = np.array([[float(c) if c else np.nan for c in r[1:]] for r in rows])
+        np.testing.assert_allclose(values[:, 6:] / 1000, ref.points, rtol=1e-12)
+        # The log holds 6 decimals of a degree: within half a unit of the last one.
+        np.testing.assert_allclose(np.radians(values[:, :6]), ref.q, rtol=0, atol=np.radians(0.5e-6) * 1.001)
+
+
+def test_corpus_is_there():
+    assert len(CASES) >= 25 and all((CORPUS / c / "joints.csv").exists() for c in CASES)
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_bad_input_exits_2_with_one_line_naming_file_and_line(case, tmp_path, capsys):
+    spec = CASES[case]
+    src = CORPUS / case
+    before = {p.name: p.read_bytes() for p in src.iterdir()}
+    out = tmp_path / "meas.csv"
+    status = _join(src / "joints.csv", src / "points.txt", out, *spec["options"])
+    err = capsys.readouterr().err
+    assert status == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert f"{src / spec['file']}:{spec['line']}: " in lines[0], lines[0]
+    assert spec["says"] in lines[0], lines[0]
+    assert "Traceback" not in err
+    assert list(tmp_path.iterdir()) == []  # nothing written, no temporary left
+    assert {p.name: p.read_bytes() for p in src.iterdir()} == before
+
+
+def test_existing_output_needs_force(campaign, tmp_path, capsys):
+    joints, points, *_ = write_exports(tmp_path, campaign)
+    out = tmp_path / "meas.csv"
+    out.write_text("precious\n")
+    assert _join(joints, points, out, *MM_DEG) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and str(out) in err[0] and "--force" in err[0]
+    assert out.read_text() == "precious\n"
+    assert _join(joints, points, out, *MM_DEG, "--force") == 0
+    assert out.read_text().startswith("# pincal-measurements v2\n")
+
+
+def test_refused_join_leaves_existing_output_untouched(tmp_path, capsys):
+    src = CORPUS / "comma_decimal"
+    out = tmp_path / "meas.csv"
+    out.write_text("precious\n")
+    assert _join(src / "joints.csv", src / "points.txt", out, *MM_DEG, "--force") == 2
+    assert len(capsys.readouterr().err.strip().splitlines()) == 1
+    assert out.read_text() == "precious\n" and sorted(tmp_path.iterdir()) == [out]
+
+
+def test_output_over_an_input_is_refused(tmp_path, capsys):
+    for name in ("joints.csv", "points.txt"):
+        shutil.copy(CORPUS / "good" / name, tmp_path / name)
+    before = (tmp_path / "points.txt").read_bytes()
+    assert _join(tmp_path / "joints.csv", tmp_path / "points.txt", tmp_path / "points.txt", *MM_DEG,
+                 "--force") == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "input" in err[0]
+    assert (tmp_path / "points.txt").read_bytes() == before
+
+
+def test_missing_input_file(tmp_path, capsys):
+    assert _join(tmp_path / "nope.csv", CORPUS / "good" / "points.txt", tmp_path / "m.csv", *MM_DEG) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "nope.csv" in err[0] and "cannot read" in err[0]
+    assert not (tmp_path / "m.csv").exists()
