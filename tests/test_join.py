@@ -270,3 +270,57 @@ def test_missing_input_file(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "nope.csv" in err[0] and "cannot read" in err[0]
     assert not (tmp_path / "m.csv").exists()
+
+
+@pytest.mark.parametrize("edit,says", [
+    (lambda cells: cells.__setitem__(1, ""), "empty target"),
+    (lambda cells: cells.__setitem__(1, "smr 1"), "is not a name"),
+])
+def test_bad_target_refused(campaign, tmp_path, capsys, edit, says):
+    joints, points, labels, *_ = write_exports(tmp_path, campaign, target=True)
+    lines = joints.read_text().splitlines()
+    row = labels.index("joint_a3")
+    cells = lines[row + 1].split(",")
+    edit(cells)
+    lines[row + 1] = ",".join(cells)
+    joints.write_text("\n".join(lines) + "\n")
+    out = tmp_path / "meas.csv"
+    assert _join(joints, points, out, *MM_DEG) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"{joints}:{row + 2}: " in err[0] and says in err[0], err
+    assert not out.exists()
+
+
+def test_target_on_a_base_row_refused(campaign, tmp_path, capsys):
+    joints, points, labels, *_ = write_exports(tmp_path, campaign, target=True)
+    text = joints.read_text()
+    joints.write_text(text.replace("\nbase,,", "\nbase,smr1,", 1))
+    assert _join(joints, points, tmp_path / "meas.csv", *MM_DEG) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"{joints}:{labels.index('base') + 2}: target 'smr1' on a base row" in err[0]
+
+
+def test_semicolon_joint_log_is_named_as_such(tmp_path, capsys):
+    joints = tmp_path / "joints.csv"
+    joints.write_text((CORPUS / "good" / "joints.csv").read_text().replace(",", ";"))
+    assert _join(joints, CORPUS / "good" / "points.txt", tmp_path / "m.csv", *MM_DEG) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"{joints}:1: " in err[0] and "comma-separated" in err[0]
+
+
+def test_numbers_are_copied_verbatim_not_reformatted(tmp_path):
+    """Trailing zeros, a plus sign and an exponent survive: the join never parses and reprints."""
+    good = CORPUS / "good"
+    joints, points = tmp_path / "joints.csv", tmp_path / "points.txt"
+    j = (good / "joints.csv").read_text().splitlines()
+    p = (good / "points.txt").read_text().splitlines()
+    cells = j[8].split(",")
+    cells[1] += "00"  # -16.615776 -> -16.61577600
+    j[8] = ",".join(cells)
+    p[8] = ";".join(["P8", "1.764444000e3", "-554.5080", "+366.202", "", ""])
+    joints.write_text("\n".join(j) + "\n")
+    points.write_text("\n".join(p) + "\n")
+    out = tmp_path / "meas.csv"
+    assert _join(joints, points, out, *MM_DEG) == 0
+    row = _data_rows(out)[7]
+    assert row[1] == cells[1] and row[7:] == ["1.764444000e3", "-554.5080", "+366.202"]

@@ -209,6 +209,11 @@ def _printable(text: str) -> str:
     return text if text.isprintable() else repr(text)
 
 
+def _read_only(a: np.ndarray) -> np.ndarray:
+    a.setflags(write=False)
+    return a
+
+
 def _content_lines(path: str | Path) -> tuple[list[tuple[int, str]], SourceFile]:
     """(line number, text) of the lines that are neither blank nor comments, and the file."""
     try:
@@ -263,8 +268,12 @@ def read_joint_log(path: str | Path, joint_names: Sequence[str]) -> JointLog:
             joint value on a base row, an empty joint cell that is not the
             swept joint's, a value that is not a finite number, an empty or
             malformed target, an empty or repeated name; no rows.
+        ValueError: ``joint_names`` repeat a name or use a reserved column name.
     """
     names = tuple(joint_names)
+    clash = set(names) & {"sweep", "target", "name", "base", "pose"}
+    if clash or len(set(names)) != len(names):
+        raise ValueError(f"joint names {names} cannot be columns of a joint log (a repeat, or {sorted(clash)})")
     lines, source = _content_lines(path)
     where = source.path
     if not lines:
@@ -305,7 +314,8 @@ def read_joint_log(path: str | Path, joint_names: Sequence[str]) -> JointLog:
     return JointLog(
         source, names, tuple(sweeps), tuple(targets) if "target" in col else None,
         tuple(row_names) if "name" in col else None, tuple(cells),
-        np.array(angles, dtype=float).reshape(len(sweeps), len(names)), np.array(numbers, dtype=int),
+        _read_only(np.array(angles, dtype=float).reshape(len(sweeps), len(names))),
+        _read_only(np.array(numbers, dtype=int)),
     )
 
 
@@ -385,8 +395,8 @@ def read_point_export(path: str | Path) -> PointExport:
         names.append(fields[0])
         cells.append(tuple(fields[1:]))
     return PointExport(
-        source, sep, tuple(names), tuple(cells), np.array(coords, dtype=float),
-        np.array([line for line, _ in lines], dtype=int),
+        source, sep, tuple(names), tuple(cells), _read_only(np.array(coords, dtype=float)),
+        _read_only(np.array([line for line, _ in lines], dtype=int)),
     )
 
 
@@ -468,7 +478,7 @@ def join_exports(
     )
     return JoinedMeasurements(
         log.joint_names, length_unit, angle_unit, log.names is not None, log.targets is not None,
-        (log.source, points.source), rows, q, p, tuple(comments),
+        (log.source, points.source), rows, _read_only(q), _read_only(p), tuple(comments),
     )
 
 
