@@ -137,7 +137,7 @@ def test_si_join_read_by_v1_reader_calibrates_identically(campaign, tmp_path):
     np.testing.assert_array_equal(a.kind, b.kind)
     np.testing.assert_array_equal(a.q, b.q)
     np.testing.assert_array_equal(a.points, b.points)
-    cal_a, cal_b = calibrate(a, kr5, refine=False), calibrate(b, kr5, refine=False)
+    cal_a, cal_b = calibrate(a, kr5), calibrate(b, kr5)
     np.testing.assert_allclose(cal_b.chain.placements, cal_a.chain.placements, rtol=1e-12, atol=1e-12)
 
 
@@ -324,3 +324,15 @@ def test_numbers_are_copied_verbatim_not_reformatted(tmp_path):
     assert _join(joints, points, out, *MM_DEG) == 0
     row = _data_rows(out)[7]
     assert row[1] == cells[1] and row[7:] == ["1.764444000e3", "-554.5080", "+366.202"]
+
+
+def test_any_chain_by_urdf(random_chain, tmp_path):
+    """The columns are the chain's joints, whatever the robot: a random 5-joint DH arm."""
+    arm = random_chain(7, n=5)
+    meas = simulate(arm, SweepPlan(points=6, base_points=4), seed=7).measurements
+    joints, points, labels, q, p = write_exports(tmp_path, meas)
+    out = tmp_path / "meas.csv"
+    assert main(["join", str(joints), str(points), "--out", str(out), "--urdf", str(arm.urdf_path), *MM_DEG]) == 0
+    assert _header(out.read_text().splitlines()) == "sweep,j1,j2,j3,j4,j5,x,y,z"
+    rows = _data_rows(out)
+    assert [r[1:6] for r in rows] == q and [r[6:] for r in rows] == p
