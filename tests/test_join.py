@@ -18,10 +18,10 @@ import numpy as np
 import pytest
 
 from pincal.cli import main
-from pincal.join import join_exports, read_joint_log, read_point_export
+from pincal.measurements.join import join_exports, read_joint_log, read_point_export
 from pincal.measurements import read_measurements, write_measurements
 from pincal.pipeline import calibrate
-from pincal.simulate import SweepPlan, perturb_robot, simulate
+from pincal.simulation import CampaignPlan, perturb_robot, simulate
 
 from conftest import robot as load
 
@@ -35,7 +35,7 @@ def campaign():
     """A simulated KR5 campaign: base points, a sweep per joint, poses (SI, in memory)."""
     kr5 = load("kr5")
     truth, _ = perturb_robot(kr5, seed=3)
-    plan = SweepPlan(points=10, base_points=6, poses=4, lock=tuple(np.radians([10, -80, 100, 20, 40, -30])))
+    plan = CampaignPlan(points=10, base_points=6, poses=4, lock=tuple(np.radians([10, -80, 100, 20, 40, -30])))
     return simulate(truth, plan, seed=3).measurements
 
 
@@ -124,7 +124,7 @@ def test_si_join_read_by_v1_reader_calibrates_identically(campaign, tmp_path):
     of the simulated file, and the calibration is the same."""
     kr5 = load("kr5")
     original = tmp_path / "sim.csv"
-    write_measurements(original, campaign)
+    write_measurements(campaign, original)
     joints, points, *_ = write_exports(tmp_path, campaign, si=True)
     out = tmp_path / "joined.csv"
     assert _join(joints, points, out) == 0
@@ -132,8 +132,7 @@ def test_si_join_read_by_v1_reader_calibrates_identically(campaign, tmp_path):
     assert lines[:2] == ["# pincal-measurements v2", "# units: length=m angle=rad"]
     v1 = tmp_path / "joined_v1.csv"
     v1.write_text("\n".join(lines[2:]) + "\n")
-    args = dict(lower=kr5.lower, upper=kr5.upper, reach=kr5.reach)
-    a, b = read_measurements(original, kr5.joint_names, **args), read_measurements(v1, kr5.joint_names, **args)
+    a, b = read_measurements(original, kr5), read_measurements(v1, kr5)
     np.testing.assert_array_equal(a.kind, b.kind)
     np.testing.assert_array_equal(a.q, b.q)
     np.testing.assert_array_equal(a.points, b.points)
@@ -329,7 +328,7 @@ def test_numbers_are_copied_verbatim_not_reformatted(tmp_path):
 def test_any_chain_by_urdf(random_chain, tmp_path):
     """The columns are the chain's joints, whatever the robot: a random 5-joint DH arm."""
     arm = random_chain(7, n=5)
-    meas = simulate(arm, SweepPlan(points=6, base_points=4), seed=7).measurements
+    meas = simulate(arm, CampaignPlan(points=6, base_points=4), seed=7).measurements
     joints, points, labels, q, p = write_exports(tmp_path, meas)
     out = tmp_path / "meas.csv"
     assert main(["join", str(joints), str(points), "--out", str(out), "--urdf", str(arm.urdf_path), *MM_DEG]) == 0

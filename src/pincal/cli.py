@@ -198,7 +198,7 @@ def _cmd_simulate(args) -> int:
 
 
 def _cmd_join(args) -> int:
-    from .join import join_files
+    from .measurements.join import join_files
     from .output import check_writable
 
     check_writable(args.out, args.force)

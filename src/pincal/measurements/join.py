@@ -44,11 +44,11 @@ from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 
-from .errors import MeasurementFileError, MeasurementUnitsError, PincalError
-from .output import atomic_file, check_writable
+from ..errors import MeasurementFileError, MeasurementUnitsError, PincalError
+from ..output import atomic_file, check_writable
 
 if TYPE_CHECKING:
-    from .robots import Robot
+    from ..robots import Robot
 
 __all__ = [
     "ANGLE_UNITS",
