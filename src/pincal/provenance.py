@@ -54,7 +54,7 @@ def urdf_provenance(
         robot: The nominal robot.
         frame_links: Links of the measured frames written.
         source: The measurement file (hashed from its bytes); ``None``: not from a file.
-        when: Date of the calibration; default: now (UTC).
+        when: Date of the calibration (naive: local time); default: now.
 
     Raises:
         MeasurementFileError: ``source`` cannot be read.

@@ -55,6 +55,7 @@ MEASURED_POINT = "measured_point"
 #: Written values within this of the file's [m, rad] keep the file's text.
 _SAME = 1e-12
 _TARGET_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]*\Z")
+_DECLARATION = re.compile(r"<\?xml\s")
 
 
 @dataclass(frozen=True)
@@ -257,7 +258,7 @@ def _edit_text(text: str, tree: etree._ElementTree, edits: _Edits, comment: str 
             if c.depth < 0 and c.end <= root_start and c.text.strip().startswith(PROVENANCE_MARKER):
                 ops.append((*whole_lines(text, c.start, c.end), ""))
         at = 1 if text.startswith("\ufeff") else 0
-        if text.startswith("<?xml", at):
+        if _DECLARATION.match(text, at):
             at = text.index("?>", at) + 2
             ops.append((at, at, f"{nl}<!--{comment.replace(chr(10), nl)}-->"))
         else:
@@ -388,7 +389,7 @@ def write_calibrated_urdf(
         targets: Target name → (3,) point in the last chain joint frame [m],
             written as ``measured_point_<name>``; default: ``cal.point_in_last``
             as ``measured_point``.
-        when: Date of the calibration; default: now (UTC).
+        when: Date of the calibration (naive: local time); default: now.
 
     Raises:
         RobotModelError: the nominal URDF cannot be edited safely.
