@@ -6,7 +6,9 @@ quotes, line endings, final newline). It finds start tags, end tags, comments,
 processing instructions, CDATA sections and the document type declaration;
 the ``i``-th start tag is the ``i``-th element of the parsed document in
 document order, which ``match_elements`` checks against lxml (tag names and
-``sourceline``, the line where lxml saw the start tag end).
+``sourceline``, the line where lxml saw the start tag end). ``apply_edits``
+makes (start, end, replacement) edits; ``same_document`` compares the
+result, parsed again, with the tree it should be.
 
 Positions are offsets into the decoded text (``str``), end exclusive.
 """
@@ -264,7 +266,8 @@ def same_document(a: etree._ElementTree, b: etree._ElementTree) -> str | None:
         if type(x) is not type(y) or x.tag != y.tag:
             return f"{where}: <{x.tag}> against <{y.tag}>"
         if isinstance(x, (etree._Comment, etree._ProcessingInstruction)):
-            return None if x.text == y.text else f"{where}: comment or instruction text"
+            same = x.text == y.text and getattr(x, "target", None) == getattr(y, "target", None)
+            return None if same else f"{where}: comment or instruction text"
         if list(x.attrib.items()) != list(y.attrib.items()):
             return f"{where}/{x.tag}: attributes {dict(x.attrib)} against {dict(y.attrib)}"
         if (x.text or "").strip() != (y.text or "").strip() or (x.tail or "").strip() != (y.tail or "").strip():
