@@ -2,16 +2,32 @@
 
 from __future__ import annotations
 
+import difflib
+import hashlib
+import re
+from datetime import datetime, timezone
+from types import SimpleNamespace
+
 import numpy as np
 import pinocchio as pin
 import pytest
 from conftest import pinocchio_points, robot
 from lxml import etree
 
-from pincal.simulation import truth_chain
+import pincal
+from pincal.errors import RobotModelError
+from pincal.kinematics import SerialChain
+from pincal.measurements import write_measurements
 from pincal.pipeline import calibrate
-from pincal.simulation import CampaignPlan, perturb_robot, random_configurations, simulate
-from pincal.urdf import MEASURED_POINT, write_calibrated_urdf
+from pincal.robots import load_robot
+from pincal.simulation import (
+    CampaignPlan,
+    perturb_robot,
+    random_configurations,
+    simulate,
+    truth_chain,
+)
+from pincal.urdf import MEASURED_POINT, write_calibrated_urdf, write_chain_urdf
 
 ROBOTS = ["kr5", "ur5", "ur10", "panda"]
 
@@ -165,18 +181,7 @@ def test_identified_dh_of_kr5_are_the_papers():
 
 # --------------------------------------------------------------------------- minimal diff
 
-import difflib  # noqa: E402
-import hashlib  # noqa: E402
-import re  # noqa: E402
-from datetime import datetime, timezone  # noqa: E402
-from types import SimpleNamespace  # noqa: E402
 
-import pincal  # noqa: E402
-from pincal.errors import RobotModelError  # noqa: E402
-from pincal.kinematics import SerialChain  # noqa: E402
-from pincal.measurements import write_measurements  # noqa: E402
-from pincal.robots import load_robot  # noqa: E402
-from pincal.urdf import write_chain_urdf  # noqa: E402
 
 WHEN = datetime(2026, 3, 4, 5, 6, 7, tzinfo=timezone.utc)
 _VALUES = re.compile(r"""\b(xyz|rpy)(\s*=\s*)(["'])[^"']*\3""")
@@ -227,7 +232,7 @@ def _check_minimal_diff(nominal_text, written, origin_lines, n_frames, comment_a
 def test_written_urdf_is_a_minimal_diff(tmp_path, name):
     nominal, truth, campaign, cal = _calibrate(name, 1e-5, seed=61)
     source = tmp_path / "sweeps--run-.csv"  # '--' is illegal in XML comments
-    write_measurements(source, campaign.measurements)
+    write_measurements(campaign.measurements, source)
     path = tmp_path / "calibrated.urdf"
     write_calibrated_urdf(cal, path, source=source, when=WHEN)
     before_bytes, after_bytes = nominal.urdf_path.read_bytes(), path.read_bytes()
@@ -255,7 +260,7 @@ def test_written_urdf_is_a_minimal_diff(tmp_path, name):
 def test_default_source_is_the_measurement_file(tmp_path):
     nominal, truth, campaign, cal = _calibrate("kr5", 1e-5, seed=63)
     source = tmp_path / "kr5.csv"
-    write_measurements(source, campaign.measurements)
+    write_measurements(campaign.measurements, source)
     cal = dataclasses_replace(cal, measurements=dataclasses_replace(cal.measurements, source=str(source)))
     write_calibrated_urdf(cal, tmp_path / "a.urdf")
     assert hashlib.sha256(source.read_bytes()).hexdigest() in (tmp_path / "a.urdf").read_text()

@@ -12,7 +12,7 @@ from ..dh import DHChain, extract_chain
 from ..lines import Plane
 from ..output import staged_directory
 from ..robots import Robot
-from ..urdf import chain_urdf, write_urdf
+from ..urdf import write_chain_urdf
 from .simulate import Perturbation, SimulatedCampaign
 
 __all__ = ["truth_chain", "truth_points", "write_truth"]
@@ -29,7 +29,7 @@ def write_truth(
     """Write ``truth.urdf`` (the real robot, with the frame ``measured_point``)
     and ``perturbation.json`` (SI units) into ``directory``, atomically."""
     with staged_directory(directory, force) as tmp:
-        write_urdf(chain_urdf(nominal, truth.chain(), campaign.point_in_last), tmp / "truth.urdf")
+        write_chain_urdf(nominal, truth.chain(), tmp / "truth.urdf", point_in_last=campaign.point_in_last)
         plan = campaign.plan
         data = {
             "robot": nominal.name,
