@@ -9,6 +9,7 @@ written back as a corrected URDF.
 __version__ = "0.1.0"
 
 from .errors import (
+    DHTableError,
     DegenerateSweepError,
     IdentificationError,
     MeasurementFileError,
@@ -28,6 +29,7 @@ from .urdf import write_calibrated_urdf
 
 __all__ = [
     "Calibration",
+    "DHTableError",
     "DegenerateSweepError",
     "IdentificationError",
     "Line",

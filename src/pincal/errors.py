@@ -74,6 +74,24 @@ class RobotModelError(PincalError):
         super().__init__(f"{self.source}: {reason}")
 
 
+class DHTableError(RobotModelError):
+    """A DH table file breaks its format (``pincal.dh_table``).
+
+    Attributes:
+        path: The file (also ``source``).
+        line: 1-based line number in the file, or ``None`` if the problem is
+            not tied to one line (e.g. an empty file).
+        reason: What is wrong, in words.
+    """
+
+    def __init__(self, path: str | Path, line: int | None, reason: str):
+        self.path = str(path)
+        self.line = line
+        where = f"{self.path}:{line}" if line is not None else self.path
+        super().__init__(where, reason)
+        self.source = self.path
+
+
 class IdentificationError(PincalError):
     """The measurements do not determine the kinematics (e.g. a point on an axis)."""
 
