@@ -7,7 +7,9 @@ existing output), with one line on stderr and no output left behind.
 from __future__ import annotations
 
 import argparse
+import shutil
 import sys
+import tempfile
 import warnings
 from pathlib import Path
 
@@ -32,7 +34,16 @@ def _add_robot(parser: argparse.ArgumentParser, required: bool = True) -> None:
     group = parser.add_mutually_exclusive_group(required=required)
     group.add_argument("--robot", metavar="NAME", help="kr5, or an example-robot-data arm: ur5, ur10, panda, ...")
     group.add_argument("--urdf", metavar="PATH", type=Path, help="nominal URDF of the robot")
+    group.add_argument("--dh", metavar="TABLE.csv", type=Path,
+                       help="the robot's DH table (joint,d,theta,a,alpha[,lower,upper]; see --dh-convention)")
+    _add_dh_convention(parser)
     parser.add_argument("--tip", metavar="LINK", help="tip link of the chain (default: the arm's last link)")
+
+
+def _add_dh_convention(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--dh-convention", choices=("classic", "modified"), default="classic",
+                        help="classic DH, Rz(θ) Tz(d) Tx(a) Rx(α) (default), or modified (Craig), "
+                        "columns joint,alpha,a,theta,d: Rx(α) Tx(a) Rz(θ) Tz(d)")
 
 
 def _add_plan(parser: argparse.ArgumentParser) -> None:
@@ -113,7 +124,7 @@ def _build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("view", help="show nominal and calibrated robots side by side in meshcat",
                        description="Both robots in one meshcat scene (127.0.0.1 only), or a self-contained HTML page.")
-    p.add_argument("nominal", type=Path, metavar="NOMINAL.urdf")
+    p.add_argument("nominal", type=Path, metavar="NOMINAL.urdf", nargs="?", help="nominal URDF (or give --dh)")
     p.add_argument("calibrated", type=Path, metavar="CALIBRATED.urdf")
     p.add_argument("--q", type=_floats, metavar="DEG,...", help="joint readings to show [deg] (default zero)")
     p.add_argument("--offset", type=float, default=0.0, metavar="M", help="shift the nominal robot along y [m] (default 0: overlaid)")
@@ -122,10 +133,19 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--measurements", type=Path, metavar="MEAS.csv",
                    help="also identify this file against the nominal robot and show its points, circles, axes and DH frames")
     p.add_argument("--open", action="store_true", help="open the live page in a web browser")
+    p.add_argument("--dh", metavar="TABLE.csv", type=Path, help="the nominal robot's DH table instead of NOMINAL.urdf")
+    _add_dh_convention(p)
     return parser
 
 
 def _load(args):
+    """The nominal robot of whichever of --robot, --urdf, --dh was given; a DH
+    table's URDF goes to ``args.work_dir/nominal.urdf``."""
+    if getattr(args, "dh", None) is not None:
+        from .dh_table import load_robot_from_dh
+
+        return load_robot_from_dh(args.dh, args.dh_convention, out_urdf=args.work_dir / "nominal.urdf",
+                                  tip=getattr(args, "tip", None))
     from .robots import load_robot
 
     return load_robot(args.robot if args.robot else args.urdf, tip=args.tip)
@@ -203,11 +223,13 @@ def _cmd_identify(args) -> int:
         print(f"rejected {len(cal.rejected_lines)} outlier(s) at {args.measurements} lines {lines}")
     with staged_directory(args.out, args.force) as tmp:
         write_outputs(cal, tmp, plots=args.plots)
+        if args.dh is not None:
+            shutil.copyfile(robot.urdf_path, tmp / "nominal.urdf")
     std = cal.refinement.parameter_std() if cal.refinement is not None else None
     print(table2(robot.joint_names, {"nominal": cal.nominal, "identified": cal.identified}, reference="nominal", std=std))
     if cal.refinement is not None:
         print(cal.refinement.summary())
-    print(f"wrote {args.out}/dh.csv, report.json, calibrated.urdf")
+    print(f"wrote {args.out}/dh.csv, report.json, calibrated.urdf" + (", nominal.urdf" if args.dh is not None else ""))
     return 0
 
 
@@ -231,6 +253,10 @@ def _cmd_plan(args) -> int:
 def _cmd_view(args) -> int:
     from .viewer import run_view
 
+    if (args.dh is None) == (args.nominal is None):
+        raise PincalError("give the nominal robot as NOMINAL.urdf or as --dh TABLE.csv (one of the two)")
+    if args.dh is not None:
+        args.nominal = _load(args).urdf_path
     return run_view(args) or 0
 
 
@@ -251,7 +277,9 @@ def main(argv: list[str] | None = None) -> int:
         warnings.simplefilter("always", PincalWarning)
         warnings.showwarning = _show_warning
         try:
-            return _COMMANDS[args.command](args)
+            with tempfile.TemporaryDirectory(prefix="pincal-") as work:
+                args.work_dir = Path(work)
+                return _COMMANDS[args.command](args)
         except PincalError as exc:
             print(f"pincal {args.command}: error: {exc}", file=sys.stderr)
             return EXIT_BAD_INPUT

@@ -55,8 +55,8 @@ from .errors import DHTableError
 from .output import atomic_file
 from .robots import Robot, load_robot
 
-__all__ = ["CONVENTIONS", "DEFAULT_LIMIT", "TIP_LINK", "DHTable", "dh_frames", "load_robot_from_dh",
-           "read_dh_table", "table_urdf", "write_table_urdf"]
+__all__ = ["BASE_LINK", "CONVENTIONS", "DEFAULT_LIMIT", "DHTable", "TIP_LINK", "dh_frames",
+           "load_robot_from_dh", "read_dh_table", "table_urdf", "write_table_urdf"]
 
 #: The two DH conventions and their columns, in file order.
 CONVENTIONS = {
