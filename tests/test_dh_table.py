@@ -106,7 +106,9 @@ def test_urdf_says_it_was_generated_and_is_the_only_file(tmp_path):
     assert geometry.ngeoms >= 6
 
 
-@pytest.mark.parametrize("table, convention", [("kr5_classic_mm_deg.csv", "classic"), ("ur5_modified.csv", "modified")])
+@pytest.mark.parametrize("table, convention", [
+    ("kr5_classic_mm_deg.csv", "classic"), ("ur5_modified.csv", "modified"), ("irb140_classic_mm_deg.csv", "classic"),
+])
 def test_noise_free_round_trip(tmp_path, table, convention):
     nominal = _built(tmp_path, table, convention)
     truth, _ = perturb_robot(nominal, seed=5)
@@ -227,3 +229,27 @@ def test_dh_excludes_the_other_robot_options(capsys):
     with pytest.raises(SystemExit) as info:
         main(["plan", "--dh", str(DATA / "ur5_classic.csv"), "--robot", "ur5"])
     assert info.value.code == 2 and "not allowed with argument" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("name, table, convention", TABLES)
+def test_link_shapes_reach_the_next_joint(tmp_path, name, table, convention):
+    """Each link's cylinders run from its joint to the next one: some cylinder end sits on
+    the next joint's origin, and one cylinder lies along the joint axis."""
+    built = _built(tmp_path, table, convention)
+    model = built.model
+    geometry = pin.buildGeomFromUrdf(model, str(built.urdf_path), pin.GeometryType.VISUAL)
+    ends = {j: [] for j in built.joint_ids}
+    along_axis = set()
+    for obj in geometry.geometryObjects:
+        if obj.parentJoint not in ends:
+            continue
+        half = obj.geometry.halfLength
+        z = obj.placement.rotation[:, 2]
+        ends[obj.parentJoint] += [obj.placement.translation + s * half * z for s in (-1, 1)]
+        if abs(abs(z[2]) - 1) < 1e-12 and np.allclose(obj.placement.translation, 0):
+            along_axis.add(obj.parentJoint)
+    assert along_axis == set(built.joint_ids)
+    for this, following in zip(built.joint_ids[:-1], built.joint_ids[1:]):
+        target = model.jointPlacements[following].translation
+        if np.linalg.norm(target) > 0.05:
+            assert min(np.linalg.norm(e - target) for e in ends[this]) < 1e-12

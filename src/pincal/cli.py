@@ -87,7 +87,7 @@ def _build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("identify", help="identify the kinematics from a measurement file",
                        description="Fit the sweeps' circles, take their axes as dual-vector lines, walk the chain to "
                        "DH frames, refine the whole model on all points, and write DIR/dh.csv, DIR/report.json and "
-                       "DIR/calibrated.urdf.")
+                       "DIR/calibrated.urdf (and DIR/nominal.urdf, the URDF built from --dh).")
     p.add_argument("measurements", type=Path, metavar="MEAS.csv", help="measurement file (spec v1)")
     _add_robot(p)
     p.add_argument("--out", required=True, type=Path, metavar="DIR", help="output directory (must not exist unless --force)")
