@@ -95,6 +95,14 @@ def test_limits_units_and_defaults(tmp_path):
     assert np.all(ur5.lower == -DEFAULT_LIMIT) and np.all(ur5.upper == DEFAULT_LIMIT)
 
 
+def test_byte_order_mark_and_odd_file_names(tmp_path):
+    path = tmp_path / "my robot & co.csv"
+    path.write_text("\ufeff" + "# units: length=mm\njoint,d,theta,a,alpha\nj1,100,0,200,0\nj2,0,0,300,0\n", encoding="utf-8")
+    built = load_robot_from_dh(path, out_urdf=tmp_path / "nominal.urdf")
+    assert built.name == "my robot & co" and built.model.name == "my_robot___co"
+    assert built.reach == pytest.approx(np.hypot(0.1, 0.2) + 0.3)  # joint 2 at (0.2, 0, 0.1), flange 0.3 on
+
+
 def test_urdf_says_it_was_generated_and_is_the_only_file(tmp_path):
     _built(tmp_path, "ur5_classic.csv", "classic")
     assert [p.name for p in tmp_path.iterdir()] == ["nominal.urdf"]
@@ -186,6 +194,8 @@ ROW = "j1,0.1,0,0.2,1.5"
     (f"{HEADER}\n1st,0,0,0,0\n", 2, "joint name '1st'"),
     (f"{HEADER}\n<j>,0,0,0,0\n", 2, "joint name '<j>'"),
     (f"{HEADER}\n,0,0,0,0\n", 2, "joint name ''"),
+    (f"{HEADER}\n{ROW}\nflange,0,0,0,0\n", 3, "joint name 'flange' is taken"),
+    (f"{HEADER}\nlink_1,0,0,0,0\n", 2, "joint name 'link_1' is taken"),
     (f"{HEADER},lower,upper\nj1,0,0,0,0,1,1\n", 2, "lower limit 1 is not below upper 1"),
     (f"{HEADER}\nj1,0,0,0\n", 2, "4 fields, the header has 5"),
     ("# only a comment\n\n", None, "the table is empty"),

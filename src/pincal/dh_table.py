@@ -30,7 +30,9 @@ to θ_i (θ_i is the zero offset of joint i). Frame n is the flange.
 
     frame_i = frame_{i-1} · Rx(α_{i-1}) · Tx(a_{i-1}) · Rz(θ_i + q_i) · Tz(d_i)
 
-Joint i turns about ``z_i``; its reading adds to θ_i. Frame n is the flange.
+Joint i turns about ``z_i``; its reading adds to θ_i. Frame n is the flange
+(the modified table has no row past joint n; a classic last row's a_n, α_n
+place the flange). In both, ``d`` is the paper's ``b`` (``pincal.dh``).
 
 The URDF (``table_urdf``) has one revolute joint a row (axis z, the row's
 limits), one link a joint with a primitive visual and collision (a cylinder
@@ -186,7 +188,7 @@ def read_dh_table(path: str | Path, convention: str = "classic") -> DHTable:
     if convention not in CONVENTIONS:
         raise DHTableError(path, None, f"unknown DH convention {convention!r}; use classic or modified")
     try:
-        lines = path.read_text(encoding="utf-8").splitlines()
+        lines = path.read_text(encoding="utf-8-sig").splitlines()
     except FileNotFoundError:
         raise DHTableError(path, None, "no such DH table file") from None
     except (OSError, UnicodeDecodeError) as exc:
@@ -228,12 +230,15 @@ def read_dh_table(path: str | Path, convention: str = "classic") -> DHTable:
     names: list[str] = []
     values = {c: [] for c in (*columns, *_LIMITS)}
     first_line: dict[str, int] = {}
+    reserved = {BASE_LINK, TIP_LINK, *(f"link_{i + 1}" for i in range(len(rows))), f"link_{len(rows)}-{TIP_LINK}"}
     for line_no, fields in rows:
         name = fields[0]
         if not _JOINT_NAME.match(name):
             raise DHTableError(
                 path, line_no, f"joint name {name!r}: use letters, digits, '_', '.', '-', not starting with a digit"
             )
+        if name in reserved:
+            raise DHTableError(path, line_no, f"joint name {name!r} is taken by a link or joint of the built URDF")
         if name in first_line:
             raise DHTableError(path, line_no, f"joint {name!r} already named at line {first_line[name]}")
         first_line[name] = line_no
@@ -323,7 +328,7 @@ def _link(name: str, segments: list[tuple[np.ndarray, np.ndarray, float]]) -> st
 def table_urdf(table: DHTable, name: str | None = None) -> str:
     """URDF text of the robot the table describes (see the module docstring)."""
     n = table.n_joints
-    name = name or table.source.stem
+    name = re.sub(r"[^A-Za-z0-9_.\-]", "_", name or table.source.stem)
     radius = float(np.clip(table.reach / 40, 0.005, 0.08))
     # Placement of joint i (0-based) in its parent link's frame, and the next joint's
     # origin in link i's frame; the link's offsets drawn as the segments through the elbow.
