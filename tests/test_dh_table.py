@@ -163,6 +163,7 @@ def test_cli_simulate_identify_reaches_the_predicted_accuracy(tmp_path, table, c
     truth_pts = truth_points(truth, point, cal, q)
     rms = np.sqrt(np.mean(np.sum((_urdf_points(out / "calibrated.urdf", nominal.joint_names, q) - truth_pts) ** 2, 1)))
     nominal_rms = np.sqrt(np.mean(np.sum((nominal.chain().points(q, point) - truth_pts) ** 2, 1)))
+    print(f"{table}: RMS {rms * 1e3:.5f} mm, predicted {predicted * 1e3:.5f} mm, nominal {nominal_rms * 1e3:.3f} mm")
     assert 0.5 < rms / predicted < 2.0
     assert rms * 100 < nominal_rms
 
