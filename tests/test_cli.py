@@ -134,6 +134,6 @@ def test_bad_urdf_is_one_line(kr5_files, tmp_path, capsys, content, cause):
 def test_lock_tolerance_option(tmp_path, capsys):
     bad = Path(__file__).parent / "data" / "bad" / "locked_joint_varies.csv"
     assert main(["identify", str(bad), "--robot", "kr5", "--out", str(tmp_path / "a"), "--no-refine"]) == 2
-    assert "lock tolerance 1e-06 rad" in capsys.readouterr().err
+    assert "lock tolerance 0.0002 rad" in capsys.readouterr().err
     assert main(["identify", str(bad), "--robot", "kr5", "--out", str(tmp_path / "b"), "--no-refine",
                  "--lock-tolerance", "0.02"]) == 0

@@ -19,7 +19,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from pincal.measurements import _fast, _slow, syntax
+from pincal.measurements import _fast, _fast2, _slow, syntax
 from pincal.measurements import read as reader
 from pincal.errors import MeasurementFileError, MeasurementUnitsError, PincalError
 from pincal.measurements import (
@@ -47,7 +47,7 @@ BAD = [
     ("only_comments.csv", MFE, None, "no header", {}),
     ("header_only.csv", MFE, 4, "header only", {}),
     ("no_header.csv", MFE, 4, "no header", {}),
-    ("unsupported_version.csv", MFE, 1, "version 'v2'", {}),
+    ("unsupported_version.csv", MFE, 1, "version 'v3'", {}),
     ("missing_column.csv", MFE, 4, "missing column 'joint_a3'", {}),
     ("misnamed_column.csv", MFE, 4, "unexpected column 'joint_3'", {}),
     ("duplicate_column.csv", MFE, 4, "duplicate column 'joint_a2'", {}),
@@ -70,7 +70,8 @@ BAD = [
     ("swept_joint_two_values.csv", MFE, 51, "2 distinct values", {}),
     ("comma_decimal.csv", MFE, 4, "comma-decimal", {}),
     ("comma_decimal_values.csv", MFE, 5, "comma decimals", {}),
-    ("semicolon_row.csv", MFE, 45, "comma-decimal", {}),
+    ("semicolon_row.csv", MFE, 45, "cells separated by ';'; pincal files use ','", {}),
+    ("semicolon_file.csv", MFE, 4, "cells separated by ';'; pincal files use ','", {}),
     ("millimetres.csv", MUE, 9, "millimetres", {}),
     ("degrees.csv", MUE, 11, "degrees", {}),
     ("non_utf8.csv", MFE, 3, "not UTF-8: byte 0xe9 at byte offset 102", {}),
@@ -80,14 +81,39 @@ BAD = [
     ("coincident_base.csv", MFE, 5, "coincident points: the base points", {}),
     ("too_few_base.csv", MFE, 5, "too few base points: 2", {}),
     ("no_base.csv", MFE, None, "too few base points: 0", {}),
+    ("limit_slightly_beyond.csv", MUE, 59,
+     "beyond the limit by 0.002 rad; check the URDF limits or pass --limit-tolerance", {}),
+    ("locked_joint_follows_swept.csv", MFE, 20,
+     "add the directive '# coupling: joint_a3 += 1 * joint_a2'", {}),
+    # version 2
+    ("v2_unknown_length_unit.csv", MFE, 2, "unknown length unit 'cm'", {}),
+    ("v2_unknown_units_key.csv", MFE, 2, "unknown key 'temperature=20'", {}),
+    ("v2_unknown_base.csv", MFE, 3, "unknown value 'floor' in '# base:'", {}),
+    ("v2_units_twice.csv", MFE, 3, "a second '# units:' directive", {}),
+    ("v2_base_twice.csv", MFE, 4, "a second '# base:' directive", {}),
+    ("v2_directive_after_header.csv", MFE, 7, "a directive after the header", {}),
+    ("v2_coupling_malformed.csv", MFE, 3, "malformed coupling 'joint_a3 = joint_a2'", {}),
+    ("v2_coupling_not_in_chain.csv", MFE, 3, "joint 'joint_a7' is not in the chain", {}),
+    ("v2_coupling_itself.csv", MFE, 3, "to itself", {}),
+    ("v2_coupling_twice.csv", MFE, 4, "'joint_a3' is coupled twice", {}),
+    ("v2_coupling_chain.csv", MFE, 4, "a chain of couplings", {}),
+    ("v2_base_device_with_base_rows.csv", MFE, 6, "a base row, but '# base: device' (line 3)", {}),
+    ("v2_sweep_partly_empty.csv", MFE, 23, "the swept joint's cell is empty on 4 of its 8 rows", {}),
+    ("v2_missing_target.csv", MFE, 30, "missing target", {}),
+    ("v2_malformed_target.csv", MFE, 30, "malformed target name 'smr 1'", {}),
+    ("v2_target_on_base_row.csv", MFE, 6, "target 'smr1' on a base row", {}),
+    ("v2_target_in_v1.csv", MFE, 4, "unexpected column 'target' (a version 2 column", {}),
+    ("v2_locked_joint_follows_swept.csv", MFE, 19,
+     "add the directive '# coupling: joint_a3 += 1 * joint_a2'", {}),
+    ("v2_undeclared_millimetres.csv", MUE, 9, "declare them with '# units: length=mm'", {}),
 ]
 
 
 def read(path: Path, **kwargs) -> Measurements:
     """``read_measurements`` with the KR5 chain and limits (``kwargs`` override)."""
     chain = {"joint_names": NAMES, "lower": LOWER, "upper": UPPER, "reach": None, **kwargs}
-    tolerance = chain.pop("lock_tolerance", 1e-6)
-    return read_measurements(path, SimpleNamespace(**chain), lock_tolerance=tolerance)
+    options = {k: chain.pop(k) for k in ("lock_tolerance", "limit_tolerance", "couplings") if k in chain}
+    return read_measurements(path, SimpleNamespace(**chain), **options)
 
 
 #: The C parsers of the fast path: numpy's loadtxt always, pyarrow's CSV reader if installed.
@@ -116,7 +142,9 @@ def slow_path_only():
 def parse_fast_patched(side_effect):
     """Replace the fast parser wherever it is called (the reader and the block parser)."""
     with mock.patch.object(reader, "parse_fast", side_effect=side_effect), \
-            mock.patch.object(_slow, "parse_fast", side_effect=side_effect):
+            mock.patch.object(_slow, "parse_fast", side_effect=side_effect), \
+            mock.patch.object(reader, "parse_fast_v2", side_effect=side_effect), \
+            mock.patch.object(_slow, "parse_fast_v2", side_effect=side_effect):
         yield
 
 
@@ -143,6 +171,10 @@ def assert_same_rows(a: Measurements, b: Measurements) -> None:
     np.testing.assert_array_equal(a.points, b.points)
     np.testing.assert_array_equal(a.source_lines, b.source_lines)
     assert a.comments == b.comments
+    np.testing.assert_array_equal(a.target, b.target)
+    np.testing.assert_array_equal(a.sweep, b.sweep)
+    assert (a.targets, a.couplings, a.base_frame, a.units, a.version) == \
+        (b.targets, b.couplings, b.base_frame, b.units, b.version)
 
 
 def assert_valid(meas: Measurements) -> None:
@@ -217,6 +249,10 @@ def test_good_file():
     assert [len(meas.sweep_rows(j)) for j in range(6)] == [8] * 6
     np.testing.assert_array_equal(meas.source_lines, np.arange(5, 62))
     assert_valid(meas)
+    assert meas.version == 1 and meas.targets == () and meas.n_targets == 1
+    np.testing.assert_array_equal(meas.target, np.where(meas.kind == BASE, -1, 0))
+    np.testing.assert_array_equal(meas.sweep, np.where(meas.kind >= 0, meas.kind, -1))
+    assert meas.n_sweeps == 6 and meas.base_frame == "plane" and meas.units == ("m", "rad")
 
 
 def test_locked_joints_need_not_be_zero():
@@ -324,13 +360,14 @@ def test_blocks_read_good_files_alike(name):
     path = DATA / "good" / name
     whole = read(path)
     calls = []
-    real = _fast.parse_fast
 
-    def not_the_whole_file(data, start, first_line, names):
+    def not_the_whole_file(data, start, first_line, layout):
         calls.append(len(data))
         if len(calls) == 1:
             raise syntax._Fallback
-        return real(data, start, first_line, names)
+        if isinstance(layout, syntax._Layout):
+            return _fast2.parse_fast_v2(data, start, first_line, layout)
+        return _fast.parse_fast(data, start, first_line, layout)
 
     with mock.patch.object(_slow, "_BLOCK_LINES", 5), \
             parse_fast_patched(not_the_whole_file):

@@ -77,7 +77,7 @@ def _build_parser() -> argparse.ArgumentParser:
                        description="Fit the sweeps' circles, take their axes as dual-vector lines, walk the chain to "
                        "DH frames, refine the whole model on all points, and write DIR/dh.csv, DIR/report.json and "
                        "DIR/calibrated.urdf.")
-    p.add_argument("measurements", type=Path, metavar="MEAS.csv", help="measurement file (spec v1)")
+    p.add_argument("measurements", type=Path, metavar="MEAS.csv", help="measurement file (spec v1 or v2)")
     _add_robot(p)
     p.add_argument("--out", required=True, type=Path, metavar="DIR", help="output directory (must not exist unless --force)")
     p.add_argument("--method", choices=("sweep", "geometric", "algebraic"), default="sweep",
@@ -88,9 +88,14 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--reject-outliers", dest="reject_outliers", action="store_true", default=True,
                    help="find gross errors by a robust residual test and exclude them (default)")
     p.add_argument("--keep-outliers", dest="reject_outliers", action="store_false", help="use every point")
-    p.add_argument("--lock-tolerance", type=float, default=1e-6, metavar="RAD",
-                   help="largest change of a locked joint's reading within a sweep [rad] (default 1e-6; "
-                   "raise it to the encoder's jitter)")
+    p.add_argument("--lock-tolerance", type=float, default=2e-4, metavar="RAD",
+                   help="largest change of a locked joint's reading within a sweep [rad] (default 2e-4: "
+                   "a few encoder counts; raise it to the encoders' jitter)")
+    p.add_argument("--limit-tolerance", type=float, default=1e-3, metavar="RAD",
+                   help="how far beyond its URDF limit a joint reading may be [rad] (default 1e-3)")
+    p.add_argument("--coupling", action="append", default=[], metavar="'J += K * I'",
+                   help="the model angle of joint J is its reading + K x the reading of joint I "
+                   "(repeatable; as the file's '# coupling:' directive)")
     p.add_argument("--heading-point", type=_floats, metavar="X,Y,Z",
                    help="measured reference point [m, device frame]: the base x axis points at it "
                    "(default: the nominal robot's heading at zero readings)")
@@ -181,14 +186,19 @@ def _cmd_simulate(args) -> int:
 
 
 def _cmd_identify(args) -> int:
-    from .measurements import read_measurements
+    from .measurements import parse_coupling, read_measurements
     from .output import check_writable, staged_directory
     from .pipeline import calibrate, write_outputs
     from .report import table2
 
     check_writable(args.out, args.force)
     robot = _load(args)
-    meas = read_measurements(args.measurements, robot, lock_tolerance=args.lock_tolerance)
+    try:
+        couplings = [parse_coupling(text, robot.joint_names) for text in args.coupling]
+    except ValueError as e:
+        raise PincalError(f"--coupling: {e}") from None
+    meas = read_measurements(args.measurements, robot, lock_tolerance=args.lock_tolerance,
+                             limit_tolerance=args.limit_tolerance, couplings=couplings)
     cal = calibrate(
         meas, robot, method=args.method, refine=not args.no_refine,
         noise=None if args.noise is None else args.noise * 1e-3, noise_kind=args.noise_kind,

@@ -163,7 +163,7 @@ def bad_files(lines: list[str]) -> dict[str, bytes]:
     put("only_comments.csv", lines[:3])
     put("header_only.csv", lines[:4])
     put("no_header.csv", lines[:3] + lines[4:])
-    put("unsupported_version.csv", ["# pincal-measurements v2", *lines[1:]])
+    put("unsupported_version.csv", ["# pincal-measurements v3", *lines[1:]])
     put("missing_column.csv", _map_columns(lines, lambda c: c[:drop_a3] + c[drop_a3 + 1:]))
     put("misnamed_column.csv", [*lines[:3], HEADER.replace("joint_a3", "joint_3"), *lines[4:]])
     put("duplicate_column.csv", [*lines[:3], HEADER.replace("joint_a3", "joint_a2"), *lines[4:]])
@@ -213,11 +213,160 @@ def bad_files(lines: list[str]) -> dict[str, bytes]:
     put("truncated_last_line.csv", lines[:-1] + [",".join(_cells(lines[-1])[:6])],
         newline_at_end=False)
     put("semicolon_row.csv", lines[:44] + [lines[44].replace(",", ";")] + lines[45:])
+    put("semicolon_file.csv", [line if line.startswith("#") else line.replace(",", ";")
+                               for line in lines])
+    a5_limit = np.radians(UPPER_DEG[4])
+    put("limit_slightly_beyond.csv", _set_cell(lines, 59, "joint_a5", f"{a5_limit + 0.002:.6f}"))
+    put("locked_joint_follows_swept.csv", _follow(lines, HEADER))
     data = ("\n".join(lines) + "\n").encode("utf-8")
     latin1 = "# opérateur, device: laser".encode("latin-1")
     text["non_utf8.csv"] = data.replace(b"# device: laser", latin1)
     row45 = lines[44].encode("utf-8")
     text["non_utf8_data.csv"] = data.replace(row45, row45.replace(b"0.", b"0\xb7", 1))
+    return text
+
+
+def _follow(lines: list[str], header: str) -> list[str]:
+    """``lines`` with joint_a3's reading following joint_a2's backwards in the a2 sweep (the
+    controller counts joint 3 from the horizontal: reading_3 = model_3 - model_2)."""
+    out = list(lines)
+    columns = header.split(",")
+    i2, i3 = columns.index("joint_a2"), columns.index("joint_a3")
+    for k in _sweep_lines(1):
+        cells = _cells(out[k - 1])
+        cells[i3] = f"{LOCKS[2] - (float(cells[i2]) - LOCKS[1]):.6f}"
+        out[k - 1] = ",".join(cells)
+    return out
+
+
+# ----------------------------------------------------------------------------- version 2
+
+V2_HEADER = ",".join(["sweep", "target", *NAMES, "x", "y", "z"])
+
+
+def v2_lines(lines: list[str]) -> list[str]:
+    """The good file as version 2 in mm and degrees, target ``smr1``: the same layout
+    (line 2 the units directive in place of the first comment, 4 the header)."""
+    out = ["# pincal-measurements v2", "# units: length=mm angle=deg", lines[2], V2_HEADER]
+    for line in lines[4:]:
+        cells = _cells(line)
+        label = cells[0]
+        joints = ["" if label == "base" else repr(float(np.degrees(float(v)))) for v in cells[1:7]]
+        points = [_mm(v) for v in cells[7:]]
+        out.append(",".join([label, "" if label == "base" else "smr1", *joints, *points]))
+    return out
+
+
+def _mm(cell: str) -> str:
+    """A metre value with 6 decimals as millimetres, exactly (the decimal point moved)."""
+    sign, digits = ("-", cell[1:]) if cell.startswith("-") else ("", cell)
+    whole, frac = digits.split(".")
+    value = (whole + frac[:3]).lstrip("0") or "0"
+    return f"{sign}{value}.{frac[3:]}"
+
+
+def v2_si_lines(lines: list[str]) -> list[str]:
+    """The good file as version 2 in SI with a target column (same layout)."""
+    out = ["# pincal-measurements v2", lines[1], lines[2], V2_HEADER]
+    for line in lines[4:]:
+        label, rest = line.split(",", 1)
+        out.append(f"{label},{'' if label == 'base' else 'smr1'},{rest}")
+    return out
+
+
+#: Targets of the rich version 2 file: two reflectors on the flange [m].
+TARGETS = {"smr1": FIXTURE, "smr2": np.array([-0.052, 0.034, 0.071])}
+#: The rich file's coupling: the controller counts joint_a3 from the horizontal.
+RICH_COUPLING = "joint_a3 += 1 * joint_a2"
+
+
+def rich_sweeps() -> list[tuple[str, int, np.ndarray, bool]]:
+    """(label, joint, (m, 6) model angles [rad], points only) of the rich file's sweeps:
+    a1 points only, a2 twice (two locks), a3..a5 once, a6 none; then 4 poses."""
+    out = []
+    for j, lock_shift, points_only in ((0, 0.0, True), (1, 0.0, False), (1, 0.25, False),
+                                       (2, 0.0, False), (3, 0.0, False), (4, 0.0, False)):
+        q = np.tile(LOCKS + lock_shift * (np.arange(6) == 2), (POINTS_PER_SWEEP, 1))
+        q[:, j] += np.linspace(-SWEEP_HALF_RANGE, SWEEP_HALF_RANGE, POINTS_PER_SWEEP)
+        out.append((NAMES[j], j, np.round(q, 6), points_only))
+    poses = np.round(LOCKS + np.random.default_rng(5).uniform(-0.4, 0.4, (4, 6)), 6)
+    out.append(("pose", -2, poses, False))
+    return out
+
+
+def rich_lines() -> list[str]:
+    """A version 2 file with what version 1 cannot hold: two targets (smr2 not seen on every
+    row), a points-only sweep, two sweeps of a joint, a joint without a sweep, a coupling, the
+    device registered to the base (points in the root frame), no base rows."""
+    rng = np.random.default_rng(11)
+    out = ["# pincal-measurements v2", "# base: device", f"# coupling: {RICH_COUPLING}",
+           "# robot: KUKA KR5 sixx R650 (simulated by tests/data/make_bad_corpus.py)", V2_HEADER]
+    for label, j, q, points_only in rich_sweeps():
+        for i, qi in enumerate(q):
+            reading = qi.copy()
+            reading[2] = qi[2] - qi[1]
+            for name, fixture in TARGETS.items():
+                if name == "smr2" and label != "pose" and i == 3:
+                    continue  # line of sight
+                p = _fk_point(qi, fixture) + rng.normal(0, 2e-5, 3)
+                joints = ["" if (points_only and c == j) else f"{v:.6f}" for c, v in enumerate(reading)]
+                out.append(",".join([label, name, *joints, *(f"{v:.6f}" for v in p)]))
+    return out
+
+
+def _fk_point(q: np.ndarray, fixture: np.ndarray) -> np.ndarray:
+    global FIXTURE
+    kept, FIXTURE = FIXTURE, fixture
+    try:
+        return _fk(q[None])[0]
+    finally:
+        FIXTURE = kept
+
+
+def v2_bad_files(lines: list[str]) -> dict[str, bytes]:
+    """Bad version 2 files, each derived from the mm/deg version 2 file (same layout)."""
+    v2 = v2_lines(lines)
+    text = {}
+
+    def put(name: str, new_lines: list[str]) -> None:
+        text[name] = ("\n".join(new_lines) + "\n").encode("utf-8")
+
+    def with_line(k: int, line: str) -> list[str]:  # the new line becomes 1-based line k
+        return [*v2[:k - 1], line, *v2[k - 1:]]
+
+    def set_cell(rows: list[str], k: int, column: str, value: str) -> list[str]:
+        out = list(rows)
+        cells = _cells(out[k - 1])
+        cells[V2_HEADER.split(",").index(column)] = value
+        out[k - 1] = ",".join(cells)
+        return out
+
+    put("v2_unknown_length_unit.csv", [v2[0], "# units: length=cm angle=deg", *v2[2:]])
+    put("v2_unknown_units_key.csv", [v2[0], "# units: length=mm angle=deg temperature=20", *v2[2:]])
+    put("v2_unknown_base.csv", with_line(3, "# base: floor"))
+    put("v2_units_twice.csv", with_line(3, "# units: length=mm"))
+    put("v2_base_twice.csv", [*with_line(3, "# base: device")[:3], "# base: device",
+                              *with_line(3, "# base: device")[3:]])
+    put("v2_directive_after_header.csv", [*v2[:6], "# coupling: joint_a3 += 1 * joint_a2", *v2[6:]])
+    put("v2_coupling_malformed.csv", with_line(3, "# coupling: joint_a3 = joint_a2"))
+    put("v2_coupling_not_in_chain.csv", with_line(3, "# coupling: joint_a7 += 1 * joint_a2"))
+    put("v2_coupling_itself.csv", with_line(3, "# coupling: joint_a3 += 1 * joint_a3"))
+    put("v2_coupling_twice.csv", [*with_line(3, "# coupling: joint_a3 += 1 * joint_a2")[:3],
+                                  "# coupling: joint_a3 += 0.5 * joint_a1", *v2[2:]])
+    put("v2_coupling_chain.csv", [*with_line(3, "# coupling: joint_a3 += 1 * joint_a2")[:3],
+                                  "# coupling: joint_a2 += 0.5 * joint_a1", *v2[2:]])
+    put("v2_base_device_with_base_rows.csv", with_line(3, "# base: device"))
+    partly = v2
+    for k in list(_sweep_lines(1))[:4]:
+        partly = set_cell(partly, k, "joint_a2", "")
+    put("v2_sweep_partly_empty.csv", partly)
+    put("v2_missing_target.csv", set_cell(v2, 30, "target", ""))
+    put("v2_malformed_target.csv", set_cell(v2, 30, "target", "smr 1"))
+    put("v2_target_on_base_row.csv", set_cell(v2, 6, "target", "smr1"))
+    put("v2_target_in_v1.csv", ["# pincal-measurements v1", *v2_si_lines(lines)[1:]])
+    put("v2_locked_joint_follows_swept.csv", _follow(v2_si_lines(lines), V2_HEADER))
+    si = v2_si_lines(lines)
+    put("v2_undeclared_millimetres.csv", [*si[:4], *_scale_points(si[4:], 1000.0)])
     return text
 
 
@@ -235,12 +384,28 @@ def good_variants(lines: list[str]) -> dict[str, bytes]:
         "kr5_sweeps_no_final_newline.csv": "\n".join(lines).encode(),
         "kr5_sweeps_blank_lines_and_comments.csv": ("\n".join(with_extras) + "\n").encode(),
         "kr5_sweeps_bom.csv": b"\xef\xbb\xbf" + ("\n".join(lines) + "\n").encode(),
+        "kr5_sweeps_jitter.csv": ("\n".join(_jitter(lines)) + "\n").encode(),
+        "kr5_v2_mm_deg.csv": ("\n".join(v2_lines(lines)) + "\n").encode(),
+        "kr5_v2_si.csv": ("\n".join(v2_si_lines(lines)) + "\n").encode(),
+        "kr5_v2_rich.csv": ("\n".join(rich_lines()) + "\n").encode(),
     }
+
+
+def _jitter(lines: list[str]) -> list[str]:
+    """The good file with ±2e-5 rad of encoder jitter on every joint reading of the sweeps."""
+    rng = np.random.default_rng(3)
+    out = list(lines)
+    for k in range(FIRST_SWEEP_LINE, FIRST_SWEEP_LINE + 6 * POINTS_PER_SWEEP):
+        cells = _cells(out[k - 1])
+        cells[1:7] = [f"{float(v) + rng.uniform(-2e-5, 2e-5):.6f}" for v in cells[1:7]]
+        out[k - 1] = ",".join(cells)
+    return out
 
 
 def main() -> None:
     lines = good_lines()
-    for folder, files in (("good", good_variants(lines)), ("bad", bad_files(lines))):
+    for folder, files in (("good", good_variants(lines)),
+                          ("bad", {**bad_files(lines), **v2_bad_files(lines)})):
         (HERE / folder).mkdir(exist_ok=True)
         for name, content in files.items():
             (HERE / folder / name).write_bytes(content)

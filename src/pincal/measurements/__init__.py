@@ -1,8 +1,11 @@
-"""The measurement file (spec: pincal-measurements v1): the value, writing, reading.
+"""The measurement file (spec: pincal-measurements v1 and v2): the value, writing, reading.
 
-Modules: ``value`` (the rows), ``write``, ``read`` (preamble, header, then a
-parser), ``_fast`` and ``_slow`` (the two parsers), ``syntax`` (what they
-share), ``checks`` (units and geometry).
+Modules: ``value`` (the rows, ``Coupling``), ``write``, ``read`` (preamble,
+then a parser, then units, couplings, sweeps, checks), ``preamble`` (version
+line, header), ``directives`` (version 2's ``# units:``, ``# base:``,
+``# coupling:``), ``_fast`` and ``_slow`` (the two parsers), ``_fast2`` (the
+vectorised parser of version 2 files), ``syntax`` (what they share),
+``sweeps`` (version 2 sweeps, undeclared couplings), ``checks`` (units and geometry).
 
 Reading has two parsers that must agree (the tests hold them to it):
 
@@ -25,17 +28,22 @@ Then the same checks run on the rows whichever path read them: units
 from __future__ import annotations
 
 
-from .checks import check_degenerate, check_units
+from .checks import LIMIT_TOLERANCE, LOCK_TOLERANCE, check_degenerate, check_units
+from .directives import parse_coupling
 from .read import read_measurements
-from .value import BASE, POSE, Measurements
+from .value import BASE, POSE, Coupling, Measurements
 from .write import write_measurements
 
 __all__ = [
     "BASE",
+    "LIMIT_TOLERANCE",
+    "LOCK_TOLERANCE",
     "POSE",
+    "Coupling",
     "Measurements",
     "check_degenerate",
     "check_units",
+    "parse_coupling",
     "read_measurements",
     "write_measurements",
 ]

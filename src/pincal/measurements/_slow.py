@@ -11,7 +11,9 @@ import numpy as np
 
 from ..errors import MeasurementFileError
 from ._fast import parse_fast
-from .syntax import _COMMA_DECIMAL, _NON_FINITE, _NUMBER, _Fallback, _Parsed, _RowError, _comment_text, _next_line
+from ._fast2 import parse_fast_v2
+from .syntax import (TARGET_NAME, _COMMA_DECIMAL, _NON_FINITE, _NUMBER, _Fallback, _Layout, _Parsed,
+                     _RowError, _comment_text, _next_line, semicolon_problem)
 from .value import BASE, POSE
 
 # --------------------------------------------------------------------------- slow path
@@ -21,13 +23,13 @@ from .value import BASE, POSE
 _BLOCK_LINES = 8192
 
 
-def parse_blocks(data: bytes, start: int, first_line: int, names: tuple[str, ...],
-                  path: str | Path) -> _Parsed:
+def parse_blocks(data: bytes, start: int, first_line: int, layout: _Layout,
+                 path: str | Path) -> _Parsed:
     """The data rows of ``data[start:]`` block by block, in order; the first bad line raises.
 
-    Each block of ``_BLOCK_LINES`` lines goes to the fast path, and to the
-    line-by-line parser only if the fast path gives up on it: the first bad
-    line is found at the cost of parsing one block slowly.
+    Each block of ``_BLOCK_LINES`` lines goes to the fast path (of the file's
+    version), and to the line-by-line parser only if the fast path gives up on
+    it: the first bad line is found at the cost of parsing one block slowly.
     """
     u = np.frombuffer(data, dtype=np.uint8)
     newlines = np.flatnonzero(u[start:] == ord("\n")) + start
@@ -37,25 +39,30 @@ def parse_blocks(data: bytes, start: int, first_line: int, names: tuple[str, ...
     parts, line = [], first_line
     for a, b in zip(bounds[:-1], bounds[1:]):
         try:
-            parts.append(parse_fast(data[a:b], 0, line, names))
+            if layout.version == 1:
+                parts.append(parse_fast(data[a:b], 0, line, layout.names))
+            else:
+                parts.append(parse_fast_v2(data[a:b], 0, line, layout))
         except _Fallback:
-            parts.append(_parse_slow(data, a, b, line, names, path))
+            parts.append(_parse_slow(data, a, b, line, layout, path))
         line += data.count(b"\n", a, b)
     if not parts:
-        return _parse_slow(data, start, start, first_line, names, path)
+        return _parse_slow(data, start, start, first_line, layout, path)
     return _Parsed(
         np.concatenate([p.kind for p in parts]), np.concatenate([p.q for p in parts]),
         np.concatenate([p.points for p in parts]), np.concatenate([p.lines for p in parts]),
         tuple(itertools.chain.from_iterable(p.comments for p in parts)),
+        np.concatenate([p.targets for p in parts]) if layout.target else None,
     )
 
 
-def _parse_slow(data: bytes, start: int, stop: int, first_line: int, names: tuple[str, ...],
+def _parse_slow(data: bytes, start: int, stop: int, first_line: int, layout: _Layout,
                 path: str | Path) -> _Parsed:
     """The data rows of the lines in ``data[start:stop]``, one at a time; the first bad line
     raises with its cause (``first_line``: the 1-based number of the line at ``start``)."""
+    names = layout.names
     lookup = {"base": BASE, "pose": POSE, **{name: i for i, name in enumerate(names)}}
-    kinds, qs, points, lines, comments = [], [], [], [], []
+    kinds, targets, qs, points, lines, comments = [], [], [], [], [], []
     pos, line = start, first_line - 1
     while pos < stop:
         end, text = _next_line(data, pos, line + 1, path)
@@ -67,10 +74,11 @@ def _parse_slow(data: bytes, start: int, stop: int, first_line: int, names: tupl
         if not text.strip():
             continue
         try:
-            kind, q, p = _parse_row(text, names, lookup, truncated=end == len(data))
+            kind, target, q, p = _parse_row(text, layout, lookup, truncated=end == len(data))
         except _RowError as e:
             raise MeasurementFileError(path, line, str(e)) from None
         kinds.append(kind)
+        targets.append(target)
         qs.append(q)
         points.append(p)
         lines.append(line)
@@ -79,20 +87,25 @@ def _parse_slow(data: bytes, start: int, stop: int, first_line: int, names: tupl
         np.array(kinds, dtype=np.int64), np.array(qs, dtype=np.float64).reshape(-1, n),
         np.array(points, dtype=np.float64).reshape(-1, 3), np.array(lines, dtype=np.int64),
         tuple(comments),
+        np.array([t.encode("ascii") for t in targets], dtype="S") if layout.target else None,
     )
 
 
-def _parse_row(text: str, names: tuple[str, ...], lookup: dict[str, int],
-               truncated: bool) -> tuple[int, list[float], list[float]]:
-    """(kind, q (n,) [rad], point (3,) [m]) of one data line; ``_RowError`` if it is bad.
+def _parse_row(text: str, layout: _Layout, lookup: dict[str, int],
+               truncated: bool) -> tuple[int, str, list[float], list[float]]:
+    """(kind, target ('' if none), q (n,) [file units], point (3,) [file units]) of one data
+    line; ``_RowError`` if it is bad.
 
-    ``truncated``: the line is the last and has no newline.
+    ``truncated``: the line is the last and has no newline. In version 2 the
+    swept joint's cell of a sweep row may be empty (NaN: a points-only sweep).
     """
-    n = len(names)
+    names = layout.names
+    n, t = len(names), int(layout.target)
     cells = text.split(",")
+    target = ""
     try:
-        if len(cells) != n + 4:
-            raise _RowError(_cell_count_problem(text, len(cells), n, truncated))
+        if len(cells) != layout.n_cells:
+            raise _RowError(_cell_count_problem(text, len(cells), layout, truncated))
         label = cells[0]
         if label not in lookup:
             if label == "sweep":
@@ -100,31 +113,49 @@ def _parse_row(text: str, names: tuple[str, ...], lookup: dict[str, int],
             raise _RowError("empty sweep cell" if not label.strip() else
                             f"joint {label!r} is not in the chain: {', '.join(names)}")
         kind = lookup[label]
+        if t:
+            target = _target(cells[1], kind)
+        joint_cells = cells[1 + t:n + 1 + t]
         if kind == BASE:
-            for name, cell in zip(names, cells[1:n + 1]):
+            for name, cell in zip(names, joint_cells):
                 if cell:
                     raise _RowError(f"base row with a value in joint column {name!r} ({cell!r}): "
                                     "joint cells must be empty on base rows")
             q = [math.nan] * n
         else:
-            q = [_number(cell, name, label) for name, cell in zip(names, cells[1:n + 1])]
-        p = [_number(cell, axis, label) for axis, cell in zip("xyz", cells[n + 1:])]
+            q = [math.nan if (layout.version >= 2 and j == kind and not cell) else
+                 _number(cell, name, label) for j, (name, cell) in enumerate(zip(names, joint_cells))]
+        p = [_number(cell, axis, label) for axis, cell in zip("xyz", cells[n + 1 + t:])]
     except _RowError as e:
-        if truncated and len(cells) == n + 4:
+        if truncated and len(cells) == layout.n_cells:
             raise _RowError(f"{e}; the last line has no newline: is the file truncated?") from None
         raise
-    return kind, q, p
+    return kind, target, q, p
 
 
-def _cell_count_problem(text: str, count: int, n: int, truncated: bool) -> str:
-    """Why a line with ``count`` cells (not ``n + 4``) is refused."""
-    what = f"{count} cell{'s' * (count != 1)}, expected {n + 4} (sweep, {n} joints, x, y, z)"
+def _target(cell: str, kind: int) -> str:
+    """The target name in ``cell`` of a row of ``kind``; ``_RowError`` if it is not allowed."""
+    if kind == BASE:
+        if cell:
+            raise _RowError(f"target {cell!r} on a base row: the target cell must be empty on base rows")
+        return ""
+    if not cell:
+        raise _RowError("missing target: the target cell is required on every row but base rows")
+    if not TARGET_NAME.fullmatch(cell):
+        raise _RowError(f"malformed target name {cell!r}: letters, digits, '_' and '-' only")
+    return cell
+
+
+def _cell_count_problem(text: str, count: int, layout: _Layout, truncated: bool) -> str:
+    """Why a line with ``count`` cells (not ``layout.n_cells``) is refused."""
+    n, expected = len(layout.names), layout.n_cells
+    columns = "sweep, target," if layout.target else "sweep,"
+    what = f"{count} cell{'s' * (count != 1)}, expected {expected} ({columns} {n} joints, x, y, z)"
     if ";" in text:
-        return (f"{what}: cells are separated by ';': this looks like an export in a comma-decimal "
-                "locale ('0,5' for 0.5); pincal files use ',' between cells and '.' for decimals")
-    if truncated and count < n + 4:
+        return f"{what}: {semicolon_problem(text)}"
+    if truncated and count < expected:
         return f"truncated line: {what}, and no newline at the end of the file"
-    if count > n + 4 and _COMMA_DECIMAL.search(text) and "." not in text:
+    if count > expected and _COMMA_DECIMAL.search(text) and "." not in text:
         return (f"{what}: the values look like comma decimals ('0,5' for 0.5); "
                 "pincal files use '.' for decimals")
     return f"wrong number of cells: {what}"

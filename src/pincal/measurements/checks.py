@@ -7,12 +7,20 @@ from typing import NamedTuple
 import numpy as np
 
 from ..errors import MeasurementFileError, MeasurementUnitsError
+from .sweeps import MIN_POINTS, coupling_hint, coupling_message
 from .value import BASE, Measurements
 
-__all__ = ["check_degenerate", "check_units"]
+__all__ = ["LIMIT_TOLERANCE", "LOCK_TOLERANCE", "check_degenerate", "check_units"]
 
-#: A joint value beyond its limit by more than this is refused as not radians [rad].
-LIMIT_SLACK = 1e-3
+#: Default lock tolerance [rad]: how far a locked joint's reading may stray within a sweep.
+#: 2e-4 rad is several counts of a typical 17-20-bit encoder behind a gearbox (one count at
+#: the joint is 2π / 2^17 / ratio ≈ 5e-5 rad / ratio, and real controllers report a few
+#: counts of jitter: 2e-5 rad is common), and far below any sweep step (a sweep of 360
+#: points over 90° steps 4e-3 rad). The swept joint's readings must be this far apart.
+LOCK_TOLERANCE = 2e-4
+#: Default limit tolerance [rad]: a joint value beyond its limit by more is refused.
+LIMIT_TOLERANCE = 1e-3
+LIMIT_SLACK = LIMIT_TOLERANCE  # the former name
 #: Largest extent of the point cloud taken for metres when no reach is given [m].
 MAX_CLOUD_SPAN = 50.0
 #: With a reach given, the cloud may span at most this many reaches (a real
@@ -23,8 +31,6 @@ REACH_FACTOR = 4.0
 MIN_SPAN = 1e-6
 #: A sweep or base set whose second/first singular value is below this is collinear.
 MIN_SINGULAR_RATIO = 1e-6
-#: Fewest points a sweep or the base set may have.
-MIN_POINTS = 3
 
 # --------------------------------------------------------------------------- checks
 
@@ -87,11 +93,15 @@ def _line(meas: Measurements, row: int) -> int | None:
 
 
 def check_units(meas: Measurements, *, lower: np.ndarray | None = None,
-                upper: np.ndarray | None = None, reach: float | None = None) -> None:
-    """Refuse joint values that look like degrees and points that look like millimetres.
+                upper: np.ndarray | None = None, reach: float | None = None,
+                limit_tolerance: float = LIMIT_TOLERANCE) -> None:
+    """Refuse joint values beyond their limits (saying degrees when they look like degrees)
+    and points that look like millimetres.
 
-    A joint value beyond ``[lower, upper]`` by more than ``LIMIT_SLACK`` is
+    A joint value beyond ``[lower, upper]`` by more than ``limit_tolerance`` [rad] is
     refused; where no limit is given (None or NaN), beyond ``[-2π, 2π]``. The
+    diagnosis is degrees only when all the joint's values, taken for degrees,
+    lie within the limits while as radians they do not, and some |value| > 2π. The
     point cloud (its bounding-box diagonal) may span at most
     ``MAX_CLOUD_SPAN`` m, or ``REACH_FACTOR * reach`` if ``reach`` [m] is given.
 
@@ -105,21 +115,29 @@ def check_units(meas: Measurements, *, lower: np.ndarray | None = None,
         MeasurementUnitsError: Naming the first row at fault.
         ValueError: ``lower``, ``upper`` or ``reach`` are not usable.
     """
-    _check_units(meas, _groups(meas), lower, upper, reach)
+    _check_limit_tolerance(limit_tolerance)
+    _check_units(meas, _groups(meas), lower, upper, reach, limit_tolerance)
 
 
 def _check_units(meas: Measurements, groups: dict[int, _Group], lower: np.ndarray | None,
-                 upper: np.ndarray | None, reach: float | None) -> None:
+                 upper: np.ndarray | None, reach: float | None,
+                 limit_tolerance: float = LIMIT_TOLERANCE) -> None:
     lo = _limit(lower, meas.n_joints, -2 * np.pi, "lower")
     hi = _limit(upper, meas.n_joints, 2 * np.pi, "upper")
     _check_reach(reach)
-    _check_degrees(meas, groups, lo, hi)
+    _check_degrees(meas, groups, lo, hi, limit_tolerance)
     _check_metres(meas, groups, reach)
 
 
 def _check_reach(reach: float | None) -> None:
     if reach is not None and not (np.isfinite(reach) and reach > 0):
         raise ValueError(f"reach must be a positive length [m], got {reach!r}")
+
+
+def _check_limit_tolerance(limit_tolerance: float) -> None:
+    if not (np.isfinite(limit_tolerance) and limit_tolerance >= 0):
+        raise ValueError(
+            f"limit_tolerance must be a non-negative angle [rad], got {limit_tolerance!r}")
 
 
 def _check_lock_tolerance(lock_tolerance: float) -> None:
@@ -139,30 +157,35 @@ def _limit(limit: np.ndarray | None, n: int, default: float, what: str) -> np.nd
 
 
 def _check_degrees(meas: Measurements, groups: dict[int, _Group], lo: np.ndarray,
-                   hi: np.ndarray) -> None:
+                   hi: np.ndarray, tol: float) -> None:
     """Refuse the first row with a joint value beyond its limits (group extremes tell whether)."""
-    if all((g.q_min >= lo - LIMIT_SLACK).all() and (g.q_max <= hi + LIMIT_SLACK).all()
+    if all((g.q_min >= lo - tol).all() and (g.q_max <= hi + tol).all()
            for g in groups.values() if g.kind != BASE):
         return
-    out = (meas.q < lo - LIMIT_SLACK) | (meas.q > hi + LIMIT_SLACK)
+    out = (meas.q < lo - tol) | (meas.q > hi + tol)
     rows = np.flatnonzero(out.any(axis=1))
     if rows.size == 0:
-        return  # the extremes were NaN (rows made in memory): not a question of units
+        return  # the extremes were NaN (points-only sweeps, rows made in memory)
     row = int(rows[0])
     j = int(np.flatnonzero(out[row])[0])
     value = float(meas.q[row, j])
-    if lo[j] - LIMIT_SLACK <= np.radians(value) <= hi[j] + LIMIT_SLACK:
-        guess = (f"the joint values look like degrees "
-                 f"({value:.6g} deg = {np.radians(value):.6g} rad)")
-    elif abs(value) > 2 * np.pi + LIMIT_SLACK:
-        guess = "the joint values look like degrees"
+    values = meas.q[:, j][~np.isnan(meas.q[:, j])]
+    as_degrees = np.radians(values)
+    if ((as_degrees >= lo[j] - tol) & (as_degrees <= hi[j] + tol)).all() and \
+            (np.abs(values) > 2 * np.pi).any():
+        declared = meas.units[1]
+        guess = (f"the joint values look like degrees ({value:.6g} deg = {np.radians(value):.6g} rad); "
+                 + ("the file holds radians" if declared == "rad" and meas.version == 1 else
+                    "declare them with '# units: angle=deg'" if declared == "rad" else
+                    "they were declared degrees and are read as such: degrees twice?"))
     else:
-        guess = "are the joint values degrees, or the limits wrong?"
+        limit = lo[j] if value < lo[j] else hi[j]
+        guess = (f"beyond the limit by {abs(value - limit):.3g} rad; check the URDF limits or pass "
+                 "--limit-tolerance")
     raise MeasurementUnitsError(
         meas.source, _line(meas, row),
-        f"joint {meas.joint_names[j]!r} = {value:.6g} is beyond its limits "
-        f"[{lo[j]:.4g}, {hi[j]:.4g}] rad by more than {LIMIT_SLACK:g} rad: {guess}; "
-        "the file holds radians",
+        f"joint {meas.joint_names[j]!r} = {value:.6g} rad is beyond its limits "
+        f"[{lo[j]:.4g}, {hi[j]:.4g}] rad by more than the limit tolerance {tol:g} rad: {guess}",
     )
 
 
@@ -181,21 +204,29 @@ def _check_metres(meas: Measurements, groups: dict[int, _Group], reach: float | 
     raise MeasurementUnitsError(
         meas.source, _line(meas, row),
         f"the points span {span:.6g} m, more than {limit:g} m ({basis}): they look like "
-        "millimetres (or another unit); the file holds metres",
+        "millimetres (or another unit); "
+        + ("the file holds metres" if meas.version == 1 else
+           "declare them with '# units: length=mm'" if meas.units[0] == "m" else
+           f"the file declares {meas.units[0]}"),
     )
 
 
-def check_degenerate(meas: Measurements, *, lock_tolerance: float = 1e-6) -> None:
+def check_degenerate(meas: Measurements, *, lock_tolerance: float = LOCK_TOLERANCE) -> None:
     """Refuse sweeps and base sets that cannot define an axis or a plane.
 
-    Every chain joint needs a sweep of at least ``MIN_POINTS`` points whose
-    other joints stay within ``lock_tolerance`` [rad] of their values at the
-    sweep's first row, and whose swept joint takes at least 3 values more than
-    ``lock_tolerance`` apart; the points of a sweep must be neither coincident
-    (spanning less than ``MIN_SPAN`` m) nor collinear (second singular value
-    of the centred points below ``MIN_SINGULAR_RATIO`` of the first). The base
-    set needs at least ``MIN_POINTS`` points, neither coincident nor collinear.
-    Pose rows are not checked.
+    Every sweep needs at least ``MIN_POINTS`` points whose other joints stay
+    within ``lock_tolerance`` [rad] of their values at the sweep's first row,
+    and (unless recorded as points only) whose swept joint takes at least 3
+    values more than ``lock_tolerance`` apart; the points of a sweep (of each
+    of its targets with ``MIN_POINTS`` or more, one at least) must be neither
+    coincident (spanning less than ``MIN_SPAN`` m) nor collinear (second
+    singular value of the centred points below ``MIN_SINGULAR_RATIO`` of the
+    first). The base set needs at least ``MIN_POINTS`` points, neither
+    coincident nor collinear. Pose rows are not checked.
+
+    Version 1 (``meas.version == 1``): every chain joint has one sweep (all
+    its rows) and the base set is required. Version 2: a joint may have
+    several sweeps (``meas.sweep``) or none, and the base set is checked when present.
 
     Raises:
         MeasurementFileError: Naming the joint and a line of the sweep at fault
@@ -206,14 +237,21 @@ def check_degenerate(meas: Measurements, *, lock_tolerance: float = 1e-6) -> Non
 
 def _check_degenerate(meas: Measurements, groups: dict[int, _Group], lock_tolerance: float) -> None:
     _check_lock_tolerance(lock_tolerance)
+    if meas.version >= 2:
+        _check_degenerate_v2(meas, groups, lock_tolerance)
+        return
     for j, name in enumerate(meas.joint_names):
         if j not in groups:
             raise MeasurementFileError(
                 meas.source, None, f"joint {name!r} has no sweep: every chain joint needs one"
             )
     for j in range(meas.n_joints):
-        _check_sweep(meas, groups[j], lock_tolerance)
-    base = groups.get(BASE)
+        _check_sweep(meas, groups[j], lock_tolerance, f"sweep {meas.joint_names[j]!r}")
+        _check_spread(meas, groups[j], f"the points of sweep {meas.joint_names[j]!r}")
+    _check_base(meas, groups.get(BASE))
+
+
+def _check_base(meas: Measurements, base: _Group | None) -> None:
     n_base = 0 if base is None else _row_indices(base.rows).size
     if n_base < MIN_POINTS:
         raise MeasurementFileError(
@@ -224,9 +262,41 @@ def _check_degenerate(meas: Measurements, groups: dict[int, _Group], lock_tolera
     _check_spread(meas, base, "the base points")
 
 
-def _check_sweep(meas: Measurements, group: _Group, lock_tolerance: float) -> None:
+def _group_of(meas: Measurements, kind: int, rows: np.ndarray) -> _Group:
+    q, p = meas.q[rows], meas.points[rows]
+    return _Group(kind, rows, int(rows[0]), q.min(axis=0), q.max(axis=0), p.min(axis=0), p.max(axis=0))
+
+
+def _check_degenerate_v2(meas: Measurements, groups: dict[int, _Group], tol: float) -> None:
+    order = np.argsort(meas.sweep, kind="stable")
+    bounds = np.searchsorted(meas.sweep[order], np.arange(meas.n_sweeps + 1))
+    for s in range(meas.n_sweeps):
+        rows = order[bounds[s]:bounds[s + 1]]
+        if rows.size == 0:
+            continue
+        j = int(meas.kind[rows[0]])
+        group = _group_of(meas, j, rows)
+        what = f"sweep {meas.joint_names[j]!r} (from line {_line(meas, group.first)})"
+        _check_sweep(meas, group, tol, what, points_only=bool(np.isnan(meas.q[rows[0], j])))
+        targets = meas.target[rows]
+        spread = 0
+        for t in np.unique(targets):
+            sub = rows[targets == t]
+            if sub.size >= MIN_POINTS:
+                name = f" target {meas.targets[t]!r}" if meas.targets else ""
+                _check_spread(meas, _group_of(meas, j, sub), f"the points of {what}{name}")
+                spread += 1
+        if not spread:
+            raise MeasurementFileError(
+                meas.source, _line(meas, group.first),
+                f"{what}: no target has {MIN_POINTS} points in it (a circle per target needs them)")
+    if BASE in groups:
+        _check_base(meas, groups[BASE])
+
+
+def _check_sweep(meas: Measurements, group: _Group, lock_tolerance: float, what: str,
+                 points_only: bool = False) -> None:
     j = group.kind
-    what = f"sweep {meas.joint_names[j]!r}"
     rows = _row_indices(group.rows)
     if rows.size < MIN_POINTS:
         lines = ", ".join(str(_line(meas, r)) for r in rows)
@@ -244,12 +314,19 @@ def _check_sweep(meas: Measurements, group: _Group, lock_tolerance: float) -> No
         moved[:, j] = False
         r = int(np.flatnonzero(moved.any(axis=1))[0])
         k = int(np.flatnonzero(moved[r])[0])
+        hint = coupling_hint(meas.q, rows, j, k, lock_tolerance)
+        if hint is not None:
+            raise MeasurementFileError(meas.source, _line(meas, int(rows[r])),
+                                       coupling_message(meas.joint_names, j, k, *hint, lock_tolerance))
         raise MeasurementFileError(
             meas.source, _line(meas, int(rows[r])),
             f"in {what}, locked joint {meas.joint_names[k]!r} changes from {float(q0[k])!r} "
             f"(line {_line(meas, group.first)}) to {float(q[r, k])!r}, by more than the lock "
-            f"tolerance {lock_tolerance:g} rad",
+            f"tolerance {lock_tolerance:g} rad (if that is the encoders' jitter, raise "
+            "--lock-tolerance)",
         )
+    if points_only:
+        return
     swept = meas.q[group.rows, j]
     lo, hi = group.q_min[j], group.q_max[j]
     if not np.any((swept > lo + lock_tolerance) & (swept < hi - lock_tolerance)):
@@ -260,7 +337,6 @@ def _check_sweep(meas: Measurements, group: _Group, lock_tolerance: float) -> No
             f"(from {float(lo)!r} to {float(hi)!r} rad); at least 3, more than the lock tolerance "
             f"{lock_tolerance:g} rad apart, are needed to define a circle",
         )
-    _check_spread(meas, group, f"the points of {what}")
 
 
 def _check_spread(meas: Measurements, group: _Group, what: str) -> None:

@@ -1,4 +1,5 @@
-"""Reading a measurement file: the preamble and header, then the fast or the slow parser, then the checks."""
+"""Reading a measurement file: the preamble and header, then the fast or the slow parser,
+then units, couplings, sweeps and the checks."""
 
 from __future__ import annotations
 
@@ -9,54 +10,65 @@ import numpy as np
 
 from ..errors import MeasurementFileError
 from ._fast import parse_fast
+from ._fast2 import parse_fast_v2
 from ._slow import parse_blocks
-from .checks import _check_degenerate, _check_lock_tolerance, _check_reach, _check_units, _groups, _limit
-from .syntax import HEADER_LINE, _Fallback, _comment_text, _next_line, _read_bytes, _RESERVED, _VERSION, _Preamble
-from .value import Measurements
+from .checks import (LIMIT_TOLERANCE, LOCK_TOLERANCE, _check_degenerate, _check_limit_tolerance,
+                     _check_lock_tolerance, _check_reach, _check_units, _groups, _limit)
+from .directives import check_couplings, format_coupling
+from .preamble import Preamble, check_joint_names, read_preamble
+from .sweeps import group_sweeps
+from .syntax import _Fallback, _Layout, _Parsed, _read_bytes
+from .value import ANGLE_UNITS, BASE, LENGTH_UNITS, Coupling, Measurements
 
 __all__ = ["read_measurements"]
 
 
-
-def read_measurements(path: str | Path, robot, *, lock_tolerance: float = 1e-6) -> Measurements:
-    """Read and validate a measurement file (spec: pincal-measurements v1).
+def read_measurements(path: str | Path, robot, *, lock_tolerance: float = LOCK_TOLERANCE,
+                      limit_tolerance: float = LIMIT_TOLERANCE,
+                      couplings: Sequence[Coupling] = ()) -> Measurements:
+    """Read and validate a measurement file (spec: pincal-measurements v1 and v2).
 
     Args:
         path: The file.
         robot: The nominal robot (``robots.Robot``, or anything with its
             ``joint_names`` (n,), ``lower`` and ``upper`` (n,) [rad] and
             ``reach`` [m]): the header must be exactly
-            ``sweep,<joint_names...>,x,y,z``, joint values beyond the limits
-            are refused as not radians, and a cloud wider than
+            ``sweep,[target,]<joint_names...>,x,y,z`` (target in version 2 only),
+            joint values beyond the limits are refused, and a cloud wider than
             ``REACH_FACTOR`` reaches as not metres. A plain sequence of joint
             names checks the header alone (no limits, no reach).
-        lock_tolerance: How far a locked joint may stray from its value at the
-            sweep's first row [rad].
+        lock_tolerance: How far a locked joint's model angle may stray within a
+            sweep [rad]; default ``LOCK_TOLERANCE`` (2e-4 rad, several counts of a
+            real encoder). In version 2 it also tells sweeps apart.
+        limit_tolerance: How far beyond its limit a joint value may be [rad];
+            default ``LIMIT_TOLERANCE`` (1e-3 rad).
+        couplings: Couplings to apply besides the file's ``# coupling:``
+            directives (``parse_coupling('J += K * I', joint_names)``); a joint
+            coupled both here and in the file is refused.
 
     Returns:
-        The rows in file order; ``comments`` without the version line.
+        The rows in file order, in SI units, ``q`` the model's angles (couplings
+        applied); ``comments`` without the version line and the directives.
 
     Raises:
-        MeasurementFileError: The file breaks the spec: a bad header (missing,
-            misnamed, duplicate or reordered columns), a line that is not
-            UTF-8, too long, truncated, with a wrong number of cells, a label
-            that is neither ``base``, ``pose`` nor a chain joint, a value that
-            is not a finite number (or a joint value on a base row), a missing
-            or degenerate sweep, too few or degenerate base points. ``line``
-            is the first bad line (``None`` if no single line is at fault)
-            and ``reason`` says what is wrong.
-        MeasurementUnitsError: The values look like millimetres or degrees.
+        MeasurementFileError: The file breaks the spec (see
+            ``docs/measurement-format.md``): ``line`` is the first bad line
+            (``None`` if no single line is at fault) and ``reason`` says what is wrong.
+        MeasurementUnitsError: The values are clearly not in the declared units.
         ValueError: An argument is not usable (the file is not read).
     """
     joint_names, lower, upper, reach = _chain_of(robot)
-    n = len(_check_joint_names(joint_names))
+    names = check_joint_names(joint_names)
+    n = len(names)
     _limit(lower, n, 0.0, "lower")
     _limit(upper, n, 0.0, "upper")
     _check_reach(reach)
     _check_lock_tolerance(lock_tolerance)
-    meas = _read(path, joint_names)
+    _check_limit_tolerance(limit_tolerance)
+    couplings = _check_api_couplings(couplings, names)
+    meas = _read(path, names, lock_tolerance, couplings)
     groups = _groups(meas)
-    _check_units(meas, groups, lower, upper, reach)
+    _check_units(meas, groups, lower, upper, reach, limit_tolerance)
     _check_degenerate(meas, groups, lock_tolerance)
     return meas
 
@@ -68,112 +80,111 @@ def _chain_of(robot) -> tuple[Sequence[str], np.ndarray | None, np.ndarray | Non
     return robot, None, None, None
 
 
-def _read(path: str | Path, joint_names: Sequence[str]) -> Measurements:
-    """Parse ``path`` into rows (syntax only: no unit or geometry checks)."""
-    names = _check_joint_names(joint_names)
-    data = _read_bytes(path)
-    pre = _read_preamble(data, names, path)
+def _check_api_couplings(couplings: Sequence[Coupling], names: tuple[str, ...]) -> tuple[Coupling, ...]:
+    out = tuple(couplings)
+    for c in out:
+        if not isinstance(c, Coupling):
+            raise ValueError(f"couplings must be Coupling values (parse_coupling), got {c!r}")
+        if not (0 <= c.joint < len(names) and 0 <= c.source < len(names)) or c.joint == c.source:
+            raise ValueError(f"coupling {c!r}: joints must be two distinct chain indices 0..{len(names) - 1}")
+        if not np.isfinite(c.factor):
+            raise ValueError(f"coupling {c!r}: the factor is not finite")
+    problem = check_couplings(out, names)
+    if problem:
+        raise ValueError(f"couplings: {problem}")
+    return out
+
+
+def _parse(data: bytes, pre: Preamble, layout: _Layout, path: str | Path) -> _Parsed:
+    first = pre.header_line + 1
     try:
-        parsed = parse_fast(data, pre.body_start, pre.header_line + 1, names)
+        if layout.version == 1:
+            return parse_fast(data, pre.body_start, first, layout.names)
+        return parse_fast_v2(data, pre.body_start, first, layout)
     except _Fallback:
-        parsed = parse_blocks(data, pre.body_start, pre.header_line + 1, names, path)
+        return parse_blocks(data, pre.body_start, first, layout, path)
+
+
+def _read(path: str | Path, names: tuple[str, ...], lock_tolerance: float = LOCK_TOLERANCE,
+          api_couplings: tuple[Coupling, ...] = ()) -> Measurements:
+    """Parse ``path`` into rows: syntax, units, couplings and sweeps (no unit or geometry checks)."""
+    data = _read_bytes(path)
+    pre = read_preamble(data, names, path)
+    layout = _Layout(names, pre.version, pre.target)
+    parsed = _parse(data, pre, layout, path)
     if len(parsed.kind) == 0:
         raise MeasurementFileError(path, pre.header_line, "header only: the file has no data rows")
-    return Measurements(
-        names, parsed.kind, parsed.q, parsed.points, parsed.lines,
-        source=str(path), comments=(*pre.comments, *parsed.comments),
-    )
-
-
-def _check_joint_names(joint_names: Sequence[str]) -> tuple[str, ...]:
-    """The chain joint names as a tuple, checked usable as column names."""
-    if isinstance(joint_names, str):
-        raise ValueError("joint_names must be a sequence of names, not one string")
-    names = tuple(str(j) for j in joint_names)
-    if not names:
-        raise ValueError("joint_names is empty")
-    if len(set(names)) != len(names):
-        raise ValueError(f"joint_names has duplicates: {names}")
-    for name in names:
-        unusable = not name or name != name.strip() or any(c in name for c in ",#\n\r")
-        if name in _RESERVED or unusable:
-            raise ValueError(f"joint name {name!r} cannot be a column of a measurement file")
-    return names
-
-
-def _read_preamble(data: bytes, names: tuple[str, ...], path: str | Path) -> _Preamble:
-    """Comments and blank lines up to the header, and the header checked."""
-    if not data:
-        raise MeasurementFileError(path, None, "the file is empty (expected a header line)")
-    pos = 3 if data.startswith(b"\xef\xbb\xbf") else 0  # a UTF-8 byte-order mark says nothing
-    line, comments, seen_comment = 0, [], False
-    while pos <= len(data) - 1:
-        end, text = _next_line(data, pos, line + 1, path)
-        line += 1
-        if text.startswith("#"):
-            if seen_comment or not _is_version_line(text, path, line):
-                comments.append(_comment_text(text))
-            seen_comment = True
-        elif text.strip():
-            _check_header(text, names, path, line)
-            return _Preamble(tuple(comments), line, end + 1)
-        pos = end + 1
-    raise MeasurementFileError(
-        path, None, "no header line: the file holds only comments and blank lines"
-    )
-
-
-def _is_version_line(text: str, path: str | Path, line: int) -> bool:
-    """Whether the first comment ``text`` is the version line; refuse versions other than v1."""
-    m = _VERSION.match(text)
-    if m is None:
-        return False
-    if m.group(1) != "v1":
+    comments = (*pre.comments, *parsed.comments)
+    if pre.version == 1 and not api_couplings:
+        return Measurements(names, parsed.kind, parsed.q, parsed.points, parsed.lines,
+                            source=str(path), comments=comments)
+    d = pre.directives
+    q, points = parsed.q, parsed.points
+    length, angle = d.units
+    if angle != "rad":
+        q = q * ANGLE_UNITS[angle]
+    if length != "m":
+        points = points * LENGTH_UNITS[length]
+    couplings = _all_couplings(d.couplings, d.coupling_lines, api_couplings, names, path)
+    q = _apply_couplings(q, parsed.kind, parsed.lines, couplings, names, path)
+    base = np.flatnonzero(parsed.kind == BASE)
+    if d.base_device and base.size:
         raise MeasurementFileError(
-            path, line, f"unsupported format version {m.group(1) or '(none)'!r}: this reader "
-            f"reads {HEADER_LINE[2:]!r}",
-        )
-    return True
+            path, int(parsed.lines[base[0]]), f"a base row, but '# base: device' (line {d.base_line}) "
+            "says the device frame is the robot's root frame: leave the base rows out, or the directive")
+    target, targets = _target_indices(parsed.targets)
+    if pre.version == 1:
+        sweep = None  # the version 1 rule
+    else:
+        sweep = group_sweeps(parsed.kind, q, lock_tolerance, names, parsed.lines, path)
+    return Measurements(
+        names, parsed.kind, q, points, parsed.lines, source=str(path), comments=comments,
+        target=target, targets=targets, sweep=sweep, couplings=couplings,
+        base_frame="device" if d.base_device else "plane" if base.size else "none",
+        units=d.units, version=pre.version,
+    )
 
 
-def _check_header(text: str, names: tuple[str, ...], path: str | Path, line: int) -> None:
-    """Refuse a header that is not exactly ``sweep,<names...>,x,y,z``, saying what is wrong."""
-    expected = ["sweep", *names, "x", "y", "z"]
-    cells = text.split(",")
-    if cells == expected:
-        return
-    raise MeasurementFileError(path, line, _header_problem(cells, expected, names))
+def _all_couplings(in_file, lines, api, names, path) -> tuple[Coupling, ...]:
+    """The file's couplings, then those of the API; refuse a joint coupled in both, or a chain."""
+    for c, line in zip(in_file, lines):
+        for a in api:
+            if a.joint == c.joint:
+                raise MeasurementFileError(
+                    path, line, f"joint {names[c.joint]!r} is coupled both by this directive and by "
+                    f"--coupling '{format_coupling(a, names)}': give it once")
+    problem = check_couplings((*in_file, *api), names)
+    if problem:
+        raise MeasurementFileError(path, None, f"the file's couplings and --coupling together: {problem}")
+    return (*in_file, *api)
 
 
-def _header_problem(cells: list[str], expected: list[str], names: tuple[str, ...]) -> str:
-    """What is wrong with header ``cells``, in words."""
-    text = ",".join(cells)
-    wanted = f"(expected {','.join(expected)!r})"
-    if len(cells) == 1 and ";" in text:
-        return ("bad header: cells are separated by ';' not ',': this looks like an export in a "
-                "comma-decimal locale ('0,5' for 0.5); pincal files use ',' between cells and '.' "
-                f"for decimals {wanted}")
-    if len(cells) == 1 and "\t" in text:
-        return f"bad header: cells are separated by tabs, not ',' {wanted}"
-    if cells[0] in ("base", "pose", *names):
-        return f"no header: the first line that is not a comment is a data row {wanted}"
-    problems = []
-    for c in dict.fromkeys(cells):
-        where = [i + 1 for i, d in enumerate(cells) if d == c]
-        if len(where) > 1:
-            problems.append(f"duplicate column {c!r} (columns {', '.join(map(str, where))})")
-    missing = [e for e in expected if e not in cells]
-    if missing:
-        problems.append(f"missing column{'s' * (len(missing) > 1)} {', '.join(map(repr, missing))}")
-    for c in dict.fromkeys(cells):
-        if c not in expected:
-            hint = (" (surrounding whitespace)" if c.strip() in expected
-                    else f" (not a joint of the chain: {', '.join(names)})")
-            problems.append(f"unexpected column {c!r}{hint}")
-    if not problems:
-        i = next(i for i, (c, e) in enumerate(zip(cells, expected)) if c != e)
-        problems.append(
-            f"columns out of order: column {i + 1} is {cells[i]!r}, expected {expected[i]!r}")
-    return f"bad header: {'; '.join(problems)} {wanted}"
+def _apply_couplings(q: np.ndarray, kind: np.ndarray, lines: np.ndarray, couplings, names,
+                     path) -> np.ndarray:
+    """(N, n) model angles from the readings ``q``: J's angle += K * I's reading."""
+    if not couplings:
+        return q
+    out = q.copy()
+    for c in couplings:
+        unknown = np.flatnonzero((kind == c.source) & np.isnan(q[:, c.source]))
+        if unknown.size:
+            raise MeasurementFileError(
+                path, int(lines[unknown[0]]),
+                f"a points-only sweep of {names[c.source]!r}, but {names[c.joint]!r} is coupled to it "
+                f"({format_coupling(c, names)}): the model angle of {names[c.joint]!r} is unknown "
+                "without its reading")
+        out[:, c.joint] = q[:, c.joint] + c.factor * q[:, c.source]
+    return out
 
 
+def _target_indices(names_by_row: np.ndarray | None) -> tuple[np.ndarray | None, tuple[str, ...]]:
+    """(N,) target index of each row (-1 on base rows) and the names in order of first appearance."""
+    if names_by_row is None:
+        return None, ()
+    values, first, inverse = np.unique(names_by_row, return_index=True, return_inverse=True)
+    named = values != b""
+    order = np.argsort(np.where(named, first, -1), kind="stable")  # b'' (base rows) first
+    rank = np.empty(values.size, dtype=np.int64)
+    rank[order] = np.arange(values.size) - (~named).sum()
+    rank[~named] = -1
+    return rank[inverse.ravel()], tuple(v.decode("ascii") for v in values[order][named[order]])

@@ -11,6 +11,9 @@ import numpy as np
 from ..errors import MeasurementFileError
 
 HEADER_LINE = "# pincal-measurements v1"
+HEADER_LINE_V2 = "# pincal-measurements v2"
+#: A target name: letters, digits, ``_``, ``-``.
+TARGET_NAME = re.compile(r"[A-Za-z0-9_-]+")
 
 #: Longest line a reader accepts [characters].
 MAX_LINE_CHARS = 10_000
@@ -20,7 +23,7 @@ _VERSION = re.compile(r"#\s*pincal-measurements\b\s*(\S*)")
 _NUMBER = re.compile(r"[ \t\v\f]*[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?[ \t\v\f]*")
 _NON_FINITE = re.compile(r"[ \t\v\f]*[+-]?(?:nan|inf|infinity)[ \t\v\f]*", re.IGNORECASE)
 _COMMA_DECIMAL = re.compile(r"[0-9],[0-9]")
-_RESERVED = ("sweep", "base", "pose", "x", "y", "z")
+_RESERVED = ("sweep", "base", "pose", "x", "y", "z", "target")
 
 def _read_bytes(path: str | Path) -> bytes:
     try:
@@ -54,6 +57,19 @@ class _Parsed(NamedTuple):
     points: np.ndarray  # (N, 3) [m]
     lines: np.ndarray  # (N,) 1-based line numbers
     comments: tuple[str, ...]  # comment lines after the header
+    targets: np.ndarray | None = None  # (N,) target name of each row ('' on base rows), if a target column
+
+
+class _Layout(NamedTuple):
+    """What the columns of a file are."""
+
+    names: tuple[str, ...]  # the chain joints
+    version: int = 1
+    target: bool = False  # a target column after sweep (version 2)
+
+    @property
+    def n_cells(self) -> int:
+        return len(self.names) + 4 + self.target
 
 
 def _next_line(data: bytes, start: int, line: int, path: str | Path) -> tuple[int, str]:
@@ -97,3 +113,12 @@ def _comment_text(text: str) -> str:
     return body[1:] if body.startswith(" ") else body
 
 
+
+
+def semicolon_problem(text: str) -> str:
+    """Why a line whose cells are separated by ``;`` is refused: comma decimals when it holds
+    ``','`` between digits, else just the separator."""
+    if _COMMA_DECIMAL.search(text):
+        return ("cells are separated by ';': this looks like an export in a comma-decimal locale "
+                "('0,5' for 0.5); pincal files use ',' between cells and '.' for decimals")
+    return "cells separated by ';'; pincal files use ','"

@@ -1,21 +1,22 @@
-"""Writing a measurement file: full precision, atomically."""
+"""Writing a measurement file: full precision, atomically; version 2 only when the value needs it."""
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
 
 from ..output import atomic_file
-from .value import Measurements
-from .syntax import HEADER_LINE
+from .directives import DIRECTIVE, format_coupling
+from .syntax import HEADER_LINE, HEADER_LINE_V2
+from .value import ANGLE_UNITS, BASE, LENGTH_UNITS, Measurements
 
 __all__ = ["write_measurements"]
 
 
-
 def _format_rows(meas: Measurements) -> list[str]:
-    """One text line per row, numbers as ``repr(float)`` (shortest exact round trip)."""
+    """One version 1 text line per row, numbers as ``repr(float)`` (shortest exact round trip)."""
     n = meas.n_joints
     names = [meas.sweep_name(k) for k in range(-2, n)]
     labels = [names[k + 2] for k in meas.kind.tolist()]
@@ -28,23 +29,82 @@ def _format_rows(meas: Measurements) -> list[str]:
     ]
 
 
-def write_measurements(meas: Measurements, path: str | Path,
-                       comments: tuple[str, ...] = ()) -> None:
+def _cell(v: float) -> str:
+    return "" if math.isnan(v) else repr(v)
+
+
+def _format_rows_v2(meas: Measurements, units: tuple[str, str]) -> list[str]:
+    """One version 2 text line per row: controller readings in ``units``, empty cells for NaN."""
+    q = meas.readings(meas.q)
+    if units[1] != "rad":
+        q = q / ANGLE_UNITS[units[1]]
+    points = meas.points / LENGTH_UNITS[units[0]] if units[0] != "m" else meas.points
+    names = [meas.sweep_name(k) for k in range(-2, meas.n_joints)]
+    out = []
+    for kind, t, qi, p in zip(meas.kind.tolist(), meas.target.tolist(), q.tolist(), points.tolist()):
+        cells = [names[kind + 2]]
+        if meas.targets:
+            cells.append("" if t < 0 else meas.targets[t])
+        cells += ["" if kind == BASE else _cell(v) for v in qi]
+        cells += [repr(v) for v in p]
+        out.append(",".join(cells))
+    return out
+
+
+def write_measurements(meas: Measurements, path: str | Path, comments: tuple[str, ...] = (), *,
+                       units: tuple[str, str] = ("m", "rad"), version: int | None = None) -> None:
     """Write ``meas`` as a measurement file, atomically (temporary file, then rename).
 
-    Numbers are written with full precision (``repr(float)``), so reading the
-    file back gives the same floats. The comments are ``meas.comments`` then
-    ``comments``, each on one ``# `` line.
+    Version 1 (byte for byte as before) unless the value needs version 2
+    (``meas.needs_version_2()``: targets, points-only sweeps, several sweeps of
+    a joint or none, couplings, ``base_frame == "device"``, units other than
+    SI asked by ``units``) or ``version=2`` is asked. Version 2 writes the directives
+    (``# units:``, ``# base: device``, one ``# coupling:`` per coupling), a
+    target column when ``meas.targets``, the controller's readings
+    (``meas.readings(meas.q)``) and empty cells where ``q`` is NaN.
+
+    Numbers are written with full precision (``repr(float)``), divided by the
+    unit's size in SI (``mm``: ``v * 1e3``; ``deg``: ``v / (π / 180)``), so
+    reading the file back gives the same floats in SI units (exactly, or
+    within 1e-15 relative when converted). The comments are ``meas.comments``
+    then ``comments``, each on one ``# `` line.
+
+    Args:
+        units: (length, angle) to write (``meas.units`` is what the file read declared;
+            pass it to write the same units back).
+        version: 1, 2 or None (the lowest that holds the value).
 
     Raises:
-        ValueError: A comment holds a line break.
+        ValueError: A comment holds a line break, or ``version=1`` for a value that needs 2.
     """
     path = Path(path)
+    units = tuple(units)
+    if units[0] not in LENGTH_UNITS or units[1] not in ANGLE_UNITS:
+        raise ValueError(f"units must be (m|mm, rad|deg), got {units!r}")
+    needs_2 = meas.needs_version_2() or units != ("m", "rad")
+    if version not in (None, 1, 2):
+        raise ValueError(f"version must be 1, 2 or None, got {version!r}")
+    if version == 1 and needs_2:
+        raise ValueError("this value needs version 2 of the format (targets, points-only or "
+                         "repeated sweeps, couplings, a device base or units other than SI)")
     all_comments = (*meas.comments, *comments)
     if any("\n" in c or "\r" in c for c in all_comments):
         raise ValueError("a comment holds a line break; write one comment per line")
-    header = ",".join(["sweep", *meas.joint_names, "x", "y", "z"])
-    text = [HEADER_LINE, *(f"# {c}" for c in all_comments), header, *_format_rows(meas)]
+    if version == 2 or (version is None and needs_2):
+        for c in all_comments:
+            if DIRECTIVE.match(f"# {c}"):
+                raise ValueError(f"comment {c!r} would read as a version 2 directive")
+        directives = []
+        if units != ("m", "rad"):
+            directives.append(f"# units: length={units[0]} angle={units[1]}")
+        if meas.base_frame == "device":
+            directives.append("# base: device")
+        directives += [f"# coupling: {format_coupling(c, meas.joint_names)}" for c in meas.couplings]
+        columns = ["sweep", *(["target"] if meas.targets else []), *meas.joint_names, "x", "y", "z"]
+        text = [HEADER_LINE_V2, *directives, *(f"# {c}" for c in all_comments), ",".join(columns),
+                *_format_rows_v2(meas, units)]
+    else:
+        header = ",".join(["sweep", *meas.joint_names, "x", "y", "z"])
+        text = [HEADER_LINE, *(f"# {c}" for c in all_comments), header, *_format_rows(meas)]
     with atomic_file(path) as tmp, open(tmp, "w", encoding="utf-8", newline="\n") as f:
         f.write("\n".join(text) + "\n")
-

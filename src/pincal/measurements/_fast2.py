@@ -1,0 +1,135 @@
+"""The vectorised parser of version 2 files (target column, empty swept cells); gives up
+(``_Fallback``) at any doubt, as the version 1 fast path does.
+
+Simpler than the version 1 path (which stays as it is): the data lines are
+joined without the comment lines, empty cells become ``nan`` by two byte
+replacements, and one C parser reads the numbers (pyarrow's CSV reader if
+installed, else numpy's ``loadtxt``). The number of NaN read must be the
+number of empty cells counted in the bytes (so a literal ``nan`` makes it
+give up), and NaN may stand only where the spec allows an empty cell.
+"""
+
+from __future__ import annotations
+
+import io
+import itertools
+
+import numpy as np
+
+from . import _fast
+from ._fast import _label_codes, _line_spans, _scan_body, _without_crlf
+from .syntax import MAX_LINE_CHARS, _Fallback, _Layout, _Parsed, _comment_text
+from .value import BASE, POSE
+
+#: Longest target name the vectorised path reads (longer ones go to the slow path) [bytes].
+_TARGET_WIDTH = 32
+_TARGET_BYTES = np.zeros(256, dtype=bool)
+_TARGET_BYTES[np.frombuffer(b"abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_-",
+                            dtype=np.uint8)] = True
+
+
+def parse_fast_v2(data: bytes, start: int, first_line: int, layout: _Layout) -> _Parsed:
+    """The data rows of ``data[start:]`` of a version 2 file; raise ``_Fallback`` at any doubt."""
+    if data.find(b"\r", start) >= 0:
+        data, start = _without_crlf(data, start)
+    names, n, t = layout.names, len(layout.names), int(layout.target)
+    u = np.frombuffer(data, dtype=np.uint8)
+    newlines, commas = _scan_body(u, start, ascii_known=data.isascii())
+    starts, ends = _line_spans(newlines, start, u.size)
+    if starts.size == 0 or (ends - starts).max() > MAX_LINE_CHARS:
+        raise _Fallback
+    blank = ends == starts
+    comment = ~blank & (u[np.minimum(starts, u.size - 1)] == ord("#"))
+    rows = np.flatnonzero(~blank & ~comment)
+    if rows.size == 0:
+        raise _Fallback
+    kind = _label_codes(data, starts[rows], names)
+    comment_spans = list(zip(starts[comment].tolist(), ends[comment].tolist()))
+    commas -= sum(data.count(b",", s, e) for s, e in comment_spans)
+    if commas != (layout.n_cells - 1) * rows.size:
+        raise _Fallback
+    targets = _targets(u, starts[rows], kind, names) if t else None
+    body = _without_comments(data, start, comment_spans)
+    b = np.frombuffer(body, dtype=np.uint8)
+    empty = int(np.count_nonzero((b[:-1] == ord(",")) & (b[1:] == ord(","))))
+    empty -= int(np.count_nonzero(kind == BASE)) * t  # base rows' empty target cells
+    arrow = _fast._pyarrow() if len(body) >= _fast._PYARROW_MIN_BYTES else None
+    values = _numbers_loadtxt(body, n, t) if arrow is None else _numbers_pyarrow(arrow, body, n, t)
+    nan = np.isnan(values)
+    if (values.shape != (rows.size, n + 3) or np.count_nonzero(nan) != empty
+            or np.count_nonzero(np.isfinite(values)) != values.size - empty):
+        raise _Fallback
+    _check_empty_cells(nan, kind, n)
+    comments = tuple(_comment_text(data[s:e].decode("ascii")) for s, e in comment_spans)
+    return _Parsed(kind, values[:, :n], values[:, n:], rows + first_line, comments, targets)
+
+
+def _without_comments(data: bytes, start: int, comment_spans: list[tuple[int, int]]) -> bytes:
+    """``data[start:]`` less its comment lines."""
+    if not comment_spans:
+        return data[start:]
+    around = itertools.chain.from_iterable((s, e + 1) for s, e in comment_spans)
+    cuts = [start, *around, len(data)]
+    view = memoryview(data)
+    return b"".join(view[a:b] for a, b in zip(cuts[::2], cuts[1::2]))
+
+
+def _targets(u: np.ndarray, starts: np.ndarray, kind: np.ndarray, names: tuple[str, ...]) -> np.ndarray:
+    """(R,) target name of each row as bytes (``b''`` on base rows); ``_Fallback`` on an empty,
+    malformed or long name, or a name on a base row."""
+    label_len = np.array([len(s.encode()) + 1 for s in ("pose", "base", *names)])
+    at = starts + label_len[kind - POSE]
+    grid = u[np.minimum(at[:, None] + np.arange(_TARGET_WIDTH + 1), u.size - 1)].copy()
+    comma = grid == ord(",")
+    if not comma.any(axis=1).all():
+        raise _Fallback
+    length = comma.argmax(axis=1)
+    inside = np.arange(_TARGET_WIDTH + 1) < length[:, None]
+    if not _TARGET_BYTES[grid[inside]].all() or ((length == 0) != (kind == BASE)).any():
+        raise _Fallback
+    grid[~inside] = 0
+    return np.ascontiguousarray(grid[:, :_TARGET_WIDTH]).view(f"S{_TARGET_WIDTH}").ravel()
+
+
+def _numbers_loadtxt(body: bytes, n: int, t: int) -> np.ndarray:
+    """(R, n + 3) joint values (NaN where empty) and x, y, z of the data lines ``body``."""
+    filled = body.replace(b",,", b",nan,").replace(b",,", b",nan,")
+    try:
+        return np.loadtxt(io.BytesIO(filled), delimiter=",", comments=None, quotechar=None,
+                          usecols=range(1 + t, n + 4 + t), dtype=np.float64, ndmin=2)
+    except Exception as e:  # any refusal: the slow path says why
+        raise _Fallback from e
+
+
+def _numbers_pyarrow(pa, body: bytes, n: int, t: int) -> np.ndarray:
+    """(R, n + 3) joint values (NaN where empty) and x, y, z of the data lines ``body``, by pyarrow."""
+    columns = [f"c{k}" for k in range(n + 4 + t)]
+    numeric = columns[1 + t:]
+    try:
+        table = pa.csv.read_csv(
+            pa.py_buffer(body),
+            read_options=pa.csv.ReadOptions(column_names=columns, use_threads=True),
+            parse_options=pa.csv.ParseOptions(delimiter=",", quote_char=False, double_quote=False,
+                                              escape_char=False, newlines_in_values=False),
+            convert_options=pa.csv.ConvertOptions(
+                column_types={c: pa.float64() for c in numeric}, include_columns=numeric,
+                null_values=[""], strings_can_be_null=False, check_utf8=False),
+        )
+        values = np.empty((table.num_rows, n + 3))
+        for k in range(n + 3):
+            values[:, k] = table.column(k).to_numpy()
+    except Exception as e:  # any refusal: the slow path says why
+        raise _Fallback from e
+    return values
+
+
+def _check_empty_cells(nan: np.ndarray, kind: np.ndarray, n: int) -> None:
+    """Empty cells only where version 2 allows them: every joint cell of a base row, the swept
+    joint's cell of a sweep row; ``_Fallback`` otherwise."""
+    allowed = np.zeros_like(nan)
+    base = kind == BASE
+    allowed[base, :n] = True
+    sweep = np.flatnonzero(kind >= 0)
+    allowed[sweep, kind[sweep]] = True
+    if (nan & ~allowed).any() or not nan[base, :n].all():
+        raise _Fallback
