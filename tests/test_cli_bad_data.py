@@ -4,7 +4,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
+
+from dataclasses import replace
 
 from pincal.cli import main
 
@@ -48,3 +51,51 @@ def test_decimetres_refused_by_the_robots_reach(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and str(path) in err[0] and "4 x the reach" in err[0]
     assert not out.exists()
+
+
+DATA = Path(__file__).parent / "data"
+
+
+def test_limit_tolerance_option(tmp_path, capsys):
+    path = DATA / "bad" / "limit_slightly_beyond.csv"
+    assert main(["identify", str(path), "--robot", "kr5", "--out", str(tmp_path / "a"), "--no-refine"]) == 2
+    assert "pass --limit-tolerance" in capsys.readouterr().err
+    assert main(["identify", str(path), "--robot", "kr5", "--out", str(tmp_path / "b"), "--no-refine",
+                 "--limit-tolerance", "0.003"]) == 0
+
+
+def test_coupling_option_reads_controller_readings(tmp_path, capsys):
+    """A v1 file of controller readings (joint_a3 counted from the horizontal) with
+    --coupling identifies as the file of model angles does: the same dh.csv."""
+    from pincal.measurements import Coupling, read_measurements, write_measurements
+
+    names = tuple(f"joint_a{i}" for i in range(1, 7))
+    good = DATA / "good" / "kr5_sweeps.csv"
+    meas = read_measurements(good, names)
+    readings = replace(meas, couplings=(Coupling(2, 1.0, 1),)).readings(meas.q)
+    coupled = replace(meas, q=readings)
+    path = tmp_path / "readings.csv"
+    write_measurements(coupled, path)  # version 1: readings, no directive
+    out_a, out_b = tmp_path / "a", tmp_path / "b"
+    assert main(["identify", str(good), "--robot", "kr5", "--out", str(out_a), "--no-refine"]) == 0
+    assert main(["identify", str(path), "--robot", "kr5", "--out", str(out_b), "--no-refine"]) == 2
+    assert "coupling" in capsys.readouterr().err
+    assert main(["identify", str(path), "--robot", "kr5", "--out", str(out_b), "--no-refine",
+                 "--coupling", "joint_a3 += 1 * joint_a2"]) == 0
+    a, b = ((out / "dh.csv").read_text().splitlines() for out in (out_a, out_b))
+    assert a[0] == b[0] and len(a) == len(b)
+    for row_a, row_b in zip(a[1:], b[1:]):  # the same to rounding (reading + reading, not q)
+        cells_a, cells_b = row_a.split(","), row_b.split(",")
+        assert cells_a[:2] == cells_b[:2]
+        np.testing.assert_allclose([float(v) for v in cells_b[2:]], [float(v) for v in cells_a[2:]],
+                                   rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("text", ["joint_a3 = joint_a2", "joint_a9 += 1 * joint_a2"])
+def test_bad_coupling_option_exits_2(tmp_path, capsys, text):
+    good = DATA / "good" / "kr5_sweeps.csv"
+    assert main(["identify", str(good), "--robot", "kr5", "--out", str(tmp_path / "a"),
+                 "--coupling", text]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--coupling" in err[0]
+    assert not (tmp_path / "a").exists()

@@ -12,7 +12,7 @@ from .syntax import _RESERVED, _VERSION, _comment_text, _next_line, semicolon_pr
 
 #: Versions this reader reads.
 VERSIONS = ("v1", "v2")
-_DIRECTIVE_BYTES = re.compile(rb"(?m)^#[ \t]*(?:units|base|coupling)[ \t]*:")
+_DIRECTIVE_BYTES = re.compile(rb"#[ \t]*(?:units|base|coupling)[ \t]*:")
 
 
 class Preamble(NamedTuple):
@@ -88,11 +88,14 @@ def _version_of(text: str, path: str | Path, line: int) -> int | None:
 
 
 def _refuse_late_directive(data: bytes, body_start: int, header_line: int, path: str | Path) -> None:
-    m = _DIRECTIVE_BYTES.search(data, body_start)
-    if m is not None:
-        line = header_line + 1 + data.count(b"\n", body_start, m.start())
-        raise MeasurementFileError(path, line, "a directive after the header: directives "
-                                   "('# units:', '# base:', '# coupling:') come before it")
+    """Refuse the first directive after the header (each comment line after it is looked at)."""
+    at = body_start - 1  # the header's newline: comment lines start after a newline
+    while (at := data.find(b"\n#", at)) >= 0:
+        at += 1
+        if _DIRECTIVE_BYTES.match(data, at):
+            line = header_line + 1 + data.count(b"\n", body_start, at)
+            raise MeasurementFileError(path, line, "a directive after the header: directives "
+                                       "('# units:', '# base:', '# coupling:') come before it")
 
 
 def _check_header(text: str, names: tuple[str, ...], path: str | Path, line: int, version: int,

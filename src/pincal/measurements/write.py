@@ -38,7 +38,7 @@ def _format_rows_v2(meas: Measurements, units: tuple[str, str]) -> list[str]:
     q = meas.readings(meas.q)
     if units[1] != "rad":
         q = q / ANGLE_UNITS[units[1]]
-    points = meas.points / LENGTH_UNITS[units[0]] if units[0] != "m" else meas.points
+    points = meas.points * 1e3 if units[0] == "mm" else meas.points
     names = [meas.sweep_name(k) for k in range(-2, meas.n_joints)]
     out = []
     for kind, t, qi, p in zip(meas.kind.tolist(), meas.target.tolist(), q.tolist(), points.tolist()):
