@@ -162,8 +162,9 @@ class Measurements:
         """The rows ``rows`` (indices or boolean mask) as a new value (sweeps renumbered 0..S'-1
         in the same order; targets kept)."""
         sweep = self.sweep[rows]
-        kept = np.unique(sweep[sweep >= 0])
-        renumbered = np.where(sweep >= 0, np.searchsorted(kept, sweep), -1)
+        kept = np.bincount(sweep[sweep >= 0], minlength=self.n_sweeps) > 0
+        new_index = np.append(np.cumsum(kept) - 1, -1)  # the last: for base and pose rows
+        renumbered = new_index[np.where(sweep >= 0, sweep, kept.size)]
         return Measurements(
             self.joint_names, self.kind[rows], self.q[rows], self.points[rows],
             self.source_lines[rows], self.source, self.comments, self.target[rows], self.targets,
