@@ -574,16 +574,17 @@ def test_corrupted_file_is_refused_or_read_validly(scratch, backend, edits):
 RICH_BYTES = (DATA / "good" / "kr5_v2_rich.csv").read_bytes()
 
 
+@pytest.mark.parametrize("backend", BACKENDS)
 @settings(max_examples=150, deadline=None,
           suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(edits=st.lists(_EDITS, min_size=1, max_size=3))
-def test_corrupted_v2_file_is_refused_or_read_validly(scratch, edits):
+def test_corrupted_v2_file_is_refused_or_read_validly(scratch, backend, edits):
     """Version 2 (targets, empty swept cells, directives): both paths agree, on every edit."""
     data = RICH_BYTES
     for edit in edits:
         data = _corrupt(data, edit)
     scratch.write_bytes(data)
-    with mock.patch.object(_slow, "_BLOCK_LINES", 7):
+    with numbers_by(backend), mock.patch.object(_slow, "_BLOCK_LINES", 7):
         fast = outcome(scratch)
     with slow_path_only():
         slow = outcome(scratch)

@@ -20,7 +20,6 @@ __all__ = ["LIMIT_TOLERANCE", "LOCK_TOLERANCE", "check_degenerate", "check_units
 LOCK_TOLERANCE = 2e-4
 #: Default limit tolerance [rad]: a joint value beyond its limit by more is refused.
 LIMIT_TOLERANCE = 1e-3
-LIMIT_SLACK = LIMIT_TOLERANCE  # the former name
 #: Largest extent of the point cloud taken for metres when no reach is given [m].
 MAX_CLOUD_SPAN = 50.0
 #: With a reach given, the cloud may span at most this many reaches (a real

@@ -41,14 +41,6 @@ class _RowError(Exception):
     """A row breaks the spec; the argument is the reason."""
 
 
-class _Preamble(NamedTuple):
-    """What precedes the data rows."""
-
-    comments: tuple[str, ...]  # comment lines before the header, version line left out
-    header_line: int  # 1-based
-    body_start: int  # byte offset of the line after the header
-
-
 class _Parsed(NamedTuple):
     """The data rows of a file, in file order (see :class:`Measurements`)."""
 
