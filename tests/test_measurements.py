@@ -106,6 +106,7 @@ BAD = [
     ("v2_locked_joint_follows_swept.csv", MFE, 19,
      "add the directive '# coupling: joint_a3 += 1 * joint_a2'", {}),
     ("v2_undeclared_millimetres.csv", MUE, 9, "declare them with '# units: length=mm'", {}),
+    ("v2_metres_declared_mm.csv", MUE, 9, "they look like metres", {}),
 ]
 
 

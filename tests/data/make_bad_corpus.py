@@ -367,6 +367,7 @@ def v2_bad_files(lines: list[str]) -> dict[str, bytes]:
     put("v2_locked_joint_follows_swept.csv", _follow(v2_si_lines(lines), V2_HEADER))
     si = v2_si_lines(lines)
     put("v2_undeclared_millimetres.csv", [*si[:4], *_scale_points(si[4:], 1000.0)])
+    put("v2_metres_declared_mm.csv", [si[0], "# units: length=mm", *si[2:]])
     return text
 
 

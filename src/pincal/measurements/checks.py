@@ -22,6 +22,9 @@ LOCK_TOLERANCE = 2e-4
 LIMIT_TOLERANCE = 1e-3
 #: Largest extent of the point cloud taken for metres when no reach is given [m].
 MAX_CLOUD_SPAN = 50.0
+#: A file declaring millimetres whose cloud spans less than this holds metres [m]
+#: (a robot's sweeps span decimetres at least: 1 cm is a robot-sized cloud in metres read as mm).
+MIN_MM_CLOUD_SPAN = 0.01
 #: With a reach given, the cloud may span at most this many reaches (a real
 #: robot's points span at most two reaches, fixture and base points included;
 #: decimetres span ten times more than metres).
@@ -196,6 +199,12 @@ def _check_metres(meas: Measurements, groups: dict[int, _Group], reach: float | 
     lo = np.min([g.p_min for g in groups.values()], axis=0)
     hi = np.max([g.p_max for g in groups.values()], axis=0)
     span = float(np.linalg.norm(hi - lo))
+    if meas.units[0] == "mm" and span < MIN_MM_CLOUD_SPAN:
+        row = int(np.argmax(np.linalg.norm(meas.points - (lo + hi) / 2, axis=1)))
+        raise MeasurementUnitsError(
+            meas.source, _line(meas, row),
+            f"the points span {span:.6g} m once read as the declared millimetres, less than "
+            f"{MIN_MM_CLOUD_SPAN:g} m: they look like metres; declare '# units: length=m' (or none)")
     if span <= limit:
         return
     row = int(np.argmax(np.linalg.norm(meas.points - (lo + hi) / 2, axis=1)))
