@@ -91,11 +91,14 @@ def test_coupling_option_reads_controller_readings(tmp_path, capsys):
                                    rtol=1e-9, atol=1e-12)
 
 
-@pytest.mark.parametrize("text", ["joint_a3 = joint_a2", "joint_a9 += 1 * joint_a2"])
-def test_bad_coupling_option_exits_2(tmp_path, capsys, text):
+@pytest.mark.parametrize("options", [
+    ["--coupling", "joint_a3 = joint_a2"], ["--coupling", "joint_a9 += 1 * joint_a2"],
+    ["--coupling", "joint_a3 += 1 * joint_a2", "--coupling", "joint_a2 += 1 * joint_a1"],
+    ["--limit-tolerance", "-1"],
+])
+def test_bad_coupling_option_exits_2(tmp_path, capsys, options):
     good = DATA / "good" / "kr5_sweeps.csv"
-    assert main(["identify", str(good), "--robot", "kr5", "--out", str(tmp_path / "a"),
-                 "--coupling", text]) == 2
+    assert main(["identify", str(good), "--robot", "kr5", "--out", str(tmp_path / "a"), *options]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "--coupling" in err[0]
+    assert len(err) == 1 and options[0] in err[0]
     assert not (tmp_path / "a").exists()

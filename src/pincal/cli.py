@@ -195,10 +195,10 @@ def _cmd_identify(args) -> int:
     robot = _load(args)
     try:
         couplings = [parse_coupling(text, robot.joint_names) for text in args.coupling]
-    except ValueError as e:
-        raise PincalError(f"--coupling: {e}") from None
-    meas = read_measurements(args.measurements, robot, lock_tolerance=args.lock_tolerance,
-                             limit_tolerance=args.limit_tolerance, couplings=couplings)
+        meas = read_measurements(args.measurements, robot, lock_tolerance=args.lock_tolerance,
+                                 limit_tolerance=args.limit_tolerance, couplings=couplings)
+    except ValueError as e:  # an option's value (read_measurements refuses before reading)
+        raise PincalError(f"--coupling, --lock-tolerance or --limit-tolerance: {e}") from None
     cal = calibrate(
         meas, robot, method=args.method, refine=not args.no_refine,
         noise=None if args.noise is None else args.noise * 1e-3, noise_kind=args.noise_kind,
