@@ -107,6 +107,7 @@ BAD = [
      "add the directive '# coupling: joint_a3 += 1 * joint_a2'", {}),
     ("v2_undeclared_millimetres.csv", MUE, 9, "declare them with '# units: length=mm'", {}),
     ("v2_metres_declared_mm.csv", MUE, 9, "they look like metres", {}),
+    ("v2_locked_joint_varies.csv", MFE, 15, "differs in locked joint 'joint_a3' by 0.01 rad", {}),
 ]
 
 

@@ -368,6 +368,7 @@ def v2_bad_files(lines: list[str]) -> dict[str, bytes]:
     si = v2_si_lines(lines)
     put("v2_undeclared_millimetres.csv", [*si[:4], *_scale_points(si[4:], 1000.0)])
     put("v2_metres_declared_mm.csv", [si[0], "# units: length=mm", *si[2:]])
+    put("v2_locked_joint_varies.csv", set_cell(v2, 15, "joint_a3", repr(float(np.degrees(1.94)))))
     return text
 
 
