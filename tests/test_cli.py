@@ -42,8 +42,9 @@ def test_identify_writes_outputs(kr5_files, tmp_path, capsys):
     assert sorted(p.name for p in out.iterdir()) == sorted(written)
     report = json.loads((out / "report.json").read_text())
     assert [s["joint"] for s in report["sweeps"]] == [f"joint_a{i}" for i in range(1, 7)]
-    for sweep in report["sweeps"]:
-        assert sweep["points"] == 36
+    for entry in report["sweeps"]:
+        (sweep,) = entry["circles"]  # one target
+        assert sweep["points"] == 36 and entry["weighting"] == "every row weighs one"
         # ±0.01 mm uniform noise: the residuals are of that size, far below a millimetre.
         assert 1e-6 < sweep["fit_rms_m"] < 3e-5
     dh = (out / "dh.csv").read_text().splitlines()

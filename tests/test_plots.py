@@ -60,7 +60,7 @@ def test_residual_plot_shows_every_sweep_and_the_base(case, tmp_path):
     ticks = [t.get_text() for t in right.get_xticklabels()]
     assert ticks == [*cal.robot.joint_names, "base plane"]
     bars = [p.get_height() for p in right.patches]
-    assert np.allclose(bars[:-1], [c.rms * 1e6 for c in cal.circles])
+    assert np.allclose(bars[:-1], [c.rms * 1e6 for *_, c in cal.circles()])
 
 
 def test_pose_errors_against_the_truth(case):

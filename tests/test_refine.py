@@ -64,7 +64,7 @@ def test_sweep_statistics_equal_the_row_by_row_normal_equations():
     truth, _ = perturb_robot(nominal, seed=5)
     meas = simulate(truth, CampaignPlan(noise=1e-4, lock=_random_lock(nominal, 6), poses=7), seed=7).measurements
     start = AxisModel.from_calibration(identify(meas, nominal))
-    as_poses = dataclasses.replace(meas, kind=np.where(meas.kind >= 0, POSE, meas.kind))
+    as_poses = dataclasses.replace(meas, kind=np.where(meas.kind >= 0, POSE, meas.kind), sweep=np.full(len(meas), -1))
     reduced, rowwise = Problem.build(meas, start), Problem.build(as_poses, start)
     assert len(reduced.sweeps) == nominal.n_joints and len(rowwise.sweeps) == 0
     # Away from the reference model the statistics are still exact (an identity, not a linearisation).

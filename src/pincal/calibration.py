@@ -8,12 +8,12 @@ same way for all.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .circle import CircleFit
 from .dh import PARALLEL_THRESHOLD, DHChain, extract_chain, pair_kinds
 from .geometry import wrap_angle
 from .kinematics import SerialChain
@@ -22,7 +22,9 @@ from .measurements import Measurements
 from .robots import Robot
 
 if TYPE_CHECKING:  # the refinement is made from a Calibration: typed here, imported there
+    from .circle import CircleFit
     from .refine import Refinement
+    from .sweep_circles import SweepFit
 
 __all__ = ["Calibration", "calibration_from_axes", "nominal_axes"]
 
@@ -37,44 +39,81 @@ class Calibration:
     Attributes:
         robot: The nominal robot.
         measurements: The rows used.
-        circles: Per joint, the circle of its sweep (device frame).
-        locks: (n, n) readings of every joint during each sweep [rad].
+        sweeps: Per sweep, its circles (one per target) and lock (device frame).
         axes: Per joint, its axis at zero readings (device frame).
-        base_plane: The base plane (device frame), normal towards the robot.
+        base_plane: The base plane (device frame), normal towards the robot:
+            measured (base rows), the device's x-y plane (``base: device``), or
+            by convention (no base information; see ``base_convention``).
         base_residuals: (M,) signed distances of the base points to it [m].
         identified: DH frames of the identified robot (device frame).
         nominal: DH frames of the nominal robot (its root frame), with the
             identified measured point carried onto it.
         chain: The corrected chain, in the base frame B.
-        point_in_last: (3,) measured point in the last chain joint frame [m].
+        points_in_last: (T, 3) each target's point in the last chain joint frame [m].
         method: Circle fit used (``circle.METHODS``).
         refinement: Result of the joint refinement (``refine``), or ``None``
             for the circle point analysis alone.
         rejected_lines: File lines of the rows excluded as gross outliers.
         heading_point: (3,) device-frame point the base x axis points at
             (projected on the base plane), or ``None`` for the nominal heading.
+        thinned: {sweep index: (rows before, rows after)} of streamed sweeps thinned.
     """
 
     robot: Robot
     measurements: Measurements
-    circles: tuple[CircleFit, ...]
-    locks: np.ndarray
+    sweeps: tuple[SweepFit, ...]
     axes: tuple[Line, ...]
     base_plane: Plane
     base_residuals: np.ndarray
     identified: DHChain
     nominal: DHChain
     chain: SerialChain
-    point_in_last: np.ndarray
+    points_in_last: np.ndarray
     method: str
     refinement: Refinement | None = None
     rejected_lines: tuple[int, ...] = ()
     heading_point: np.ndarray | None = None
+    thinned: dict = dataclasses.field(default_factory=dict)
 
     @property
+    def point_in_last(self) -> np.ndarray:
+        """(3,) the first target's point in the last chain joint frame [m] (DH frame n+1 sits on it)."""
+        return self.points_in_last[0]
+
+    def circles(self) -> list[tuple[str, int, np.ndarray, CircleFit]]:
+        """Every fitted circle as (label, swept joint, its rows, the circle), sweep by sweep.
+
+        The label is the joint name, with the sweep's number when the joint
+        has several and the target's name when the file names targets.
+        """
+        meas, names = self.measurements, self.robot.joint_names
+        per_joint = np.bincount([s.joint for s in self.sweeps], minlength=len(names))
+        out = []
+        for s in self.sweeps:
+            label = names[s.joint]
+            if per_joint[s.joint] > 1:
+                label += f" #{1 + sum(1 for o in self.sweeps if o.joint == s.joint and o.index < s.index)}"
+            for t, circle in zip(s.targets, s.circles):
+                rows = s.rows[meas.target[s.rows] == t]
+                out.append((f"{label} {meas.targets[t]}" if meas.targets else label, s.joint, rows, circle))
+        return out
+
+    @property
+    def target_names(self) -> tuple[str, ...]:
+        """(T,) target names; ``("",)`` for a file without a target column."""
+        return self.measurements.targets or ("",)
+
+    @property
+    def base_convention(self) -> str:
+        """How the base frame is fixed: ``"plane"`` (measured base plane, nominal or measured
+        heading), ``"device"`` (the device frame is the root), ``"nominal"`` (no base
+        information: tilt, height of frame 1 on axis 1 and heading as the nominal robot's)."""
+        return {"plane": "plane", "device": "device", "none": "nominal"}[self.measurements.base_frame]
+    @property
     def base_in_device(self) -> np.ndarray:
-        """(4, 4) placement of the base frame B in the device frame."""
-        return self.identified.base
+        """(4, 4) placement of the root frame of the result in the device frame: the
+        base frame B (DH frame 0) or, with ``base: device``, the device frame itself."""
+        return np.eye(4) if self.measurements.base_frame == "device" else self.identified.base
 
     @property
     def encoder_offsets(self) -> np.ndarray:
@@ -87,6 +126,12 @@ class Calibration:
         d = self.identified.params.theta - self.nominal.params.theta
         return wrap_angle(d)
 
+    @property
+    def reading_offsets(self) -> np.ndarray:
+        """(n,) the encoder offsets to add to the controller's own readings [rad]:
+        ``encoder_offsets`` mapped back through the file's couplings (the same without)."""
+        return self.measurements.reading_offsets(self.encoder_offsets)
+
     def joint_scales(self) -> np.ndarray:
         """(n, 2) per sweep: ratio of turned angle to joint reading and its σ.
 
@@ -94,17 +139,24 @@ class Calibration:
         a ratio away from 1 by many σ.
         """
         return np.array([
-            c.scale_check if c.scale_check is not None else (np.nan, np.nan) for c in self.circles
-        ])
+            c.scale_check if c.scale_check is not None else (np.nan, np.nan)
+            for s in self.sweeps for c in s.circles
+        ]).reshape(-1, 2)
 
-    def predict(self, q: np.ndarray) -> np.ndarray:
-        """(N, 3) measured point at readings ``q`` (N, n), in the base frame [m]."""
-        return self.chain.points(q, self.point_in_last)
+    def predict(self, q: np.ndarray, target: int = 0) -> np.ndarray:
+        """(N, 3) target ``target``'s point at readings ``q`` (N, n), in the base frame [m]."""
+        return self.chain.points(q, self.points_in_last[target])
 
-    def predict_device(self, q: np.ndarray) -> np.ndarray:
-        """(N, 3) measured point at readings ``q`` (N, n), in the device frame [m]."""
+    def predict_device(self, q: np.ndarray, target: np.ndarray | int = 0) -> np.ndarray:
+        """(N, 3) the point of ``target`` (an index, or one per row (N,)) at readings ``q``
+        (N, n), in the device frame [m]."""
+        q = np.atleast_2d(q)
+        target = np.broadcast_to(np.asarray(target), (len(q),))
+        out = np.empty((len(q), 3))
+        for t in np.unique(target):
+            out[target == t] = self.predict(q[target == t], int(t))
         pose = self.base_in_device
-        return self.predict(q) @ pose[:3, :3].T + pose[:3, 3]
+        return out @ pose[:3, :3].T + pose[:3, 3]
 
 
 def nominal_axes(robot: Robot) -> tuple[list[Line], np.ndarray]:
@@ -118,40 +170,45 @@ def nominal_axes(robot: Robot) -> tuple[list[Line], np.ndarray]:
 def calibration_from_axes(
     robot: Robot,
     meas: Measurements,
-    circles: list[CircleFit],
-    locks: np.ndarray,
+    sweeps: tuple[SweepFit, ...],
     axes: list[Line],
     plane: Plane,
-    point: np.ndarray,
+    points: np.ndarray,
     method: str,
     *,
     parallel_threshold: float = PARALLEL_THRESHOLD,
     heading_point: np.ndarray | None = None,
     rejected_lines: tuple[int, ...] = (),
+    thinned: dict | None = None,
     refinement: Refinement | None = None,
 ) -> Calibration:
-    """A Calibration from zero-reading axes, base plane and point, all in the device frame.
+    """A Calibration from zero-reading axes, base plane and points, all in the device frame.
 
     The one map from a model of the robot (circle point result or refined)
     to DH frames and the corrected chain: pair kinds (DH or Hayati, from the
-    nominal and these axes), DH frames under the base heading convention
-    (``heading_point`` as in ``identify.identify``), then each nominal link
-    frame's offset from its DH frame carried onto the identified DH frames.
+    nominal and these axes), DH frames under the base frame convention
+    (``heading_point`` as in ``identify.identify``; the device's own x-y
+    plane and x axis for ``base: device``; with no base information, the
+    plane's height set so that frame 1 keeps its nominal height on axis 1),
+    then each nominal link frame's offset from its DH frame carried onto the
+    identified DH frames.
 
     Args:
         robot: The nominal robot.
         meas: The rows used (the base residuals are those of its base rows).
-        circles: Per joint, its sweep's circle (device frame).
-        locks: (n, n) readings of every joint during each sweep [rad].
+        sweeps: The sweeps' circles (device frame).
         axes: (n,) joint axes at zero readings (device frame).
         plane: The base plane (device frame), normal towards the robot.
-        point: (3,) measured point at zero readings (device frame) [m].
+        points: (T, 3) each target's point at zero readings (device frame) [m];
+            DH frame n+1 sits on the first.
         method: Circle fit used.
         parallel_threshold: Pairs closer to parallel than this [rad] use Hayati's parameters.
         heading_point: (3,) device-frame point the base x axis points at, or ``None``.
         rejected_lines: File lines of rows excluded as gross outliers (recorded).
+        thinned: Streamed sweeps thinned (recorded).
         refinement: The refinement these axes come from, or ``None``.
     """
+    points = np.atleast_2d(np.asarray(points, dtype=float))
     nom_axes, nom_frames = nominal_axes(robot)
     kinds = [
         "hayati" if "hayati" in pair else "dh"
@@ -161,15 +218,13 @@ def calibration_from_axes(
     # Nominal DH frames first, with a provisional point: frames 1..n do not depend on it.
     provisional = nom_frames[-1][:3, 3] + nom_frames[-1][:3, 0] * 0.1
     nominal = extract_chain(nom_axes, root_plane, provisional, kinds, x_base=np.array([1.0, 0.0, 0.0]))
-    if heading_point is None:
-        identified = extract_chain(axes, plane, point, kinds, heading_angle=nominal.heading_angle)
-    else:
+    if heading_point is not None:
         heading_point = np.asarray(heading_point, dtype=float)
-        origin = axes[0].meet_plane(plane)
-        identified = extract_chain(axes, plane, point, kinds, x_base=heading_point - origin)
+    identified, root = dh_frames(axes, plane, points[0], kinds, meas.base_frame, nominal, heading_point)
+    plane = identified.base_plane
 
-    # Corrected link frames, in the identified base frame B.
-    to_base = np.linalg.inv(identified.base)
+    # Corrected link frames, in the root frame: the identified base frame B, or the device frame.
+    to_base = np.linalg.inv(root)
     links = []
     for i in range(robot.n_joints):
         offset = np.linalg.inv(nominal.frames[i]) @ nom_frames[i]
@@ -177,14 +232,48 @@ def calibration_from_axes(
     links = np.array(links)
     placements = [links[0]] + [np.linalg.inv(links[i - 1]) @ links[i] for i in range(1, robot.n_joints)]
     chain = SerialChain(np.array(placements), robot.chain().axes)
-    point_base = to_base[:3, :3] @ point + to_base[:3, 3]
-    point_in_last = np.linalg.inv(links[-1])[:3] @ np.append(point_base, 1.0)
+    points_base = points @ to_base[:3, :3].T + to_base[:3, 3]
+    last_inv = np.linalg.inv(links[-1])
+    points_in_last = points_base @ last_inv[:3, :3].T + last_inv[:3, 3]
 
-    nominal_point = nom_frames[-1][:3, :3] @ point_in_last + nom_frames[-1][:3, 3]
+    nominal_point = nom_frames[-1][:3, :3] @ points_in_last[0] + nom_frames[-1][:3, 3]
     nominal = extract_chain(nom_axes, root_plane, nominal_point, kinds, x_base=np.array([1.0, 0.0, 0.0]))
     return Calibration(
-        robot=robot, measurements=meas, circles=tuple(circles), locks=locks, axes=tuple(axes),
+        robot=robot, measurements=meas, sweeps=tuple(sweeps), axes=tuple(axes),
         base_plane=plane, base_residuals=plane.signed_distance(meas.points[meas.base_rows()]),
-        identified=identified, nominal=nominal, chain=chain, point_in_last=point_in_last, method=method,
+        identified=identified, nominal=nominal, chain=chain, points_in_last=points_in_last, method=method,
         refinement=refinement, rejected_lines=tuple(rejected_lines), heading_point=heading_point,
+        thinned=dict(thinned or {}),
     )
+
+
+def dh_frames(axes: list[Line], plane: Plane, point: np.ndarray, kinds: list[str], base_frame: str,
+              nominal: DHChain, heading_point: np.ndarray | None = None) -> tuple[DHChain, np.ndarray]:
+    """The DH frames of zero-reading axes under the base frame convention, and the root frame.
+
+    The one place the convention is applied (the calibration and its
+    uncertainty both call it):
+
+    - ``"plane"``: the measured base plane; heading x_B towards
+      ``heading_point`` (a measured point, device frame) or as the nominal robot's;
+    - ``"device"``: the device's x-y plane and x axis; the root frame of the
+      result is the device frame itself;
+    - ``"none"``: ``plane``'s tilt as given (the nominal one), moved along
+      its normal so that frame 1 keeps its nominal height b_1 on axis 1; the
+      nominal heading.
+
+    Returns:
+        (the DH chain, with ``base_plane`` the plane used; the root frame (4, 4) in the device frame).
+    """
+    if base_frame == "device":
+        chain = extract_chain(axes, Plane(np.array([0.0, 0.0, 1.0]), 0.0), point, kinds, x_base=np.array([1.0, 0.0, 0.0]))
+        return chain, np.eye(4)
+    if heading_point is not None:
+        chain = extract_chain(axes, plane, point, kinds, x_base=heading_point - axes[0].meet_plane(plane))
+        return chain, chain.base
+    chain = extract_chain(axes, plane, point, kinds, heading_angle=nominal.heading_angle)
+    if base_frame == "none":
+        cosine = float(axes[0].direction @ plane.normal)
+        moved = Plane(plane.normal, plane.offset + (chain.params.b[0] - nominal.params.b[0]) * cosine)
+        chain = extract_chain(axes, moved, point, kinds, heading_angle=nominal.heading_angle)
+    return chain, chain.base

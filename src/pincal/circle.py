@@ -14,11 +14,16 @@ Three circle fits, from the paper's to the most informed:
   the scale ``s`` (iterative).
 
 Every fit orients its normal by the sweep direction: the joint turns the
-point right-handed about ``normal`` as its reading grows.
+point right-handed about ``normal`` as its reading grows. A sweep recorded
+as points only (``q`` None) has no direction and no phase: the algebraic and
+geometric fits leave its normal's sign as found (``CircleFit.readings`` is
+False; the caller orients it, ``CircleFit.flipped``), and the sweep fit,
+which needs readings, falls back to the geometric one.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -48,9 +53,10 @@ class CircleFit:
         normal: (3,) unit normal, right-handed with the sweep direction.
         radius: Radius [m].
         zero_direction: (3,) unit vector, centre to where the point sits at
-            joint reading 0 (other joints as locked in the sweep).
+            joint reading 0 (other joints as locked in the sweep); for a
+            points-only sweep, towards its first point.
         residuals: (N,) orthogonal distance of each point to the circle [m].
-        arc: Arc covered by the joint readings [rad].
+        arc: Arc covered by the joint readings (points only: by the points) [rad].
         scale: Fitted ratio of turned angle to joint reading (1 unless fitted).
         scale_check: (ratio, σ) of turned angle to joint reading estimated
             from the points (``joint_scale``), or ``None`` if not checked.
@@ -66,6 +72,11 @@ class CircleFit:
     scale: float
     method: str
     scale_check: tuple[float, float] | None = None
+    readings: bool = True
+
+    def flipped(self) -> "CircleFit":
+        """The same circle with the opposite normal (the other sense of rotation)."""
+        return dataclasses.replace(self, normal=-self.normal)
 
     @property
     def axis(self) -> Line:
@@ -114,9 +125,15 @@ def _orthogonal_residuals(points, center, normal, radius) -> np.ndarray:
 
 
 def _orient_and_phase(points, q, center, normal):
-    """Flip ``normal`` to the sweep direction; return it with the zero direction."""
+    """Flip ``normal`` to the sweep direction; return it with the zero direction.
+
+    Without readings (``q`` None): ``normal`` as given, the zero direction towards the first point.
+    """
     u, v = perpendicular_basis(normal)
     d = points - center
+    if q is None:
+        first = d[0] - (d[0] @ normal) * normal
+        return normal, first / np.linalg.norm(first)
     ang = np.arctan2(d @ v, d @ u)
     order = np.argsort(q)
     turn = wrap_angle(np.diff(ang[order])).sum()
@@ -126,8 +143,15 @@ def _orient_and_phase(points, q, center, normal):
     return normal, np.cos(phase) * u + np.sin(phase) * v
 
 
-def _arc(q: np.ndarray) -> float:
-    return float(np.ptp(q))
+def _arc(q: np.ndarray | None, points: np.ndarray | None = None, center=None, normal=None) -> float:
+    """Arc of a sweep [rad]: of its readings, or (points only) of its points about the centre."""
+    if q is not None:
+        return float(np.ptp(q))
+    u, v = perpendicular_basis(normal)
+    d = points - center
+    ang = np.sort(np.arctan2(d @ v, d @ u))
+    gaps = np.diff(np.append(ang, ang[0] + 2 * np.pi))
+    return float(2 * np.pi - gaps.max())  # the circle less its largest empty gap
 
 
 def fit_circle_algebraic(points: np.ndarray, q: np.ndarray) -> CircleFit:
@@ -138,7 +162,7 @@ def fit_circle_algebraic(points: np.ndarray, q: np.ndarray) -> CircleFit:
         q: (N,) readings of the swept joint [rad] (orient the normal, set the phase).
     """
     points = np.asarray(points, dtype=float)
-    q = np.asarray(q, dtype=float)
+    q = None if q is None else np.asarray(q, dtype=float)
     plane, _ = fit_plane(points)
     normal = plane.normal
     u, v = perpendicular_basis(normal)
@@ -152,7 +176,8 @@ def fit_circle_algebraic(points: np.ndarray, q: np.ndarray) -> CircleFit:
     center = centroid + cx * u + cy * v
     normal, zero = _orient_and_phase(points, q, center, normal)
     res = _orthogonal_residuals(points, center, normal, radius)
-    return CircleFit(center, normal, radius, zero, res, _arc(q), 1.0, "algebraic")
+    return CircleFit(center, normal, radius, zero, res, _arc(q, points, center, normal), 1.0, "algebraic",
+                     readings=q is not None)
 
 
 def _local_normal(base: np.ndarray, wx: float, wy: float) -> np.ndarray:
@@ -170,7 +195,7 @@ def fit_circle_geometric(points: np.ndarray, q: np.ndarray) -> CircleFit:
         q: (N,) readings of the swept joint [rad].
     """
     points = np.asarray(points, dtype=float)
-    q = np.asarray(q, dtype=float)
+    q = None if q is None else np.asarray(q, dtype=float)
     start = fit_circle_algebraic(points, q)
     base, c0 = start.normal, start.center
     scale = max(start.radius, 1e-9)
@@ -186,7 +211,8 @@ def fit_circle_geometric(points: np.ndarray, q: np.ndarray) -> CircleFit:
     center, normal, radius = c0 + x[:3] * scale, _local_normal(base, x[3], x[4]), float(x[5] * scale)
     normal, zero = _orient_and_phase(points, q, center, normal)
     res = _orthogonal_residuals(points, center, normal, radius)
-    return CircleFit(center, normal, radius, zero, res, _arc(q), 1.0, "geometric")
+    return CircleFit(center, normal, radius, zero, res, _arc(q, points, center, normal), 1.0, "geometric",
+                     readings=q is not None)
 
 
 def _sweep_moments(points: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -314,8 +340,11 @@ def joint_scale(points: np.ndarray, q: np.ndarray, fit: CircleFit) -> tuple[floa
     return 1.0 + float(step[7]), float(np.sqrt(cov[7, 7]))
 
 
-def fit_circle(points: np.ndarray, q: np.ndarray, method: str = "sweep") -> CircleFit:
-    """Fit one sweep with ``method`` in ``METHODS``."""
+def fit_circle(points: np.ndarray, q: np.ndarray | None, method: str = "sweep") -> CircleFit:
+    """Fit one sweep with ``method`` in ``METHODS``; ``q`` None for a points-only
+    sweep (``"sweep"`` then fits geometrically)."""
+    if q is None and method == "sweep":
+        method = "geometric"
     if method == "algebraic":
         return fit_circle_algebraic(points, q)
     if method == "geometric":

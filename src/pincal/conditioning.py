@@ -30,8 +30,7 @@ MIN_SCALE_ERROR = 1e-4
 def check_conditioning(cal: Calibration) -> list[str]:
     """Warn (``PincalWarning``) about each ill-conditioned sweep; returns the messages."""
     messages = []
-    names = cal.robot.joint_names
-    for name, circle in zip(names, cal.circles):
+    for name, _, _, circle in cal.circles():
         arc = np.rad2deg(circle.arc)
         if arc < MIN_ARC_DEG:
             messages.append(f"sweep {name!r} covers {arc:.1f} deg (< {MIN_ARC_DEG:g} deg): its axis is poorly determined")
@@ -44,7 +43,7 @@ def check_conditioning(cal: Calibration) -> list[str]:
                 f"(< {MIN_POINT_RADIUS * 1e3:g} mm): the point is almost on that axis "
                 "(near-singular lock configuration or fixture)"
             )
-    for name, (scale, std) in zip(names, cal.joint_scales()):
+    for (name, _, _, circle), (scale, std) in zip(cal.circles(), cal.joint_scales()):
         if abs(scale - 1.0) > max(SCALE_SIGMAS * std, MIN_SCALE_ERROR):
             messages.append(
                 f"joint {name!r} turns {scale:.5f} times its reading (± {std:.1e}): "

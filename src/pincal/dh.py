@@ -111,6 +111,12 @@ class DHChain:
     params: DHParameters
 
     @property
+    def base_plane(self) -> Plane:
+        """The base plane the frames were extracted on: through B's origin, normal z_B."""
+        normal = self.base[:3, 2].copy()
+        return Plane(normal, float(normal @ self.base[:3, 3]))
+
+    @property
     def heading_angle(self) -> float:
         """Angle [rad] about z_B from x_B to x_2 projected on the base plane."""
         return _heading_angle(self.base, self.frames[1][:3, 0])

@@ -1,45 +1,39 @@
 """Circle point analysis: measurements -> circles -> axes at zero readings -> Calibration.
 
-1. fit the base plane and one circle per sweep (device frame);
-2. take each circle's axis as a line, and rotate it back about the axes
+1. fit one circle per sweep and target (``sweep_circles``), the base plane
+   (device frame); give points-only sweeps the nominal sense of rotation;
+2. take each sweep's axis as a line, and rotate it back about the axes
    already found by the readings its upstream joints were locked at, so
-   that all axes are those of the robot at zero readings;
-3. put the measured point at zero readings the same way;
-4. hand axes, plane and point to ``calibration.calibration_from_axes``
-   (DH frames under the base heading convention, corrected chain).
+   that all axes are those of the robot at zero readings (several sweeps of
+   one joint: their mean); a joint with no sweep starts from the nominal
+   axis, placed by the rigid motion that best maps the nominal axes onto
+   the measured ones (the refinement then finds it from the pose rows);
+3. put each target's point at zero readings the same way, from the rows
+   whose readings are all known;
+4. hand axes, plane and points to ``calibration.calibration_from_axes``
+   (DH frames under the base frame convention, corrected chain).
 
 The order of the whole job (outliers, this, refinement) is ``pipeline.calibrate``'s.
 """
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 
 from .calibration import Calibration, calibration_from_axes
-from .circle import CircleFit, fit_circle, fit_plane, joint_scale
+from .circle import fit_plane
 from .dh import PARALLEL_THRESHOLD
-from .errors import DegenerateSweepError, IdentificationError, MeasurementFileError
+from .errors import IdentificationError
 from .geometry import rotation_about
 from .lines import Line, Plane
 from .measurements import Measurements
 from .robots import Robot
+from .sweep_circles import SweepFit, fit_sweeps, orient_points_only
 
-__all__ = ["identify", "undo_readings", "zero_configuration_axes"]
+__all__ = ["device_from_root", "identify", "undo_readings", "zero_configuration_axes"]
 
-
-def _sweep(meas: Measurements, j: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(points (N, 3), swept readings (N,), lock readings (n,)) of joint j's sweep."""
-    rows = meas.sweep_rows(j)
-    if len(rows) == 0:
-        raise MeasurementFileError(meas.source, None, f"no sweep of joint {meas.joint_names[j]!r}")
-    lock = meas.q[rows[0]].copy()
-    if rows[-1] - rows[0] + 1 == len(rows):  # one run of rows, as devices write: no index arrays
-        rows = slice(rows[0], rows[-1] + 1)
-    # Compact copies: the fits pass over them several times, and the reader's columns are
-    # strided views of one (N, n + 3) array (a 10^6-row sweep would not stay in cache).
-    return np.ascontiguousarray(meas.points[rows]), np.ascontiguousarray(meas.q[rows, j]), lock
+#: Rows per target used to place its point at zero readings (evenly spread).
+_POINT_ROWS = 256
 
 
 def undo_readings(axes: list[Line], lock: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -59,14 +53,64 @@ def undo_readings(axes: list[Line], lock: np.ndarray) -> tuple[np.ndarray, np.nd
     return rot, tr
 
 
+def _nominal_lines_at_locks(robot: Robot, sweeps: tuple[SweepFit, ...]) -> list[Line]:
+    """The nominal axis of each sweep's joint at the sweep's lock (root frame)."""
+    chain = robot.chain()
+    frames = chain.joint_frames(np.array([s.lock for s in sweeps]))
+    return [Line.through(frames[k, s.joint, :3, 3], frames[k, s.joint, :3, :3] @ chain.axes[s.joint])
+            for k, s in enumerate(sweeps)]
+
+
+def device_from_root(nominal: list[Line], measured: list[Line]) -> tuple[np.ndarray, np.ndarray]:
+    """(R (3, 3), t (3,)) of the rigid motion that best maps ``nominal`` lines onto ``measured``.
+
+    R by Kabsch on the directions; t by least squares on the distances of
+    the moved nominal points to the measured lines (``Σ P_i t = Σ P_i (m_i - R n_i)``,
+    ``P_i`` the projector normal to line i).
+    """
+    a = np.array([m.direction for m in measured])
+    b = np.array([n.direction for n in nominal])
+    u, _, vt = np.linalg.svd(a.T @ b)
+    rot = u @ np.diag([1.0, 1.0, np.sign(np.linalg.det(u @ vt)) or 1.0]) @ vt
+    lhs, rhs = np.zeros((3, 3)), np.zeros(3)
+    for n, m in zip(nominal, measured):
+        proj = np.eye(3) - np.outer(m.direction, m.direction)
+        lhs += proj
+        rhs += proj @ (m.point - rot @ n.point)
+    return rot, np.linalg.lstsq(lhs, rhs, rcond=None)[0]
+
+
 def zero_configuration_axes(
-    circles: list[CircleFit], locks: np.ndarray
+    sweeps: tuple[SweepFit, ...], n_joints: int, fallback: list[Line] | None = None,
 ) -> list[Line]:
-    """Joint axes at zero readings from circles measured at ``locks`` (n, n) [rad]."""
+    """Joint axes at zero readings (device frame), in chain order.
+
+    Each sweep's axis is carried back by the readings of the joints before
+    its own (``undo_readings``); several sweeps of one joint give the mean
+    line. A joint with no sweep takes ``fallback[j]``.
+
+    Raises:
+        IdentificationError: a joint has no sweep and no fallback.
+    """
     axes: list[Line] = []
-    for j, circle in enumerate(circles):
-        axes.append(circle.axis.transformed(*undo_readings(axes, locks[j])))
+    for j in range(n_joints):
+        lines = [s.axis.transformed(*undo_readings(axes, s.lock)) for s in sweeps if s.joint == j]
+        if lines:
+            axes.append(_mean_line(lines))
+        elif fallback is not None:
+            axes.append(fallback[j])
+        else:
+            raise IdentificationError(f"joint {j + 1} has no sweep")
     return axes
+
+
+def _mean_line(lines: list[Line]) -> Line:
+    """The mean of nearly equal oriented lines: mean direction through the mean of their points."""
+    if len(lines) == 1:
+        return lines[0]
+    direction = np.sum([line.direction for line in lines], axis=0)
+    ref = lines[0].point
+    return Line.through(np.mean([line.project(ref) for line in lines], axis=0), direction)
 
 
 def _oriented_plane(plane: Plane, robot: Robot, axis1: Line, meas: Measurements) -> Plane:
@@ -85,6 +129,73 @@ def _oriented_plane(plane: Plane, robot: Robot, axis1: Line, meas: Measurements)
     return Plane(-plane.normal, -plane.offset) if flip else plane
 
 
+def _base_plane(meas: Measurements, robot: Robot, axes: list[Line], root: tuple[np.ndarray, np.ndarray]) -> Plane:
+    """The base plane in the device frame: measured (base rows), the device's own x-y
+    plane (``base: device``), or the nominal root plane carried by ``root`` (no base:
+    ``calibration_from_axes`` then sets its height by the nominal convention)."""
+    if meas.base_frame == "device":
+        return Plane(np.array([0.0, 0.0, 1.0]), 0.0)
+    if meas.base_frame == "none":
+        rot, shift = root
+        normal = rot[:, 2]
+        return Plane(normal, float(normal @ shift))
+    plane, _ = fit_plane(meas.points[meas.base_rows()])
+    return _oriented_plane(plane, robot, axes[0], meas)
+
+
+def _points_at_zero(meas: Measurements, robot: Robot, axes: list[Line], sweeps: tuple[SweepFit, ...],
+                    root: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    """(T, 3) each target's point at zero readings (device frame) [m].
+
+    On the last joint's circle at its zero reading (the paper's way) where
+    that sweep has readings; else from the rows whose readings are all known
+    (other sweeps with readings, poses): each carried back by all of its
+    readings, then averaged. A target seen
+    only in points-only sweeps takes the nominal phase: its point where the
+    nominal model, placed by ``root``, puts it, carried onto its circle.
+    """
+    n = robot.n_joints
+    out = np.empty((meas.n_targets, 3))
+    known = ~np.isnan(meas.q).any(axis=1)
+    last = [s for s in sweeps if s.joint == n - 1 and not s.points_only]
+    for t in range(meas.n_targets):
+        circles = [c for s in last[:1] for tt, c in zip(s.targets, s.circles) if tt == t]
+        if circles:  # the paper's way: on the last joint's circle, at its zero reading
+            at_lock = circles[0].center + circles[0].radius * circles[0].zero_direction
+            rot, tr = undo_readings(axes, last[0].lock)
+            out[t] = rot @ at_lock + tr
+            continue
+        rows = np.flatnonzero(known & (meas.target == t))
+        if len(rows):
+            rows = rows[np.unique(np.linspace(0, len(rows) - 1, min(len(rows), _POINT_ROWS)).astype(int))]
+            moved = [undo_readings(axes, meas.q[r]) for r in rows]
+            out[t] = np.mean([rot @ meas.points[r] + tr for (rot, tr), r in zip(moved, rows)], axis=0)
+            continue
+        out[t] = _nominal_phase_point(meas, robot, axes, sweeps, root, t, n)
+    return out
+
+
+def _nominal_phase_point(meas, robot, axes, sweeps, root, t: int, n: int) -> np.ndarray:
+    """A points-only target's point at zero readings, its phase on its last-joint-nearest circle nominal."""
+    rot, shift = root
+    candidates = [(s, c) for s in sweeps for tt, c in zip(s.targets, s.circles) if tt == t]
+    if not candidates:
+        raise IdentificationError(f"target {t} is measured in no sweep and at no pose")
+    sweep, circle = max(candidates, key=lambda sc: sc[0].joint)
+    # The nominal point of the tip frame (the target's fixture position is unknown: the circle's
+    # centre plus its radius towards where the nominal flange sits) at the sweep's lock.
+    lock = sweep.lock.copy()
+    tip = robot.chain().points(lock[None], robot.tip_placement().translation)[0]
+    guess = rot @ tip + shift
+    d = guess - circle.center
+    d -= (d @ circle.normal) * circle.normal
+    if np.linalg.norm(d) < 1e-9:
+        d = circle.zero_direction
+    at_lock = circle.center + circle.radius * d / np.linalg.norm(d)
+    rot_back, tr_back = undo_readings(axes, lock)
+    return rot_back @ at_lock + tr_back
+
+
 def identify(
     meas: Measurements,
     robot: Robot,
@@ -92,6 +203,7 @@ def identify(
     parallel_threshold: float = PARALLEL_THRESHOLD,
     heading_point: np.ndarray | None = None,
     rejected_lines: tuple[int, ...] = (),
+    thinned: dict[int, tuple[int, int]] | None = None,
 ) -> Calibration:
     """Identify the robot's kinematics from one measurement campaign.
 
@@ -99,7 +211,8 @@ def identify(
         meas: Measurements whose joints are ``robot``'s chain.
         robot: The nominal robot (DH conventions, base heading, link frames).
         method: Circle fit: ``"algebraic"`` (the paper's), ``"geometric"`` or
-            ``"sweep"`` (uses the joint readings; default).
+            ``"sweep"`` (uses the joint readings; default; points-only
+            sweeps are fitted geometrically).
         parallel_threshold: Pairs of axes closer to parallel than this [rad]
             use Hayati's parameters.
         heading_point: (3,) a measured reference point [m, device frame]:
@@ -107,37 +220,31 @@ def identify(
             plane. Default: the nominal robot's heading at zero readings.
         rejected_lines: File lines of rows the caller excluded from ``meas``
             as gross outliers, recorded in the result.
+        thinned: {sweep index: (rows before, rows after)} of streamed sweeps
+            the caller thinned (``sweep_circles.thin_streams``), recorded.
 
     Raises:
-        DegenerateSweepError, IdentificationError, MeasurementFileError.
+        DegenerateSweepError, IdentificationError.
     """
     if tuple(meas.joint_names) != tuple(robot.joint_names):
         raise IdentificationError(
             f"measurement joints {list(meas.joint_names)} are not the chain {list(robot.joint_names)}"
         )
-    n = robot.n_joints
-    circles, locks = [], np.zeros((n, n))
-    for j in range(n):
-        points, q, lock = _sweep(meas, j)
-        if len(points) < 3:
-            raise DegenerateSweepError(robot.joint_names[j], len(points), np.rad2deg(np.ptp(q)), "fewer than 3 points")
-        circle = fit_circle(points, q, method)
-        circles.append(dataclasses.replace(circle, scale_check=joint_scale(points, q, circle)))
-        locks[j] = lock
-    base_rows = meas.base_rows()
-    plane, _ = fit_plane(meas.points[base_rows])
-    axes = zero_configuration_axes(circles, locks)
-    plane = _oriented_plane(plane, robot, axes[0], meas)
-
-    last = circles[-1]
-    point_at_lock = last.center + last.radius * last.zero_direction
-    lock = locks[-1].copy()
-    lock[-1] = 0.0
-    rot, tr = undo_readings(axes, lock)
-    point = rot @ point_at_lock + tr
+    sweeps = fit_sweeps(meas, method)
+    if not sweeps:
+        raise IdentificationError("the measurements hold no sweep: circle point analysis needs at least one")
+    nominal_lines = _nominal_lines_at_locks(robot, sweeps)
+    sweeps = orient_points_only(sweeps, np.array([line.direction for line in nominal_lines]))
+    root = device_from_root(nominal_lines, [s.axis for s in sweeps])
+    nominal_zero = robot.chain().joint_frames(np.zeros((1, robot.n_joints)))[0]
+    fallback = [
+        Line.through(root[0] @ f[:3, 3] + root[1], root[0] @ f[:3, :3] @ a)
+        for f, a in zip(nominal_zero, robot.chain().axes)
+    ]
+    axes = zero_configuration_axes(sweeps, robot.n_joints, fallback)
+    plane = _base_plane(meas, robot, axes, root)
+    points = _points_at_zero(meas, robot, axes, sweeps, root)
     return calibration_from_axes(
-        robot, meas, circles, locks, axes, plane, point, method, parallel_threshold=parallel_threshold,
-        heading_point=heading_point, rejected_lines=rejected_lines,
+        robot, meas, sweeps, axes, plane, points, method, parallel_threshold=parallel_threshold,
+        heading_point=heading_point, rejected_lines=rejected_lines, thinned=thinned or {},
     )
-
-

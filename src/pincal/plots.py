@@ -113,28 +113,29 @@ def sweep_residual_plot(cal: "Calibration", path: str | Path | None = None) -> F
         path: Also write the figure there (PNG by the suffix).
     """
     meas = cal.measurements
-    names = list(cal.robot.joint_names)
     fig = _new_figure(10.0, 3.8)
     left, right = fig.subplots(1, 2, width_ratios=(2.2, 1.0))
     rms, worst, colors = [], [], []
-    for j, (name, circle) in enumerate(zip(names, cal.circles)):
-        color = SWEEP_COLORS[j % len(SWEEP_COLORS)]
-        q = np.rad2deg(meas.q[meas.sweep_rows(j), j])
+    labels = []
+    for k, (name, j, rows, circle) in enumerate(cal.circles()):
+        color = SWEEP_COLORS[k % len(SWEEP_COLORS)]
+        # Points only: along the circle, from its first point.
+        q = np.rad2deg(meas.q[rows, j] if circle.readings else _angles_on(circle, meas.points[rows]))
         res = circle.residuals * 1e6
         order = np.argsort(q)
+        labels.append(name)
         left.plot(q[order], res[order], "o-", color=color, linewidth=0.6, markersize=2.5, alpha=0.85, label=name)
         rms.append(circle.rms * 1e6)
         worst.append(circle.max_residual * 1e6)
         colors.append(color)
-    left.set_xlabel("reading of the swept joint [deg]")
+    left.set_xlabel("reading of the swept joint (points only: angle on the circle) [deg]")
     left.set_ylabel("distance to the fitted circle [µm]")
     left.set_title(f"Circle fit residuals ({cal.method} fit)")
     left.legend(fontsize="small", ncol=2, frameon=False)
     left.grid(True, alpha=0.3)
 
-    labels = names
     if len(cal.base_residuals):
-        labels = names + ["base plane"]
+        labels = labels + ["base plane"]
         rms.append(_rms(cal.base_residuals) * 1e6)
         worst.append(float(np.abs(cal.base_residuals).max()) * 1e6)
         colors.append(BASE_COLOR)
@@ -197,3 +198,11 @@ def write_figures(cal: "Calibration", directory: str | Path) -> list[Path]:
         written.append(directory / HISTOGRAM_PNG)
         position_error_histogram(nominal, calibrated, written[-1], title=title)
     return written
+
+
+def _angles_on(circle, points: np.ndarray) -> np.ndarray:
+    """(N,) angles [rad] of ``points`` about ``circle``'s normal, from its zero direction."""
+    u = circle.zero_direction
+    v = np.cross(circle.normal, u)
+    d = points - circle.center
+    return np.arctan2(d @ v, d @ u)

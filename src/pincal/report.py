@@ -19,6 +19,7 @@ from .calibration import Calibration
 from .dh import PARALLEL_THRESHOLD, DHChain, DHParameters
 from .geometry import wrap_angle
 from .outliers import THRESHOLD as OUTLIER_THRESHOLD
+from .sweep_circles import STREAM_BIN
 from .output import atomic_file
 
 if TYPE_CHECKING:
@@ -68,7 +69,7 @@ def dh_csv(cal: Calibration) -> str:
     writer = csv.writer(out, lineterminator="\n")
     writer.writerow(header)
     names = cal.robot.joint_names
-    offsets = cal.encoder_offsets
+    offsets = cal.reading_offsets  # to add to the controller's own readings
     nominal_rows = list(_rows(cal.nominal.params, names))
     for k, (name, kind, values) in enumerate(_rows(cal.identified.params, names)):
         nominal = nominal_rows[k][2]
@@ -90,34 +91,54 @@ def _param_std(cal: Calibration) -> dict[str, np.ndarray] | None:
 def report_dict(cal: Calibration) -> dict:
     """Everything ``report.json`` holds, as plain JSON types (SI units)."""
     names = cal.robot.joint_names
+    meas = cal.measurements
     sweeps = []
     scales = cal.joint_scales()
-    for j, circle in enumerate(cal.circles):
-        sweeps.append({
-            "joint": names[j],
-            "points": int(len(circle.residuals)),
-            "arc_deg": float(np.rad2deg(circle.arc)),
-            "radius_m": float(circle.radius),
-            "fit_rms_m": circle.rms,
-            "max_residual_m": circle.max_residual,
-            "joint_scale": float(scales[j, 0]),
-            "joint_scale_std": float(scales[j, 1]),
-            "lock_rad": [None if k == j else float(v) for k, v in enumerate(cal.locks[j])],
-        })
+    circles = iter(zip(cal.circles(), scales))
+    for s in cal.sweeps:
+        rows, kept = cal.thinned.get(s.index, (len(s.rows), len(s.rows)))
+        entry = {
+            "joint": names[s.joint],
+            "points_only": s.points_only,
+            "sense_of_rotation": "from the nominal model (points only)" if s.points_only else "from the readings",
+            "lock_rad": [None if k == s.joint else float(v) for k, v in enumerate(s.lock)],
+            "weighting": (f"streamed: {rows} rows thinned to {kept} (points within {np.rad2deg(STREAM_BIN):g} deg "
+                          "on their circle averaged; every bin weighs one)" if rows != kept
+                          else "every row weighs one"),
+            "circles": [],
+        }
+        for _ in s.circles:
+            (label, _, _, circle), (scale, scale_std) = next(circles)
+            entry["circles"].append({
+                "target": meas.targets[s.targets[len(entry["circles"])]] if meas.targets else None,
+                "points": int(len(circle.residuals)),
+                "arc_deg": float(np.rad2deg(circle.arc)),
+                "radius_m": float(circle.radius),
+                "fit_rms_m": circle.rms,
+                "max_residual_m": circle.max_residual,
+                "joint_scale": _json(scale),
+                "joint_scale_std": _json(scale_std),
+            })
+        sweeps.append(entry)
     p = cal.identified.params
     kinds = list(p.kind[:-1])
     report = {
-        "format": "pincal-report v1",
+        "format": "pincal-report v2",
         "robot": cal.robot.name,
         "urdf": str(cal.robot.source_path),
         "measurements": cal.measurements.source,
         "circle_fit": cal.method,
         "sweeps": sweeps,
+        "joints_without_sweep": [n for j, n in enumerate(names) if all(s.joint != j for s in cal.sweeps)],
         "base_plane": {
+            "source": {"plane": "measured base points", "device": "the device frame (base: device)",
+                       "none": "nominal (no base information)"}[meas.base_frame],
             "points": int(len(cal.base_residuals)),
-            "rms_m": float(np.sqrt(np.mean(cal.base_residuals**2))),
-            "max_residual_m": float(np.max(np.abs(cal.base_residuals))),
+            "rms_m": _json(np.sqrt(np.mean(cal.base_residuals**2))) if len(cal.base_residuals) else None,
+            "max_residual_m": _json(np.max(np.abs(cal.base_residuals))) if len(cal.base_residuals) else None,
         },
+        "units_in_file": {"length": meas.units[0], "angle": meas.units[1]},
+        "couplings": [f"{names[c.joint]} += {c.factor!r} * {names[c.source]}" for c in meas.couplings],
         "rejected_outliers": {
             "test": "robust residual test, threshold %g robust noise scales" % OUTLIER_THRESHOLD,
             "lines": list(cal.rejected_lines),
@@ -127,11 +148,21 @@ def report_dict(cal: Calibration) -> dict:
         ],
         "parallel_threshold_deg": float(np.rad2deg(PARALLEL_THRESHOLD)),
         "measured_point_in_last_link_m": [float(v) for v in cal.point_in_last],
+        "targets_in_last_link_m": {
+            name or "measured_point": [float(v) for v in p] for name, p in zip(cal.target_names, cal.points_in_last)
+        },
         "last_link": cal.robot.joint_names[-1],
         "device_pose_of_base": [[float(v) for v in row] for row in cal.base_in_device],
-        "encoder_offsets_rad": {n: float(v) for n, v in zip(names, cal.encoder_offsets)},
+        "encoder_offsets_rad": {n: float(v) for n, v in zip(names, cal.reading_offsets)},
+        "encoder_offsets_are": "to add to the controller's own readings" + (
+            " (couplings applied: model offsets mapped back through them)" if meas.couplings else ""),
         "conventions": {
-            "base_frame": "on the base plane at axis 1; heading: as the nominal robot's at zero readings",
+            "base_frame": {
+                "plane": "on the base plane at axis 1; heading: as the nominal robot's at zero readings",
+                "device": "the device frame (the device was registered to the robot base)",
+                "none": "no base information: the base tilt, the height of frame 1 on axis 1 and the heading "
+                "keep their nominal values",
+            }[meas.base_frame],
             "gauge": "joint 1's offset is fixed by the base heading; the last joint's offset is "
             "relative to the measured point, whose azimuth on the fixture is unknown",
         },
@@ -139,6 +170,12 @@ def report_dict(cal: Calibration) -> dict:
     if cal.refinement is not None:
         report["refinement"] = refinement_dict(cal.refinement)
     return report
+
+
+def _json(value) -> float | None:
+    """A float for JSON: ``None`` for NaN or infinity."""
+    value = float(value)
+    return value if np.isfinite(value) else None
 
 
 def write_json(data: dict, path: str | Path) -> None:

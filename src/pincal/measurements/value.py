@@ -103,6 +103,8 @@ class Measurements:
             raise ValueError(f"base_frame must be one of {BASE_FRAMES}, got {self.base_frame!r}")
         if self.units[0] not in LENGTH_UNITS or self.units[1] not in ANGLE_UNITS:
             raise ValueError(f"units must be (m|mm, rad|deg), got {self.units!r}")
+        if np.any((np.asarray(self.sweep) >= 0) != (kind >= 0)):
+            raise ValueError("sweep must be >= 0 exactly on the sweep rows (kind >= 0)")
         object.__setattr__(self, "targets", tuple(self.targets))
         object.__setattr__(self, "couplings", tuple(self.couplings))
         # A value: its arrays are read-only (a subset or an edit makes new ones).

@@ -1,23 +1,24 @@
 """The model the joint refinement fits: a product of exponentials on the zero-reading axes.
 
-A revolute chain is its joint axes at zero readings, the measured point and
-the base plane, all in the device frame. The measured point at readings q is
+A revolute chain is its joint axes at zero readings, the measured points
+(one per target) and the base plane, all in the device frame. Target t's
+point at readings q is
 
-    x(q) = T_1(q_1) T_2(q_2) … T_n(q_n) p
+    x(q) = T_1(q_1) T_2(q_2) … T_n(q_n) p_t
 
 where ``T_i(θ)`` turns by ``θ`` right-handed about joint i's axis at zero
-readings (the line through ``c_i`` along ``ω_i``) and ``p`` is the measured
-point at zero readings. A base point ``x`` is seen through its signed
+readings (the line through ``c_i`` along ``ω_i``) and ``p_t`` is the point
+at zero readings. A base point ``x`` is seen through its signed
 distance ``n · (x - c_B)`` to the base plane (unit normal ``n`` through ``c_B``).
 
-Parameters (4n + 6), local coordinates about the current model, in this order:
+Parameters (4n + 3T + 3), local coordinates about the current model, in this order:
 
 - per joint i: ``axis tilt u``, ``axis tilt v`` [rad], a rotation of the
   axis by ``t_u u_i + t_v v_i`` about its anchor ``c_i``; ``axis shift u``,
   ``axis shift v`` [m], a move of the anchor by ``s_u u_i + s_v v_i``. The
   basis ``(u_i, v_i, ω_i)`` is right-handed, ``u_i`` from
   ``perpendicular_basis(ω_i)``;
-- ``point: x, y, z`` [m], the measured point at zero readings (device frame);
+- per target t: ``point: x, y, z`` [m], its point at zero readings (device frame);
 - ``base plane: tilt u, tilt v`` [rad] about its anchor, ``offset`` [m] along
   its normal.
 
@@ -57,45 +58,65 @@ class AxisModel:
     Attributes:
         directions: (n, 3) unit axis directions, oriented as the joints turn.
         anchors: (n, 3) a point on each axis [m]: the axis tilts about it.
-        point: (3,) measured point at zero readings [m].
+        points: (T, 3) each target's point at zero readings [m].
         plane_normal: (3,) unit normal of the base plane, towards the robot.
         plane_anchor: (3,) a point on the base plane [m]: the plane tilts about it.
     """
 
     directions: np.ndarray
     anchors: np.ndarray
-    point: np.ndarray
+    points: np.ndarray
     plane_normal: np.ndarray
     plane_anchor: np.ndarray
 
     @classmethod
     def from_calibration(cls, cal: Calibration) -> "AxisModel":
-        """The model of a calibration: its zero-reading axes, point and base plane.
+        """The model of a calibration: its zero-reading axes, points and base plane.
 
-        Anchors: on each axis, the centre of its sweep's circle carried back
-        to zero readings (where the data hold the axis best); on the plane,
-        the point nearest the base points' centroid.
+        Anchors: on each axis, the centre of its first sweep's first circle
+        carried back to zero readings (where the data hold the axis best;
+        a joint without a sweep: its axis's point nearest the origin); on
+        the plane, the point nearest the base points' centroid.
         """
-        point = np.array(cal.identified.frames[-1][:3, 3], dtype=float)
+        n = cal.robot.n_joints
+        points = cal.predict_device(np.zeros((cal.points_in_last.shape[0], n)), np.arange(len(cal.points_in_last)))
         directions = np.array([a.direction for a in cal.axes], dtype=float)
         anchors = []
-        for j, (axis, circle) in enumerate(zip(cal.axes, cal.circles)):
-            rot, shift = undo_readings(cal.axes[:j], cal.locks[j])
-            anchors.append(axis.project(rot @ np.asarray(circle.center, dtype=float) + shift))
+        for j, axis in enumerate(cal.axes):
+            first = next((s for s in cal.sweeps if s.joint == j), None)
+            if first is None:
+                anchors.append(axis.point)
+                continue
+            rot, shift = undo_readings(cal.axes[:j], first.lock)
+            anchors.append(axis.project(rot @ np.asarray(first.circles[0].center, dtype=float) + shift))
         anchors = np.array(anchors)
         plane = cal.base_plane
         base = cal.measurements.points[cal.measurements.base_rows()]
         centroid = base.mean(axis=0) if len(base) else plane.offset * plane.normal
         anchor = centroid - plane.signed_distance(centroid) * plane.normal
-        return cls(directions, anchors, point, np.array(plane.normal, dtype=float), anchor)
+        return cls(directions, anchors, points, np.array(plane.normal, dtype=float), anchor)
 
     @property
     def n_joints(self) -> int:
         return len(self.directions)
 
     @property
+    def n_targets(self) -> int:
+        return len(self.points)
+
+    @property
     def n_params(self) -> int:
-        return 4 * self.n_joints + 6
+        return 4 * self.n_joints + 3 * self.n_targets + 3
+
+    @property
+    def point(self) -> np.ndarray:
+        """(3,) the first target's point at zero readings [m] (DH frame n+1 sits on it)."""
+        return self.points[0]
+
+    def point_columns(self, target: int) -> slice:
+        """The parameter indices of target ``target``'s point."""
+        start = 4 * self.n_joints + 3 * target
+        return slice(start, start + 3)
 
     def axes(self) -> list[Line]:
         """The zero-reading axes as lines (device frame)."""
@@ -111,7 +132,7 @@ class AxisModel:
         return np.array([perpendicular_basis(d) for d in dirs])
 
     def retract(self, delta: np.ndarray) -> "AxisModel":
-        """The model moved by the local parameters ``delta`` (4n + 6,) [rad, m]."""
+        """The model moved by the local parameters ``delta`` (4n + 3T + 3,) [rad, m]."""
         delta = np.asarray(delta, dtype=float)
         n = self.n_joints
         basis = self.bases()
@@ -125,31 +146,32 @@ class AxisModel:
                 directions[i] = rotation_about(w / angle, angle) @ directions[i]
             directions[i] /= np.linalg.norm(directions[i])
             anchors[i] = anchors[i] + su * u + sv * v
-        point = self.point + delta[4 * n: 4 * n + 3]
-        tu, tv, offset = delta[4 * n + 3:]
+        points = self.points + delta[4 * n: 4 * n + 3 * self.n_targets].reshape(-1, 3)
+        tu, tv, offset = delta[-3:]
         u, v = basis[n]
         w = tu * u + tv * v
         angle = np.linalg.norm(w)
         normal = rotation_about(w / angle, angle) @ self.plane_normal if angle > 0 else self.plane_normal.copy()
         normal /= np.linalg.norm(normal)
-        return AxisModel(directions, anchors, point, normal, self.plane_anchor + offset * self.plane_normal)
+        return AxisModel(directions, anchors, points, normal, self.plane_anchor + offset * self.plane_normal)
 
-    def predict(self, q: np.ndarray) -> np.ndarray:
-        """(N, 3) measured point at readings ``q`` (N, n) [rad], device frame [m]."""
+    def predict(self, q: np.ndarray, target: np.ndarray | int = 0) -> np.ndarray:
+        """(N, 3) the point of ``target`` (an index, or one per row (N,)) at readings
+        ``q`` (N, n) [rad], device frame [m]."""
         q = np.atleast_2d(np.asarray(q, dtype=float))
         cos, sin = np.cos(q.T), np.sin(q.T)
-        y = np.repeat(self.point[:, None], len(q), axis=1)  # (3, N)
+        y = self.points[np.broadcast_to(np.asarray(target), (len(q),))].T.copy()  # (3, N)
         for i in range(self.n_joints - 1, -1, -1):
             c = self.anchors[i][:, None]
             y = turn_columns(self.directions[i], cos[i], sin[i], y - c) + c
         return y.T.copy()
 
-    def point_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Measured point and its Jacobian at readings ``q`` (N, n) [rad].
+    def point_jacobian(self, q: np.ndarray, target: np.ndarray | int = 0) -> tuple[np.ndarray, np.ndarray]:
+        """A target's point and its Jacobian at readings ``q`` (N, n) [rad].
 
         Returns:
-            (x (N, 3) [m], J (N, 3, 4n + 6) = ∂x/∂delta [m/rad, 1]); the
-            plane columns are zero.
+            (x (N, 3) [m], J (N, 3, 4n + 3T + 3) = ∂x/∂delta [m/rad, 1]); the
+            plane columns and the other targets' are zero.
 
         Axis i moved by the small rigid motion ``ε(y) = w × (y - c_i) + s``
         changes ``T_i`` into ``ε ∘ T_i - R_i ε`` to first order; carried to
@@ -157,22 +179,25 @@ class AxisModel:
         (G_{<i} - G_{≤i}) s``, with ``G_{<i}`` the rotation of the joints
         before i and ``a_i`` the anchor where those joints have moved it.
         """
-        x, jac = self.columns(q)
+        x, jac = self.columns(q, target)[:2]
         return x.T.copy(), np.transpose(jac, (2, 1, 0))
 
-    def columns(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """As ``point_jacobian``, component-major for speed: x (3, N), J (4n + 6, 3, N).
+    def columns(self, q: np.ndarray, target: np.ndarray | int = 0):
+        """As ``point_jacobian``, component-major for speed: x (3, N), J (4n + 3T + 3, 3, N),
+        and each joint's axis where the joints before it have moved it: directions
+        and anchors, (n, 3, N) each.
 
         Rotations are (3, 3, N) arrays, so that every operation runs on
         contiguous rows of N numbers.
         """
         q = np.atleast_2d(np.asarray(q, dtype=float))
+        target = np.broadcast_to(np.asarray(target), (len(q),))
         n_rows, n = len(q), self.n_joints
         cos, sin = np.cos(q.T), np.sin(q.T)
         basis = self.bases()
         jac = np.zeros((self.n_params, 3, n_rows))
         rot, shift = None, None  # G_{<i} (3, 3, N) and the translation (3, N)
-        moved = []
+        moved, moved_directions = [], []
         for i in range(n):
             w, c = self.directions[i], self.anchors[i]
             u, v = basis[i]
@@ -186,6 +211,7 @@ class AxisModel:
             d_v = (1.0 - ci) * big_v + si * big_u
             jac[4 * i + 2], jac[4 * i + 3] = d_u, d_v
             moved.append(anchor)
+            moved_directions.append(np.repeat(w[:, None], n_rows, axis=1) if rot is None else _apply(rot, w))
             # G_{≤i} = G_{<i} R_i, R_i = cos I + (1 - cos) w wᵀ + sin [w]×.
             skew_w = skew(w)
             if rot is None:
@@ -196,12 +222,19 @@ class AxisModel:
                 rot_k = np.stack([_apply(rot, skew_w[:, b]) for b in range(3)], axis=1)
                 rot = rot * ci + (rot_w * (1.0 - ci))[:, None, :] * w[None, :, None] + rot_k * si
             shift = anchor - _apply(rot, c)
-        x = _apply(rot, self.point) + shift
+        p = self.points[target].T  # (3, N)
+        x = rot[:, 0] * p[0] + rot[:, 1] * p[1] + rot[:, 2] * p[2] + shift
         for i, anchor in enumerate(moved):
             arm = x - anchor
             jac[4 * i], jac[4 * i + 1] = cross_columns(jac[4 * i + 2], arm), cross_columns(jac[4 * i + 3], arm)
-        jac[4 * n: 4 * n + 3] = np.moveaxis(rot, 1, 0)
-        return x, jac
+        d_point = np.moveaxis(rot, 1, 0)
+        if self.n_targets == 1:
+            jac[4 * n: 4 * n + 3] = d_point
+        else:
+            for t in np.unique(target):
+                mine = target == t
+                jac[self.point_columns(int(t)), :, mine] = d_point[:, :, mine]
+        return x, jac, np.array(moved_directions), np.array(moved)
 
     def base_jacobian(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Signed distances (M,) [m] of base ``points`` (M, 3) to the plane, and
@@ -214,10 +247,13 @@ class AxisModel:
         return d @ self.plane_normal, jac
 
 
-def parameter_names(joint_names: tuple[str, ...]) -> tuple[str, ...]:
-    """The 4n + 6 names of ``AxisModel``'s local parameters, in order."""
+def parameter_names(joint_names: tuple[str, ...], target_names: tuple[str, ...] = ("",)) -> tuple[str, ...]:
+    """The 4n + 3T + 3 names of ``AxisModel``'s local parameters, in order."""
     names = []
     for j in joint_names:
         names += [f"{j}: axis tilt u", f"{j}: axis tilt v", f"{j}: axis shift u", f"{j}: axis shift v"]
-    names += ["point: x", "point: y", "point: z", "base plane: tilt u", "base plane: tilt v", "base plane: offset"]
+    for t in target_names:
+        point = f"point {t}" if t else "point"
+        names += [f"{point}: x", f"{point}: y", f"{point}: z"]
+    names += ["base plane: tilt u", "base plane: tilt v", "base plane: offset"]
     return tuple(names)

@@ -5,6 +5,13 @@
   affine in ``(1, cos q_j, sin q_j)``, so each evaluation needs the model at
   three virtual readings per sweep, whatever the number of rows;
 - other point rows (poses) are accumulated in chunks of ``CHUNK_ROWS``;
+- a row of a points-only sweep has one more unknown, its swept joint's
+  angle. It is eliminated (variable projection): at each model the angle
+  that brings the model's point nearest the measured one is found in closed
+  form, and the row's Jacobian is projected normal to the point's path
+  (``J ← (I - t tᵀ/|t|²) J``, ``t = ∂x/∂q_j``), so that the normal
+  equations are those of the model parameters with every such angle
+  optimised out: the Schur complement of the joint problem;
 - a base row has one residual, its signed distance to the base plane.
 
 The information ``JᵀJ`` is kept per group of rows (base, each sweep, poses)
@@ -51,6 +58,7 @@ class SweepStatistics:
     """
 
     group: int
+    target: int              # the target measured on these rows
     rows: np.ndarray         # (K,) row indices in the measurements
     virtual: np.ndarray      # (3, n) readings: the lock, q_j at 0, π/2, π [rad]
     phi: np.ndarray          # (K, 3) (1, cos q_j, sin q_j)
@@ -61,14 +69,16 @@ class SweepStatistics:
     errors_square: float     # Σ |e|² [m²]
 
     @classmethod
-    def build(cls, joint: int, rows: np.ndarray, meas: Measurements, reference: AxisModel) -> "SweepStatistics":
+    def build(cls, joint: int, target: int, rows: np.ndarray, meas: Measurements,
+              reference: AxisModel) -> "SweepStatistics":
         q = meas.q[rows, joint]
         phi = np.column_stack([np.ones_like(q), np.cos(q), np.sin(q)])
         virtual = np.tile(meas.q[rows[0]], (3, 1))
         virtual[:, joint] = (0.0, 0.5 * np.pi, np.pi)
-        coef = _affine_coefficients(reference.predict(virtual))
+        coef = _affine_coefficients(reference.predict(virtual, target))
         errors = meas.points[rows] - phi @ coef
-        return cls(joint + 1, rows, virtual, phi, phi.T @ phi, coef, errors, phi.T @ errors, float(np.sum(errors**2)))
+        return cls(joint + 1, target, rows, virtual, phi, phi.T @ phi, coef, errors, phi.T @ errors,
+                   float(np.sum(errors**2)))
 
     def residuals(self, coef: np.ndarray) -> np.ndarray:
         """(K, 3) measured minus model, the model's x on φ being ``coef`` (3, 3) [m]."""
@@ -98,9 +108,10 @@ class NormalEquations:
 class Problem:
     """Every row of a campaign, arranged for the normal equations.
 
-    Sweep rows whose locked readings are those of their sweep's first row
-    become sufficient statistics (``SweepStatistics``); other point rows (poses, and
-    any sweep row with other locks) are evaluated row by row, in chunks.
+    The rows of one sweep and target whose locked readings are those of the
+    first row become sufficient statistics (``SweepStatistics``); other point
+    rows (poses, points-only sweeps, and any sweep row with other locks) are
+    evaluated row by row, in chunks.
     """
 
     n_joints: int
@@ -109,6 +120,8 @@ class Problem:
     q: np.ndarray            # (M, n) general point rows' readings [rad]
     points: np.ndarray       # (M, 3) their measured points [m]
     group: np.ndarray        # (M,) their group
+    target: np.ndarray       # (M,) their target
+    unknown: np.ndarray      # (M,) the joint whose angle is unknown (points only), or -1
     rows: np.ndarray         # (M,) their row indices
     base: np.ndarray         # (B, 3) measured base points [m]
     base_rows: np.ndarray    # (B,)
@@ -118,22 +131,29 @@ class Problem:
         kind = np.asarray(meas.kind)
         n = meas.n_joints
         sweeps, general = [], []
-        for j in range(n):
-            rows = np.flatnonzero(kind == j)
-            if len(rows) == 0:
-                continue
-            others = np.arange(n) != j
-            locked = np.all(meas.q[rows][:, others] == meas.q[rows[0], others], axis=1)
-            if locked.sum() >= 3:
-                sweeps.append(SweepStatistics.build(j, rows[locked], meas, reference))
-                general.append(rows[~locked])
-            else:
-                general.append(rows)
+        for s in range(meas.n_sweeps):
+            rows_s = meas.rows_of_sweep(s)
+            j = int(kind[rows_s[0]])
+            for t in np.unique(meas.target[rows_s]):
+                rows = rows_s[meas.target[rows_s] == t]
+                if np.isnan(meas.q[rows[0], j]):  # points only
+                    general.append(rows)
+                    continue
+                others = np.arange(n) != j
+                locked = np.all(meas.q[rows][:, others] == meas.q[rows[0], others], axis=1)
+                if locked.sum() >= 3:
+                    sweeps.append(SweepStatistics.build(j, int(t), rows[locked], meas, reference))
+                    general.append(rows[~locked])
+                else:
+                    general.append(rows)
         general.append(np.flatnonzero(kind == POSE))
         rows = np.concatenate(general).astype(int)
         group = np.where(kind[rows] == POSE, n + 1, kind[rows] + 1)
+        q = meas.q[rows]
+        missing = np.isnan(q)
+        unknown = np.where(missing.any(axis=1), np.argmax(missing, axis=1), -1)
         base_rows = np.flatnonzero(kind == BASE)
-        return cls(n, len(meas), tuple(sweeps), meas.q[rows], meas.points[rows], group, rows,
+        return cls(n, len(meas), tuple(sweeps), q, meas.points[rows], group, meas.target[rows], unknown, rows,
                    meas.points[base_rows], base_rows)
 
     def subsample(self, count: int) -> "Problem":
@@ -141,11 +161,17 @@ class Problem:
         keep = np.unique(np.linspace(0, len(self.q) - 1, count).astype(int))
         return dataclasses.replace(
             self, q=self.q[keep], points=self.points[keep], group=self.group[keep], rows=self.rows[keep],
+            target=self.target[keep], unknown=self.unknown[keep],
         )
 
     @property
     def n_residuals(self) -> int:
         return 3 * (sum(len(s.rows) for s in self.sweeps) + len(self.q)) + len(self.base)
+
+    @property
+    def n_eliminated(self) -> int:
+        """Unknown angles eliminated (one per points-only row): degrees of freedom they take."""
+        return int(np.count_nonzero(self.unknown >= 0))
 
     def group_rows(self) -> np.ndarray:
         """(G,) rows per group."""
@@ -162,7 +188,8 @@ class Problem:
         grad = np.zeros(p)
         cost = 0.0
         if self.sweeps:
-            x, jac = model.columns(np.vstack([s.virtual for s in self.sweeps]))
+            x, jac = model.columns(np.vstack([s.virtual for s in self.sweeps]),
+                                   np.repeat([s.target for s in self.sweeps], 3))[:2]
             for k, s in enumerate(self.sweeps):
                 cols = slice(3 * k, 3 * k + 3)
                 coef = _affine_coefficients(x[:, cols].T)                                # (3, 3)
@@ -176,7 +203,8 @@ class Problem:
         general = np.empty((len(self.q), 3))
         for start in range(0, len(self.q), chunk):
             stop = min(start + chunk, len(self.q))
-            x, jac = model.columns(self.q[start:stop])
+            x, jac = _point_rows(model, self.q[start:stop], self.target[start:stop], self.unknown[start:stop],
+                                 self.points[start:stop])
             res = x - self.points[start:stop].T
             general[start:stop] = res.T
             cost += float(np.sum(res * res))
@@ -199,7 +227,7 @@ class Problem:
         along the normal [m]."""
         out = np.zeros((self.n_rows, 3))
         if self.sweeps:
-            x = model.predict(np.vstack([s.virtual for s in self.sweeps]))
+            x = model.predict(np.vstack([s.virtual for s in self.sweeps]), np.repeat([s.target for s in self.sweeps], 3))
             for k, s in enumerate(self.sweeps):
                 out[s.rows] = s.residuals(_affine_coefficients(x[3 * k: 3 * k + 3]))
         out[self.rows] = -normal.general_residuals
@@ -209,3 +237,35 @@ class Problem:
         return out
 
 
+def _point_rows(model: AxisModel, q: np.ndarray, target: np.ndarray, unknown: np.ndarray,
+                measured: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """x (3, M) and J (p, 3, M) of general point rows; each unknown angle optimised out.
+
+    For a row whose joint j's angle is unknown: with the joints before j
+    turning axis j to ``(ω', a')``, the model's point sweeps the circle
+    ``a' + R_ω'(θ)(x₀ - a')`` about it, ``x₀`` the point at θ = 0; the θ
+    nearest the measured ``m`` is the angle from ``x₀ - a'`` to ``m - a'``
+    about ω' (both taken normal to ω'). Its Jacobian is then projected
+    normal to the path's tangent ``t = ω' × (x - a')``.
+    """
+    rows = np.flatnonzero(unknown >= 0)
+    if len(rows) == 0:
+        return model.columns(q, target)[:2]
+    q = q.copy()
+    q[rows, unknown[rows]] = 0.0
+    sub = q[rows]
+    x0, _, directions, anchors = model.columns(sub, target[rows])
+    j = unknown[rows]
+    omega = directions[j, :, np.arange(len(rows))].T  # (3, R)
+    anchor = anchors[j, :, np.arange(len(rows))].T
+    u, v = x0 - anchor, measured[rows].T - anchor
+    u -= np.sum(u * omega, axis=0) * omega
+    v -= np.sum(v * omega, axis=0) * omega
+    theta = np.arctan2(np.sum(omega * np.cross(u, v, axis=0), axis=0), np.sum(u * v, axis=0))
+    q[rows, j] = theta
+    x, jac, directions, anchors = model.columns(q, target)
+    tangent = np.cross(omega, x[:, rows] - anchor, axis=0)
+    unit = tangent / np.maximum(np.linalg.norm(tangent, axis=0), 1e-300)
+    along = np.einsum("pcr,cr->pr", jac[:, :, rows], unit)
+    jac[:, :, rows] -= along[:, None, :] * unit[None, :, :]
+    return x, jac

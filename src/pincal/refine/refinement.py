@@ -150,8 +150,8 @@ def refine(
     )
     model = fit.model
     refined = calibration_from_axes(
-        cal.robot, meas, list(cal.circles), cal.locks, model.axes(), model.plane(), model.point, cal.method,
-        heading_point=cal.heading_point, rejected_lines=cal.rejected_lines,
+        cal.robot, meas, cal.sweeps, model.axes(), model.plane(), model.points, cal.method,
+        heading_point=cal.heading_point, rejected_lines=cal.rejected_lines, thinned=cal.thinned,
     )
     refinement = Refinement(fit, Uncertainty.of(fit, refined), noise_kind)
     for f in refinement.unidentified:

@@ -90,7 +90,9 @@ def unidentified(information: np.ndarray) -> tuple[np.ndarray, list[np.ndarray]]
     return np.sort(piv[rank:]), null
 
 
-def structural_fixed(joint_names: tuple[str, ...]) -> list[FixedParameter]:
+def structural_fixed(joint_names: tuple[str, ...], base_frame: str = "plane") -> list[FixedParameter]:
+    """The gauges and conventions of the model, for a base frame of kind ``base_frame``
+    (``Measurements.base_frame``)."""
     out = []
     for j in joint_names:
         out.append(FixedParameter(
@@ -103,18 +105,32 @@ def structural_fixed(joint_names: tuple[str, ...]) -> list[FixedParameter]:
             "a link frame turned about its own joint axis (its downstream placement compensating) "
             "leaves every measured point unchanged; the joint zero is where the axes and point sit at zero readings",
         ))
-    out.append(FixedParameter(
-        "base frame: position in the base plane", "convention",
-        "the measurements see the plane, not a point on it: the base origin is where axis 1 meets the plane",
-    ))
-    out.append(FixedParameter(
-        "base frame: heading", "convention",
-        "no measurement sees a direction in the base plane: x_B makes the nominal robot's angle with the arm",
-    ))
-    out.append(FixedParameter(
-        f"{joint_names[0]}: zero offset", "convention",
-        "fixed by the base heading convention",
-    ))
+    if base_frame == "device":
+        out.append(FixedParameter(
+            "base frame: the device frame", "convention",
+            "the device was registered to the robot base (base: device): the root frame of the result is "
+            "the device frame; base tilt, height and heading are all identified",
+        ))
+    else:
+        out.append(FixedParameter(
+            "base frame: position in the base plane", "convention",
+            "the measurements see the plane, not a point on it: the base origin is where axis 1 meets the plane",
+        ))
+        out.append(FixedParameter(
+            "base frame: heading", "convention",
+            "no measurement sees a direction in the base plane: x_B makes the nominal robot's angle with the arm",
+        ))
+        out.append(FixedParameter(
+            f"{joint_names[0]}: zero offset", "convention",
+            "fixed by the base heading convention",
+        ))
+    if base_frame == "none":
+        for what in ("tilt u", "tilt v", "offset"):
+            out.append(FixedParameter(
+                f"base plane: {what}", "convention",
+                "no base rows and no registered device: the base tilt and the height of frame 1 on axis 1 "
+                "keep their nominal values",
+            ))
     out.append(FixedParameter(
         f"{joint_names[-1]}: zero offset", "convention",
         "relative to the measured point, whose azimuth on the fixture is unknown",
@@ -166,7 +182,7 @@ def levenberg_marquardt(
     model is the one the normal equations (and covariance) belong to.
     """
     f = np.flatnonzero(free)
-    dof = max(problem.n_residuals - len(f), 1)
+    dof = max(problem.n_residuals - len(f) - problem.n_eliminated, 1)
     floor = problem.n_residuals * _RESIDUAL_FLOOR**2
     normal, iterations, converged = start, 0, False
     lam, nu = 1e-6, 2.0  # damping relative to the scaled diagonal; Nielsen's update
@@ -272,7 +288,8 @@ def fit_model(
             residuals to estimate the noise.
     """
     problem = Problem.build(meas, model)
-    names = parameter_names(meas.joint_names)
+    names = parameter_names(meas.joint_names, meas.targets or ("",))
+    plane_known = meas.base_frame != "plane"  # the device's own plane, or the nominal convention
     warm = iterate and len(problem.q) > chunk
     if warm:
         # Many pose rows: converge on one chunk of them first, so that the
@@ -281,16 +298,25 @@ def fit_model(
         sub_start = sub.normal_equations(model, chunk)
         sub_free = np.ones(model.n_params, dtype=bool)
         sub_free[unidentified(sub_start.total)[0]] = False
+        if plane_known:
+            sub_free[-3:] = False
         model = levenberg_marquardt(sub, model, sub_start, sub_free, max_iterations, chunk).model
         # The cost at the circle point start, its pose rows' part scaled from the subsample.
         start_cost = sub_start.cost + sub_start.general_cost * (len(problem.q) / len(sub.q) - 1.0)
     start = problem.normal_equations(model, chunk)
     if not warm:
         start_cost = start.cost
-    fixed_idx, null = unidentified(start.total)
+    information = start.total
+    if plane_known:  # not parameters: drop them before the rank test
+        information = information.copy()
+        information[-3:, :] = information[:, -3:] = 0.0
+        information[-3:, -3:] = np.eye(3)
+    fixed_idx, null = unidentified(information)
     free = np.ones(model.n_params, dtype=bool)
     free[fixed_idx] = False
-    fixed = structural_fixed(meas.joint_names)
+    if plane_known:
+        free[-3:] = False
+    fixed = structural_fixed(meas.joint_names, meas.base_frame)
     for k in fixed_idx:
         fixed.append(FixedParameter(names[k], "unidentified", describe_unidentified(model, names, k, null)))
     if not free.any():
@@ -300,7 +326,7 @@ def fit_model(
     else:
         sol = Solution(model, start, 0, True)
     m = problem.n_residuals
-    dof = m - int(free.sum())
+    dof = m - int(free.sum()) - problem.n_eliminated
     if noise is None:
         if dof <= 0:
             raise IdentificationError(f"{m} residuals for {int(free.sum())} parameters: cannot estimate the noise")

@@ -24,7 +24,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..dh import extract_chain
+from ..calibration import dh_frames
+from ..dh import DHChain
 from ..geometry import wrap_angle
 from .model import AxisModel
 
@@ -88,11 +89,29 @@ def jacobi_scaled(matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return matrix / np.outer(d, d), d
 
 
-def _dh_vector(model: AxisModel, kinds: tuple[str, ...], heading_angle: float) -> tuple[np.ndarray, np.ndarray]:
-    """(DH parameters b, θ, a, α, β (n each) and base tilt (2), stacked; base frame B (4, 4)) of ``model``."""
-    chain = extract_chain(model.axes(), model.plane(), model.point, list(kinds), heading_angle=heading_angle)
+def _dh_vector(model: AxisModel, convention: "Convention") -> tuple[np.ndarray, np.ndarray]:
+    """(DH parameters b, θ, a, α, β (n each) and base tilt (2), stacked; the root frame (4, 4)) of ``model``."""
+    chain, root = dh_frames(model.axes(), model.plane(), model.point, list(convention.kinds), convention.base_frame,
+                            convention.nominal, convention.heading_point)
     p = chain.params
-    return np.concatenate([p.b, p.theta, p.a, p.alpha, p.beta, p.base_tilt]), chain.base
+    return np.concatenate([p.b, p.theta, p.a, p.alpha, p.beta, p.base_tilt]), root
+
+
+@dataclass(frozen=True, eq=False)
+class Convention:
+    """The DH conventions a calibration applies to its axes (``calibration.dh_frames``).
+
+    Attributes:
+        kinds: (n - 1,) pair kinds, ``"dh"`` or ``"hayati"``.
+        base_frame: ``Measurements.base_frame``.
+        nominal: The nominal robot's DH chain (its heading angle and b_1).
+        heading_point: (3,) the measured heading point (device frame), taken as exact, or ``None``.
+    """
+
+    kinds: tuple[str, ...]
+    base_frame: str
+    nominal: DHChain
+    heading_point: np.ndarray | None = None
 
 
 def _is_angle_mask(n: int) -> np.ndarray:
@@ -102,7 +121,7 @@ def _is_angle_mask(n: int) -> np.ndarray:
     return mask
 
 
-def _derived_jacobians(model: AxisModel, kinds, heading_angle: float, directions: np.ndarray, q: np.ndarray):
+def _derived_jacobians(model: AxisModel, convention: Convention, directions: np.ndarray, q: np.ndarray):
     """Derivatives along each of ``directions`` (k, p) of the DH vector and
     of the measured point at readings ``q`` (N, n) in the identified base frame B.
 
@@ -117,16 +136,16 @@ def _derived_jacobians(model: AxisModel, kinds, heading_angle: float, directions
     d_dh = np.empty((5 * n + 2, len(directions)))
     d_base = np.empty((len(directions), 4, 4))
     for k, direction in enumerate(directions):
-        dh_p, base_p = _dh_vector(model.retract(_STEP * direction), kinds, heading_angle)
-        dh_m, base_m = _dh_vector(model.retract(-_STEP * direction), kinds, heading_angle)
+        dh_p, base_p = _dh_vector(model.retract(_STEP * direction), convention)
+        dh_m, base_m = _dh_vector(model.retract(-_STEP * direction), convention)
         diff = dh_p - dh_m
         diff[angle] = wrap_angle(diff[angle])
         d_dh[:, k] = diff / (2 * _STEP)
         d_base[k] = (base_p - base_m) / (2 * _STEP)
     if len(q) == 0 or len(directions) == 0:
         return d_dh, np.zeros((len(q), 3, len(directions)))
-    _, base = _dh_vector(model, kinds, heading_angle)
-    x, jac = model.columns(q)                              # (3, N), (p, 3, N)
+    _, base = _dh_vector(model, convention)
+    x, jac = model.columns(q)[:2]                          # (3, N), (p, 3, N)
     d_dev = np.einsum("kp,pcn->knc", directions, jac)       # (k, N, 3)
     rel = x.T - base[:3, 3]
     d_x = rel @ d_base[:, :3, :3] + (d_dev - d_base[:, None, :3, 3]) @ base[:3, :3]
@@ -138,8 +157,7 @@ class Uncertainty:
     """Covariance of a model's parameters and what follows from it (shared by the refinement and plan)."""
 
     model: AxisModel
-    kinds: tuple[str, ...]    # (n - 1,) pair kinds, "dh" or "hayati" (``extract_chain``)
-    heading_angle: float      # base heading convention (``extract_chain``) [rad]
+    convention: Convention
     names: tuple[str, ...]    # (p,) ``parameter_names``
     free: np.ndarray          # (p,) bool
     information: np.ndarray   # (G, p, p) Σ JᵀJ per group (no 1/σ²)
@@ -158,9 +176,10 @@ class Uncertainty:
 
         ``evaluation``: (N, n) default configurations for predictions [rad].
         """
-        heading = cal.nominal.heading_angle if cal.heading_point is None else cal.identified.heading_angle
+        convention = Convention(tuple(cal.identified.params.kind[:-1]), cal.measurements.base_frame,
+                                cal.nominal, cal.heading_point)
         return cls(
-            fit.model, tuple(cal.identified.params.kind[:-1]), float(heading), fit.parameter_names, fit.free,
+            fit.model, convention, fit.parameter_names, fit.free,
             fit.information, fit.group_names, fit.group_rows, fit.sigma,
             np.asarray(cal.robot.lower, dtype=float), np.asarray(cal.robot.upper, dtype=float), evaluation,
         )
@@ -200,7 +219,7 @@ class Uncertainty:
         """(∂DH/∂free, ∂DH/∂null, ∂x_B/∂free (N, 3, p_free), ∂x_B/∂null (N, 3, k)) at ``q``."""
         free = self._free_directions()
         both = np.vstack([free, self.null_directions])
-        d_dh, d_x = _derived_jacobians(self.model, self.kinds, self.heading_angle, both, q)
+        d_dh, d_x = _derived_jacobians(self.model, self.convention, both, q)
         k = len(free)
         return d_dh[:, :k], d_dh[:, k:], d_x[:, :, :k], d_x[:, :, k:]
 

@@ -228,9 +228,10 @@ def _draw_calibration(viewer, cal: "Calibration") -> None:
     names = cal.robot.joint_names
     reach = float(np.ptp(in_base(meas.points), axis=0).max())
     point_size = max(0.004, 0.006 * reach)
-    for j, (name, circle) in enumerate(zip(names, cal.circles)):
-        color = colors.SWEEP_COLORS[j % len(colors.SWEEP_COLORS)]
-        points = in_base(meas.points[meas.sweep_rows(j)])
+    for k, (name, _, rows, circle) in enumerate(cal.circles()):
+        color = colors.SWEEP_COLORS[k % len(colors.SWEEP_COLORS)]
+        name = name.replace(" ", "_")
+        points = in_base(meas.points[rows])
         viewer[f"points/{name}"].set_object(_point_cloud(points, color, point_size))
         ring = _circle_points(to_base[:3, :3] @ circle.center + to_base[:3, 3],
                               to_base[:3, :3] @ circle.normal, circle.radius)

@@ -1,0 +1,202 @@
+"""Each sweep's circles: one per target measured in it, sharing the joint axis; streams thinned.
+
+A sweep is the rows of one sweep label with the same locked readings
+(``Measurements.sweep``). Each target measured in it traces its own circle
+about the same joint axis; the axis of the sweep is the line along the mean
+of their normals through the mean of their centres (the centres lie on the
+axis).
+
+Streams. A device streaming while the joint turns repeats points where the
+robot stood still or turned around (dwells, overshoots). Consecutive samples
+of one standing point are not independent measurements (the device's
+slowly varying errors are common to them), so each target's points of a
+sweep are grouped in bins of ``STREAM_BIN`` [rad] of angle on their circle
+and every bin with several points is replaced by their mean (readings
+averaged too): every bin counts once. A sweep measured point by point, with
+more than ``STREAM_BIN`` between points, is left as it is.
+
+A sweep recorded as points only has no sense of rotation of its own; it is
+taken from the nominal model by ``orient_points_only``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+from dataclasses import dataclass
+
+import numpy as np
+
+from .circle import CircleFit, fit_circle, joint_scale
+from .errors import DegenerateSweepError
+from .geometry import perpendicular_basis
+from .lines import Line
+from .measurements import Measurements
+
+__all__ = ["STREAM_BIN", "SweepFit", "fit_sweeps", "orient_points_only", "thin_streams"]
+
+#: Width of the angle bins a streamed sweep is thinned to [rad] (0.05°: at 1 m from the
+#: axis, a chord 0.9 mm long whose mean lies 0.1 µm inside the circle).
+STREAM_BIN = np.deg2rad(0.05)
+#: Fewest points a target's circle needs.
+MIN_CIRCLE_POINTS = 3
+#: Above this many sweeps of unknown sense, the senses are chosen one at a time.
+_EXHAUSTIVE_SIGNS = 12
+
+
+@dataclass(frozen=True, eq=False)
+class SweepFit:
+    """The circles of one sweep, one per target measured in it, and the joint axis they share.
+
+    Attributes:
+        index: Sweep index in the measurements.
+        joint: Chain index of the swept joint.
+        rows: (K,) row indices of the sweep, every target.
+        lock: (n,) readings of the other joints during the sweep [rad]; 0 for the swept one.
+        targets: (C,) target index of each circle.
+        circles: (C,) the circles (device frame).
+        points_only: The swept joint's readings were not recorded.
+    """
+
+    index: int
+    joint: int
+    rows: np.ndarray
+    lock: np.ndarray
+    targets: tuple[int, ...]
+    circles: tuple[CircleFit, ...]
+    points_only: bool
+
+    @property
+    def axis(self) -> Line:
+        """The joint axis at ``lock`` (device frame): mean normal through the mean centre."""
+        normal = np.sum([c.normal for c in self.circles], axis=0)
+        return Line.through(np.mean([c.center for c in self.circles], axis=0), normal)
+
+    @property
+    def n_points(self) -> int:
+        return int(sum(len(c.residuals) for c in self.circles))
+
+    def flipped(self) -> "SweepFit":
+        """The same sweep with the other sense of rotation."""
+        return dataclasses.replace(self, circles=tuple(c.flipped() for c in self.circles))
+
+
+def fit_sweeps(meas: Measurements, method: str) -> tuple[SweepFit, ...]:
+    """Fit every sweep of ``meas``, one circle per target; points-only sweeps left unoriented.
+
+    Raises:
+        DegenerateSweepError: a sweep with no target measured at 3 points or more.
+    """
+    out = []
+    for s in range(meas.n_sweeps):
+        rows = meas.rows_of_sweep(s)
+        j = int(meas.kind[rows[0]])
+        lock = np.nan_to_num(meas.q[rows[0]].copy())
+        lock[j] = 0.0
+        points_only = bool(np.isnan(meas.q[rows[0], j]))
+        targets, circles = [], []
+        for t in np.unique(meas.target[rows]):
+            mine = rows[meas.target[rows] == t]
+            if len(mine) < MIN_CIRCLE_POINTS:
+                continue
+            points = np.ascontiguousarray(meas.points[mine])
+            q = None if points_only else np.ascontiguousarray(meas.q[mine, j])
+            circle = fit_circle(points, q, method)
+            if q is not None:
+                circle = dataclasses.replace(circle, scale_check=joint_scale(points, q, circle))
+            targets.append(int(t))
+            circles.append(circle)
+        if not circles:
+            raise DegenerateSweepError(meas.joint_names[j], len(rows), 0.0,
+                                       f"no target measured at {MIN_CIRCLE_POINTS} points or more")
+        # Several targets of a points-only sweep: one sense for all (the first circle's).
+        if points_only:
+            circles = [c if c.normal @ circles[0].normal >= 0 else c.flipped() for c in circles]
+        out.append(SweepFit(s, j, rows, lock, tuple(targets), tuple(circles), points_only))
+    return tuple(out)
+
+
+def orient_points_only(sweeps: tuple[SweepFit, ...], nominal_directions: np.ndarray) -> tuple[SweepFit, ...]:
+    """Each points-only sweep turned to the sense of rotation the nominal model gives it.
+
+    The device frame is unknown, so the senses are chosen together: the
+    rotation device ← root that best maps the nominal axis directions of all
+    sweeps (at their locks) onto the measured ones (Kabsch), over the senses
+    of the points-only sweeps, has the smallest residual for the right ones
+    (a wrong sense leaves an axis pointing backwards, or needs a reflection).
+
+    Args:
+        sweeps: The sweeps, senses known for those with readings.
+        nominal_directions: (S, 3) the nominal axis direction of each sweep at its lock (root frame).
+    """
+    unknown = [k for k, s in enumerate(sweeps) if s.points_only]
+    if not unknown:
+        return sweeps
+    measured = np.array([s.axis.direction for s in sweeps])
+    if len(unknown) <= _EXHAUSTIVE_SIGNS:
+        best = min(itertools.product((1.0, -1.0), repeat=len(unknown)),
+                   key=lambda signs: _kabsch_residual(nominal_directions, measured, unknown, signs))
+    else:  # one at a time, each against the others as they stand
+        best = [1.0] * len(unknown)
+        for k in range(len(unknown)):
+            best[k] = min((1.0, -1.0), key=lambda sign: _kabsch_residual(
+                nominal_directions, measured, unknown, [*best[:k], sign, *best[k + 1:]]))
+    out = list(sweeps)
+    for k, sign in zip(unknown, best):
+        if sign < 0:
+            out[k] = sweeps[k].flipped()
+    return tuple(out)
+
+
+def _kabsch_residual(nominal: np.ndarray, measured: np.ndarray, unknown: list[int], signs) -> float:
+    """Σ |R nominal_k - measured_k|² of the best proper rotation R, ``measured`` with ``signs`` applied."""
+    m = measured.copy()
+    m[unknown] *= np.asarray(signs)[:, None]
+    u, _, vt = np.linalg.svd(m.T @ nominal)
+    d = np.sign(np.linalg.det(u @ vt)) or 1.0
+    rot = u @ np.diag([1.0, 1.0, d]) @ vt
+    return float(np.sum((nominal @ rot.T - m) ** 2))
+
+
+def thin_streams(meas: Measurements, bin_width: float = STREAM_BIN) -> tuple[Measurements, dict[int, tuple[int, int]]]:
+    """``meas`` with each sweep's repeated points (dwells, overshoots) averaged per angle bin.
+
+    Returns:
+        (the thinned rows, {sweep index: (rows before, rows after)} for each
+        sweep that was thinned). Base and pose rows are kept as they are; a
+        thinned bin keeps the file line of its first row.
+    """
+    keep = np.ones(len(meas), dtype=bool)
+    points, q = np.array(meas.points), np.array(meas.q)
+    report: dict[int, tuple[int, int]] = {}
+    for s in range(meas.n_sweeps):
+        rows = meas.rows_of_sweep(s)
+        merged = 0
+        for t in np.unique(meas.target[rows]):
+            mine = rows[meas.target[rows] == t]
+            if len(mine) < 2 * MIN_CIRCLE_POINTS:
+                continue
+            bins = _angle_bins(meas.points[mine], bin_width)
+            order = np.argsort(bins, kind="stable")
+            cuts = np.flatnonzero(np.diff(bins[order])) + 1
+            for group in np.split(mine[order], cuts):
+                if len(group) > 1:
+                    points[group[0]] = meas.points[group].mean(axis=0)
+                    q[group[0]] = meas.q[group].mean(axis=0)
+                    keep[group[1:]] = False
+                    merged += len(group) - 1
+        if merged:
+            report[s] = (len(rows), len(rows) - merged)
+    if not report:
+        return meas, report
+    thinned = dataclasses.replace(meas, points=points, q=q)
+    return thinned.subset(keep), report
+
+
+def _angle_bins(points: np.ndarray, width: float) -> np.ndarray:
+    """(N,) bin index of each point's angle about the axis of its plane-and-circle fit."""
+    circle = fit_circle(points, None, "algebraic")
+    u, v = perpendicular_basis(circle.normal)
+    d = points - circle.center
+    angle = np.arctan2(d @ v, d @ u)
+    return np.floor((angle + np.pi) / width).astype(np.int64)
