@@ -52,6 +52,26 @@ def _add_plan(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
 
 
+def _add_campaign(parser: argparse.ArgumentParser) -> None:
+    g = parser.add_argument_group("campaign", "turn the plan into configurations to drive: inside the limits, "
+                                  "free of self-collision and above the floor, in execution order")
+    g.add_argument("--write-joints", type=Path, metavar="JOINTS.csv",
+                   help="write the campaign's joint readings (the layout `pincal join` reads), in execution order")
+    g.add_argument("--angle-unit", choices=("rad", "deg"), default="rad", help="unit of --write-joints (default rad)")
+    g.add_argument("--floor", type=float, default=0.0, metavar="Z",
+                   help="floor height in the robot root frame [m] (default 0: the base plane)")
+    g.add_argument("--margin", type=float, default=2.0, metavar="DEG", help="distance kept from every joint limit [deg] (default 2)")
+    g.add_argument("--fixture-radius", type=float, default=50.0, metavar="MM",
+                   help="ball around the measured point kept above the floor [mm] (default 50)")
+    g.add_argument("--check-step", type=float, default=3.0, metavar="DEG",
+                   help="spacing of the configurations checked along every move [deg] (default 3)")
+    g.add_argument("--target-rms", type=float, metavar="MM", help="also say how many poses reach this predicted RMS error [mm]")
+    g.add_argument("--program", choices=("urscript",), help="also write a robot program visiting the campaign (UR arms)")
+    g.add_argument("--program-out", type=Path, metavar="PROG.script", help="the program file (with --program)")
+    g.add_argument("--dwell", type=float, default=1.0, metavar="S", help="wait before each measurement [s] (default 1)")
+    g.add_argument("--force", action="store_true", help="replace existing output files")
+
+
 def _build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="pincal",
@@ -110,6 +130,7 @@ def _build_parser() -> argparse.ArgumentParser:
                        "robot's position error and name the weakest sweep.")
     _add_robot(p)
     _add_plan(p)
+    _add_campaign(p)
 
     p = sub.add_parser("view", help="show nominal and calibrated robots side by side in meshcat",
                        description="Both robots in one meshcat scene (127.0.0.1 only), or a self-contained HTML page.")
@@ -223,8 +244,43 @@ def _cmd_plan(args) -> int:
     from .plan import plan_calibration
 
     plan = _sweep_plan(args, robot)
-    result = plan_calibration(robot, plan, plan.noise, noise_kind=plan.noise_kind, seed=args.seed)
+    if args.write_joints is None and args.program is None:
+        result = plan_calibration(robot, plan, plan.noise, noise_kind=plan.noise_kind, seed=args.seed)
+        print(result.table())
+        return 0
+    return _plan_campaign(args, robot, plan)
+
+
+def _plan_campaign(args, robot, plan) -> int:
+    from .campaign import plan_campaign, pose_predictions, pose_table, write_joints
+    from .collision import build_collision_checker
+    from .output import check_writable
+    from .plan import predict_campaign
+    from .urscript import is_universal_robot, write_urscript
+
+    if args.program is not None:
+        if args.program_out is None:
+            raise PincalError("--program needs --program-out PROG.script")
+        if not is_universal_robot(robot.joint_names):
+            raise PincalError(f"--program urscript: {robot.name} is not a Universal Robots arm")
+        check_writable(args.program_out, args.force)
+    if args.write_joints is not None:
+        check_writable(args.write_joints, args.force)
+    checker = build_collision_checker(robot, args.floor, np.array(plan.fixture), args.fixture_radius * 1e-3)
+    campaign = plan_campaign(robot, plan, checker, np.deg2rad(args.margin), np.deg2rad(args.check_step), args.seed)
+    result = predict_campaign(robot, campaign.q, campaign.kind, plan, plan.noise, plan.noise_kind, seed=args.seed)
+    counts = (0, 10, 30, 100) if args.target_rms is None else (0, 5, 10, 20, 30, 50, 100, 200, 500)
+    predictions = pose_predictions(robot, campaign, checker, plan.noise, plan.noise_kind, counts, seed=args.seed)
+    if args.write_joints is not None:
+        write_joints(args.write_joints, campaign, args.angle_unit)
+    if args.program is not None:
+        write_urscript(args.program_out, campaign, dwell=args.dwell)
+    print(campaign.summary())
     print(result.table())
+    print(pose_table(predictions, None if args.target_rms is None else args.target_rms * 1e-3))
+    for path in (args.write_joints, args.program_out if args.program else None):
+        if path is not None:
+            print(f"wrote {path}")
     return 0
 
 

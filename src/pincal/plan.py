@@ -25,12 +25,13 @@ import numpy as np
 
 from .axis_model import AxisModel
 from .identify import identify
+from .measurements import BASE, Measurements
 from .refine import NOISE_KINDS, FixedParameter, _fit
 from .robots import Robot
 from .simulate import SweepPlan, simulate
 from .uncertainty import ErrorPrediction, SweepImpact, _std_table
 
-__all__ = ["PlanResult", "plan_calibration"]
+__all__ = ["PlanResult", "plan_calibration", "predict_campaign"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -144,15 +145,80 @@ def plan_calibration(
     Raises:
         DegenerateSweepError, IdentificationError: the plan cannot identify the robot at all.
     """
+    _check_noise(noise, noise_kind)
+    clean = dataclasses.replace(plan, noise=0.0, noise_kind=noise_kind)
+    campaign = simulate(robot, clean, seed=seed, device_pose=np.eye(4))
+    return _predict(robot, campaign.measurements, plan, noise, noise_kind, seed, n_eval)
+
+
+def predict_campaign(
+    robot: Robot,
+    q: np.ndarray,
+    kind: np.ndarray,
+    plan: SweepPlan,
+    noise: float,
+    noise_kind: str = "uniform",
+    seed: int | None = 0,
+    n_eval: int = 1000,
+) -> PlanResult:
+    """Predict what calibrating ``robot`` from an explicit campaign will reach.
+
+    Like :func:`plan_calibration`, but the robot rows are given, not drawn
+    from the plan: a campaign cleared of collisions, reordered, with poses
+    of its own (``pincal.campaign``). The plan gives the base points (drawn
+    as ``simulate`` draws them), the fixture, and the report's labels.
+
+    Args:
+        robot: The nominal robot.
+        q: (N, n) commanded readings of the measured rows [rad].
+        kind: (N,) row kind: chain joint index of a sweep row, ``POSE`` for a pose row.
+        plan: Base points, base radius and fixture of the campaign.
+        noise: Device noise per coordinate [m]: half-width (uniform) or σ (Gaussian).
+        noise_kind: ``"uniform"`` or ``"gaussian"``.
+        seed: Seed of the base points and of the configurations evaluated.
+        n_eval: Random configurations the position error is predicted at.
+
+    Raises:
+        ValueError: ``q`` and ``kind`` disagree in shape, or bad noise.
+        DegenerateSweepError, IdentificationError: the campaign cannot identify the robot.
+    """
+    _check_noise(noise, noise_kind)
+    q = np.asarray(q, dtype=float)
+    kind = np.asarray(kind, dtype=int)
+    if q.ndim != 2 or q.shape[1] != robot.n_joints or kind.shape != (len(q),):
+        raise ValueError(f"q {q.shape} and kind {kind.shape} do not describe rows of {robot.n_joints} readings")
+    rng = np.random.default_rng(seed)
+    radius = rng.uniform(*plan.base_radius, plan.base_points)
+    angle = rng.uniform(-np.pi, np.pi, plan.base_points)
+    base = np.column_stack([radius * np.cos(angle), radius * np.sin(angle), np.zeros(plan.base_points)])
+    point_in_last = robot.tip_placement().act(np.asarray(plan.fixture, dtype=float))
+    n = robot.n_joints
+    meas = Measurements(
+        joint_names=robot.joint_names,
+        kind=np.concatenate([np.full(plan.base_points, BASE), kind]),
+        q=np.vstack([np.full((plan.base_points, n), np.nan), q]),
+        points=np.vstack([base, robot.chain().points(q, point_in_last)]),
+        lines=np.zeros(plan.base_points + len(q), dtype=int),
+    )
+    poses = int(np.sum(kind < 0))
+    return _predict(robot, meas, dataclasses.replace(plan, poses=poses), noise, noise_kind, seed, n_eval)
+
+
+def _check_noise(noise: float, noise_kind: str) -> None:
     if noise_kind not in NOISE_KINDS:
         raise ValueError(f"unknown noise kind {noise_kind!r}; use one of {NOISE_KINDS}")
     if not noise > 0:
         raise ValueError(f"device noise must be positive, got {noise!r} m")
-    clean = dataclasses.replace(plan, noise=0.0, noise_kind=noise_kind)
-    campaign = simulate(robot, clean, seed=seed, device_pose=np.eye(4))
-    cal = identify(campaign.measurements, robot, method="sweep")
+
+
+def _predict(
+    robot: Robot, meas: Measurements, plan: SweepPlan, noise: float, noise_kind: str,
+    seed: int | None, n_eval: int,
+) -> PlanResult:
+    """The prediction from noise-free measurements ``meas`` of the nominal robot (root = device frame)."""
+    cal = identify(meas, robot, method="sweep")
     fit = _fit(
-        AxisModel.from_calibration(cal), campaign.measurements, noise, noise_kind,
+        AxisModel.from_calibration(cal), meas, noise, noise_kind,
         tuple(cal.identified.params.kind[:-1]), cal.nominal.heading_angle, robot.lower, robot.upper,
         iterate=False,
     )
@@ -170,5 +236,5 @@ def plan_calibration(
         parameter_std=unc.parameter_std(),
         impacts=unc.impacts(),
         unidentified=tuple(f for f in fit.fixed if f.kind == "unidentified"),
-        rows=len(campaign.measurements),
+        rows=len(meas),
     )
