@@ -231,10 +231,10 @@ def _order(lock, sweeps, poses):
 
     current, ordered, remaining = lock, [], list(sweeps)
     while remaining:
-        best = min(
-            ((dist(current, blk[0][0 if not rev else -1]), i, rev) for i, blk in enumerate(remaining) for rev in (False, True)),
+        _, i, rev = min(
+            (dist(current, blk[0][-1 if rev else 0]), i, rev)
+            for i, blk in enumerate(remaining) for rev in (False, True)
         )
-        _, i, rev = best
         q, kind = remaining.pop(i)
         if rev:
             q = q[::-1]
@@ -302,7 +302,8 @@ def plan_campaign(
         if len(values) < MIN_SWEEP_POINTS:
             raise DegenerateSweepError(
                 name, len(values), float(np.rad2deg(np.ptp(values))) if len(values) else 0.0,
-                "collisions and the floor leave fewer than 3 points about this lock configuration; choose another --lock",
+                "collisions and the floor leave fewer than 3 points about this lock configuration; "
+                "choose another --lock",
             )
         q = np.tile(lock, (len(values), 1))
         q[:, j] = values
@@ -388,8 +389,9 @@ def pose_table(predictions: tuple[tuple[int, float], ...], target_rms: float | N
     if target_rms is not None:
         enough = [count for count, rms in predictions if rms <= target_rms]
         if enough:
-            lines.append(f"for a predicted RMS error of {target_rms * 1e3:g} mm: {min(enough)} poses (--poses {min(enough)})")
+            lines.append(f"for a predicted RMS error of {target_rms * 1e3:g} mm: {min(enough)} poses "
+                         f"(--poses {min(enough)})")
         else:
-            lines.append(f"a predicted RMS error of {target_rms * 1e3:g} mm needs more than {predictions[-1][0]} poses, "
-                         "or a better device")
+            lines.append(f"a predicted RMS error of {target_rms * 1e3:g} mm needs more than "
+                         f"{predictions[-1][0]} poses, or a better device")
     return "\n".join(lines)

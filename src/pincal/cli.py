@@ -66,6 +66,8 @@ def _add_campaign(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--check-step", type=float, default=3.0, metavar="DEG",
                    help="spacing of the configurations checked along every move [deg] (default 3)")
     g.add_argument("--target-rms", type=float, metavar="MM", help="also say how many poses reach this predicted RMS error [mm]")
+    g.add_argument("--no-pose-table", dest="pose_table", action="store_false",
+                   help="skip the predictions with 0/10/30/100 added poses (faster)")
     g.add_argument("--program", choices=("urscript",), help="also write a robot program visiting the campaign (UR arms)")
     g.add_argument("--program-out", type=Path, metavar="PROG.script", help="the program file (with --program)")
     g.add_argument("--dwell", type=float, default=1.0, metavar="S", help="wait before each measurement [s] (default 1)")
@@ -127,7 +129,9 @@ def _build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("plan", help="predict the accuracy a measurement plan will reach",
                        description="Before measuring: from the plan and the device noise, predict the calibrated "
-                       "robot's position error and name the weakest sweep.")
+                       "robot's position error and name the weakest sweep. With --write-joints (or --program): the "
+                       "configurations to drive, inside the limits, free of self-collision and above the floor, "
+                       "in execution order, and the accuracy of that campaign.")
     _add_robot(p)
     _add_plan(p)
     _add_campaign(p)
@@ -254,10 +258,15 @@ def _cmd_plan(args) -> int:
 def _plan_campaign(args, robot, plan) -> int:
     from .campaign import plan_campaign, pose_predictions, pose_table, write_joints
     from .collision import build_collision_checker
-    from .output import check_writable
+    from .output import atomic_file, check_writable
     from .plan import predict_campaign
-    from .urscript import is_universal_robot, write_urscript
+    from .urscript import is_universal_robot, urscript_program
 
+    for name, value, ok in (("--margin", args.margin, args.margin >= 0), ("--check-step", args.check_step, args.check_step > 0),
+                            ("--fixture-radius", args.fixture_radius, args.fixture_radius >= 0),
+                            ("--dwell", args.dwell, args.dwell >= 0)):
+        if not ok:
+            raise PincalError(f"{name} {value:g}: must be {'positive' if name == '--check-step' else 'non-negative'}")
     if args.program is not None:
         if args.program_out is None:
             raise PincalError("--program needs --program-out PROG.script")
@@ -267,17 +276,25 @@ def _plan_campaign(args, robot, plan) -> int:
     if args.write_joints is not None:
         check_writable(args.write_joints, args.force)
     checker = build_collision_checker(robot, args.floor, np.array(plan.fixture), args.fixture_radius * 1e-3)
-    campaign = plan_campaign(robot, plan, checker, np.deg2rad(args.margin), np.deg2rad(args.check_step), args.seed)
+    try:
+        campaign = plan_campaign(robot, plan, checker, np.deg2rad(args.margin), np.deg2rad(args.check_step), args.seed)
+    except ValueError as exc:
+        raise PincalError(str(exc)) from None
     result = predict_campaign(robot, campaign.q, campaign.kind, plan, plan.noise, plan.noise_kind, seed=args.seed)
-    counts = (0, 10, 30, 100) if args.target_rms is None else (0, 5, 10, 20, 30, 50, 100, 200, 500)
-    predictions = pose_predictions(robot, campaign, checker, plan.noise, plan.noise_kind, counts, seed=args.seed)
+    if args.pose_table or args.target_rms is not None:
+        counts = (0, 10, 30, 100) if args.target_rms is None else (0, 5, 10, 20, 30, 50, 100, 200, 500)
+        predictions = pose_predictions(robot, campaign, checker, plan.noise, plan.noise_kind, counts,
+                                       seed=args.seed, n_eval=300)
+    program = urscript_program(campaign, dwell=args.dwell) if args.program is not None else None
     if args.write_joints is not None:
         write_joints(args.write_joints, campaign, args.angle_unit)
-    if args.program is not None:
-        write_urscript(args.program_out, campaign, dwell=args.dwell)
+    if program is not None:
+        with atomic_file(args.program_out) as tmp:
+            tmp.write_text(program, encoding="utf-8")
     print(campaign.summary())
     print(result.table())
-    print(pose_table(predictions, None if args.target_rms is None else args.target_rms * 1e-3))
+    if args.pose_table or args.target_rms is not None:
+        print(pose_table(predictions, None if args.target_rms is None else args.target_rms * 1e-3))
     for path in (args.write_joints, args.program_out if args.program else None):
         if path is not None:
             print(f"wrote {path}")

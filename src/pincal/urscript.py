@@ -77,6 +77,7 @@ def urscript_program(
         "  end",
         "  # --------------------------------------------------------------------------",
         "",
+        "  # Start from a place whence the straight joint move to the lock configuration is free.",
         f"  movej({lock}, {move})  # lock configuration",
     ]
     blocked = set(campaign.blocked)
@@ -88,7 +89,12 @@ def urscript_program(
             f"  sleep({dwell!r})",
             f"  measure_point({i + 1})",
         ]
-    lines += [f"  movej({lock}, {move})  # back to the lock configuration", '  textmsg("pincal: campaign done")', "end", ""]
+    lines += [
+        f"  movej({lock}, {move})  # back to the lock configuration",
+        '  textmsg("pincal: campaign done")',
+        "end",
+        "",
+    ]
     return "\n".join(lines)
 
 
