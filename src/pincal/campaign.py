@@ -151,7 +151,10 @@ class Campaign:
             rows = np.flatnonzero(self.kind == j)
             if len(rows):
                 span = self.q[rows, j]
-                lines.append(f"  sweep {name}: {len(rows)} points, {deg(span[0]):.4g} -> {deg(span[-1]):.4g} deg")
+                planned = len(rows) + sum(d.label == name for d in self.dropped)
+                hint = "; another --lock may keep more" if len(rows) < planned / 2 else ""
+                lines.append(f"  sweep {name}: {len(rows)} of {planned} planned points, "
+                             f"{deg(span[0]):.4g} -> {deg(span[-1]):.4g} deg{hint}")
         lines.append(f"largest joint move between consecutive rows: {deg(self.steps.max()):.4g} deg")
         beyond = 0
         for k, d in enumerate(self.dropped):

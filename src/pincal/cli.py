@@ -283,8 +283,7 @@ def _plan_campaign(args, robot, plan) -> int:
     result = predict_campaign(robot, campaign.q, campaign.kind, plan, plan.noise, plan.noise_kind, seed=args.seed)
     if args.pose_table or args.target_rms is not None:
         counts = (0, 10, 30, 100) if args.target_rms is None else (0, 5, 10, 20, 30, 50, 100, 200, 500)
-        predictions = pose_predictions(robot, campaign, checker, plan.noise, plan.noise_kind, counts,
-                                       seed=args.seed, n_eval=300)
+        predictions = pose_predictions(robot, campaign, checker, plan.noise, plan.noise_kind, counts, seed=args.seed)
     program = urscript_program(campaign, dwell=args.dwell) if args.program is not None else None
     if args.write_joints is not None:
         write_joints(args.write_joints, campaign, args.angle_unit)
@@ -292,6 +291,7 @@ def _plan_campaign(args, robot, plan) -> int:
         with atomic_file(args.program_out) as tmp:
             tmp.write_text(program, encoding="utf-8")
     print(campaign.summary())
+    print("predicted accuracy of this campaign, as written:")
     print(result.table())
     if args.pose_table or args.target_rms is not None:
         print(pose_table(predictions, None if args.target_rms is None else args.target_rms * 1e-3))
