@@ -76,15 +76,15 @@ def measurement_file(rows: int) -> Path:
     """The cached measurement file of about ``rows`` rows (written if missing)."""
     from pincal.measurements import write_measurements
     from pincal.robots import load_robot
-    from pincal.simulate import SweepPlan, perturb_robot, simulate
+    from pincal.simulation import CampaignPlan, perturb_robot, simulate
 
-    plan = SweepPlan(points=rows // 6, noise=NOISE)
+    plan = CampaignPlan(points=rows // 6, noise=NOISE)
     path = CACHE / f"{ROBOT}-{plan.points}x6-base{plan.base_points}-seed{SEED}.csv"
     if not path.exists():
         CACHE.mkdir(parents=True, exist_ok=True)
         truth, _ = perturb_robot(load_robot(ROBOT), seed=SEED)
         campaign = simulate(truth, plan, seed=SEED)
-        write_measurements(path, campaign.measurements)  # atomic: no half-written cache
+        write_measurements(campaign.measurements, path)  # atomic: no half-written cache
     return path
 
 
@@ -232,8 +232,7 @@ def worker(path: Path, repeat: int) -> dict:
             raise RuntimeError(f"pincal identify exited {status}: {sink.getvalue()[-2000:]}")
 
     def read():
-        return read_measurements(path, robot.joint_names, lower=robot.lower, upper=robot.upper,
-                                 reach=robot.reach)
+        return read_measurements(path, robot)
 
     _peak_reset()
     out["read"], meas = _best(read, repeat)
@@ -255,11 +254,11 @@ def micro(repeat_identify: int = 300, repeat_refine: int = 50) -> dict:
     """Median and best in-process times of identify (6 × 36 points) and of the refinement alone."""
     from pincal.identify import identify
     from pincal.robots import load_robot
-    from pincal.simulate import SweepPlan, perturb_robot, simulate
+    from pincal.simulation import CampaignPlan, perturb_robot, simulate
 
     robot = load_robot(ROBOT)
     truth, _ = perturb_robot(robot, seed=SEED)
-    meas = simulate(truth, SweepPlan(points=MICRO_POINTS, noise=NOISE), seed=SEED).measurements
+    meas = simulate(truth, CampaignPlan(points=MICRO_POINTS, noise=NOISE), seed=SEED).measurements
 
     def times(fn, count):
         fn()  # warm
@@ -293,8 +292,7 @@ def profile(rows: int, top: int = 40) -> str:
     from pincal.robots import load_robot
 
     robot = load_robot(ROBOT)
-    meas = read_measurements(measurement_file(rows), robot.joint_names, lower=robot.lower,
-                             upper=robot.upper, reach=robot.reach)
+    meas = read_measurements(measurement_file(rows), robot)
     with tempfile.TemporaryDirectory() as folder, warnings.catch_warnings():
         warnings.simplefilter("ignore")
         write_outputs(calibrate(meas, robot), folder)  # warm
@@ -348,9 +346,9 @@ def cli_wall(path: Path, repeat: int) -> tuple[float, int]:
 
 
 def _base_points() -> int:
-    from pincal.simulate import SweepPlan
+    from pincal.simulation import CampaignPlan
 
-    return SweepPlan().base_points
+    return CampaignPlan().base_points
 
 
 def _slope(x0: float, t0: float, x1: float, t1: float) -> float:

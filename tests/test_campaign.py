@@ -23,11 +23,12 @@ import pytest
 from conftest import robot
 
 from pincal.cli import main
-from pincal.identify import truth_points
 from pincal.measurements import BASE, POSE, Measurements
 from pincal.pipeline import calibrate
-from pincal.plan import plan_calibration, predict_campaign
-from pincal.simulate import SweepPlan, perturb_robot, random_device_pose, simulate, sweep_angles
+from pincal.refine import plan_calibration, predict_campaign
+from pincal.simulation import (
+    CampaignPlan, perturb_robot, random_device_in_root, simulate, sweep_angles, truth_points,
+)
 
 MARGIN = np.deg2rad(2.0)
 STEP = np.deg2rad(6.0)
@@ -187,7 +188,7 @@ def _measure(truth, q, rng, noise):
     radius, angle = rng.uniform(0.25, 0.6, 36), rng.uniform(-np.pi, np.pi, 36)
     base = np.column_stack([radius * np.cos(angle), radius * np.sin(angle), np.zeros(36)])
     root = np.vstack([base, truth.chain().points(q[0], point_in_last)])
-    device = random_device_pose(rng)
+    device = random_device_in_root(rng)
     points = (root - device[:3, 3]) @ device[:3, :3] + rng.uniform(-noise, noise, root.shape)
     return Measurements(
         truth.joint_names, np.concatenate([np.full(36, BASE), kind]),
@@ -195,6 +196,7 @@ def _measure(truth, q, rng, noise):
     ), point_in_last
 
 
+@pytest.mark.filterwarnings("ignore::pincal.errors.PincalWarning")  # short sweeps, by design of the test
 @pytest.mark.parametrize("name", ROBOTS)
 def test_the_written_campaign_reaches_its_predicted_accuracy(name):
     q, labels, out, _ = planned(name)
@@ -215,7 +217,7 @@ def test_the_written_campaign_reaches_its_predicted_accuracy(name):
 
 def test_predict_campaign_is_plan_calibration_for_the_plans_own_rows():
     nominal = robot("kr5")
-    plan = SweepPlan(points=10, base_points=20)
+    plan = CampaignPlan(points=10, base_points=20)
     lock = plan.lock_configuration(nominal)
     rows, kind = [], []
     for j in range(nominal.n_joints):
@@ -274,7 +276,7 @@ def test_the_floor_height_counts():
     from pincal.collision import build_collision_checker
 
     ur5 = robot("ur5")
-    plan = SweepPlan(points=8, lock=tuple(np.deg2rad(UR5_LOCK)))
+    plan = CampaignPlan(points=8, lock=tuple(np.deg2rad(UR5_LOCK)))
     step = np.deg2rad(10.0)
     base = plan_campaign(ur5, plan, build_collision_checker(ur5, 0.0, FIXTURE, FIXTURE_RADIUS), step=step)
     pedestal = plan_campaign(ur5, plan, build_collision_checker(ur5, -0.3, FIXTURE, FIXTURE_RADIUS), step=step)

@@ -1,6 +1,6 @@
 """From plan to robot: a safe, ordered list of configurations to drive, and its JOINTS.csv.
 
-``plan_campaign`` takes a :class:`~pincal.simulate.SweepPlan` (one sweep per
+``plan_campaign`` takes a :class:`~pincal.simulation.CampaignPlan` (one sweep per
 chain joint about a lock configuration, optional random poses) and makes it
 drivable:
 
@@ -38,7 +38,7 @@ from .errors import DegenerateSweepError
 from .measurements import POSE
 from .output import atomic_file
 from .robots import Robot
-from .simulate import SweepPlan, sweep_angles
+from .simulation import CampaignPlan, sweep_angles
 
 __all__ = [
     "ANGLE_UNITS",
@@ -113,7 +113,7 @@ class Campaign:
     q: np.ndarray
     kind: np.ndarray
     lock: np.ndarray
-    plan: SweepPlan
+    plan: CampaignPlan
     margin: float
     floor: float
     step: float
@@ -254,7 +254,7 @@ def _order(lock, sweeps, poses):
 
 def plan_campaign(
     robot: Robot,
-    plan: SweepPlan,
+    plan: CampaignPlan,
     checker: CollisionChecker,
     margin: float = np.deg2rad(2.0),
     step: float = np.deg2rad(3.0),
@@ -369,7 +369,7 @@ def pose_predictions(
     Returns:
         ((count, predicted RMS [m]), ...) in the order of ``counts``.
     """
-    from .plan import predict_campaign
+    from .refine import predict_campaign
 
     sweeps = campaign.kind >= 0
     own = campaign.q[~sweeps]
