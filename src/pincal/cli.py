@@ -1,4 +1,4 @@
-"""The ``pincal`` command line: simulate, identify, demo, plan, view.
+"""The ``pincal`` command line: simulate, join, identify, demo, plan, view.
 
 Exit status: 0 on success; 2 on bad input (measurement file, URDF, options,
 existing output), with one line on stderr and no output left behind.
@@ -31,8 +31,11 @@ def _floats(text: str) -> tuple[float, ...]:
 
 def _add_robot(parser: argparse.ArgumentParser, required: bool = True) -> None:
     group = parser.add_mutually_exclusive_group(required=required)
-    group.add_argument("--robot", metavar="NAME", help="kr5, or an example-robot-data arm: ur5, ur10, panda, ...")
-    group.add_argument("--urdf", metavar="PATH", type=Path, help="nominal URDF of the robot")
+    group.add_argument("--robot", metavar="NAME", help="kr5, ur3, ur5, ur10, panda, xarm7, z1, so100, ... (any case)")
+    group.add_argument("--urdf", metavar="PATH", type=Path, help="nominal URDF of the robot, or a xacro file (*.xacro)")
+    parser.add_argument("--package-dir", metavar="DIR", action="append", default=[],
+                        help="folder of ROS packages, or a package, for $(find pkg) and package:// "
+                        "(repeatable; searched before ROS_PACKAGE_PATH)")
     parser.add_argument("--tip", metavar="LINK", help="tip link of the chain (default: the arm's last link)")
 
 
@@ -96,6 +99,19 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--truth", type=Path, metavar="DIR", help="also write the truth: DIR/truth.urdf and DIR/perturbation.json")
     p.add_argument("--force", action="store_true", help="replace existing outputs")
 
+    p = sub.add_parser("join", help="join a joint log and a device's point export into a measurement file",
+                       description="Pair each row of the joint log (sweep[,target][,name],<chain joints>) with a "
+                       "point of the tracker or camera export (name x y z; ';', tab, ',' or spaces), in order or by "
+                       "name, and write a measurement file (spec v2) that declares the units; values are copied "
+                       "as written.")
+    p.add_argument("joints", type=Path, metavar="JOINTS.csv", help="joint log: one row per measured point")
+    p.add_argument("points", type=Path, metavar="POINTS.txt", help="point export: one point per line")
+    p.add_argument("--out", required=True, type=Path, metavar="MEAS.csv", help="measurement file to write")
+    p.add_argument("--length-unit", choices=("m", "mm"), default="m", help="unit of the points (default m)")
+    p.add_argument("--angle-unit", choices=("rad", "deg"), default="rad", help="unit of the joint values (default rad)")
+    _add_robot(p)
+    p.add_argument("--force", action="store_true", help="replace an existing output")
+
     p = sub.add_parser("identify", help="identify the kinematics from a measurement file",
                        description="Fit the sweeps' circles, take their axes as dual-vector lines, walk the chain to "
                        "DH frames, refine the whole model on all points, and write DIR/dh.csv, DIR/report.json and "
@@ -154,7 +170,7 @@ def _build_parser() -> argparse.ArgumentParser:
 def _load(args):
     from .robots import load_robot
 
-    return load_robot(args.robot if args.robot else args.urdf, tip=args.tip)
+    return load_robot(args.robot if args.robot else args.urdf, tip=args.tip, package_dirs=args.package_dir)
 
 
 def _lock(text: str, robot, seed: int) -> np.ndarray:
@@ -206,6 +222,18 @@ def _cmd_simulate(args) -> int:
     return 0
 
 
+def _cmd_join(args) -> int:
+    from .measurements.join import join_files
+    from .output import check_writable
+
+    check_writable(args.out, args.force)
+    robot = _load(args)
+    joined = join_files(args.joints, args.points, args.out, robot, length_unit=args.length_unit,
+                        angle_unit=args.angle_unit, force=args.force)
+    print(f"wrote {args.out} ({len(joined)} rows, joined by {'name' if joined.by_name else 'order'})")
+    return 0
+
+
 def _cmd_identify(args) -> int:
     from .measurements import read_measurements
     from .output import check_writable, staged_directory
@@ -225,12 +253,12 @@ def _cmd_identify(args) -> int:
         lines = ", ".join(str(v) for v in cal.rejected_lines)
         print(f"rejected {len(cal.rejected_lines)} outlier(s) at {args.measurements} lines {lines}")
     with staged_directory(args.out, args.force) as tmp:
-        write_outputs(cal, tmp, plots=args.plots)
+        names = [p.name for p in write_outputs(cal, tmp, plots=args.plots)]
     std = cal.refinement.parameter_std() if cal.refinement is not None else None
     print(table2(robot.joint_names, {"nominal": cal.nominal, "identified": cal.identified}, reference="nominal", std=std))
     if cal.refinement is not None:
         print(refinement_summary(cal.refinement))
-    print(f"wrote {args.out}/dh.csv, report.json, calibrated.urdf")
+    print(f"wrote {args.out}/: {', '.join(names)}")
     return 0
 
 
@@ -360,6 +388,7 @@ def _cmd_view(args: argparse.Namespace, out: TextIO | None = None) -> int:
 
 _COMMANDS = {
     "simulate": _cmd_simulate,
+    "join": _cmd_join,
     "identify": _cmd_identify,
     "demo": _cmd_demo,
     "plan": _cmd_plan,

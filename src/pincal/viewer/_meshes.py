@@ -12,12 +12,14 @@ import pinocchio as pin
 from lxml import etree
 
 from ..errors import PincalWarning, RobotModelError
+from ..packages import absolute_mesh_uris
 from ..robots import Robot, parse_urdf_xml
 
 def robot_geometry(robot: Robot, package_dirs: Sequence[str]) -> pin.GeometryModel:
     """The robot's collision geometry (its visual geometry if it has none)."""
-    xml = etree.tostring(parse_urdf_xml(robot.urdf_path), encoding="unicode")
     dirs = [str(d) for d in package_dirs]
+    # package:// resolved by pincal (same folders and ROS_PACKAGE_PATH), naming the missing package.
+    xml = etree.tostring(absolute_mesh_uris(parse_urdf_xml(robot.urdf_path), dirs), encoding="unicode")
     try:
         geom = pin.buildGeomFromUrdfString(robot.model, xml, pin.GeometryType.COLLISION, package_dirs=dirs)
         if geom.ngeoms == 0:
