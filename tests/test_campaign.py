@@ -285,3 +285,14 @@ def test_the_floor_height_counts():
     assert all(Oracle("ur5", floor=-0.3).free(q) for q in pedestal.q)
     assert all(oracle("ur5").free(q) for q in base.q)
     assert not all(oracle("ur5").free(q) for q in pedestal.q)
+
+
+@pytest.mark.parametrize("name", ("kr5", "panda"))
+def test_pincal_join_reads_the_joint_file(name):
+    from pincal.measurements.join import read_joint_log
+
+    q, labels, _, _ = planned(name)
+    log = read_joint_log(_TMP / f"{name}.csv", robot(name).joint_names)
+    assert list(log.sweeps) == labels
+    written = np.deg2rad(log.angles) if name == "kr5" else log.angles
+    assert np.array_equal(written, q)

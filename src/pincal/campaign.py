@@ -144,7 +144,8 @@ class Campaign:
             f"limits less {deg(self.margin):.3g} deg, floor at z = {self.floor:.4g} m, moves checked every "
             f"{deg(self.step):.3g} deg",
             f"the {self.plan.base_points} base-plane points are measured by the device on the base plane, "
-            "not by the robot: no rows for them",
+            "not by the robot: no rows for them (for `pincal join`, add a `base` row with empty joint cells "
+            "per base point)",
             "lock configuration: (" + ", ".join(f"{v:.4g}" for v in deg(self.lock)) + ") deg",
         ]
         for j, name in enumerate(self.joint_names):
