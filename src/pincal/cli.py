@@ -286,7 +286,7 @@ def _plan_campaign(args, robot, plan) -> int:
     from .campaign import plan_campaign, pose_predictions, pose_table, write_joints
     from .collision import build_collision_checker
     from .output import atomic_file, check_writable
-    from .refine import predict_campaign
+    from .refine import plan_calibration, predict_campaign
     from .report import plan_table
     from .urscript import is_universal_robot, urscript_program
 
@@ -318,7 +318,10 @@ def _plan_campaign(args, robot, plan) -> int:
     if program is not None:
         with atomic_file(args.program_out) as tmp:
             tmp.write_text(program, encoding="utf-8")
+    drawn = plan_calibration(robot, plan, plan.noise, noise_kind=plan.noise_kind, seed=args.seed)
     print(campaign.summary())
+    print(f"predicted RMS error: {result.predicted_rms * 1e3:.4g} mm for this campaign; "
+          f"{drawn.predicted_rms * 1e3:.4g} mm for the plan as drawn, ignoring collisions, floor and margin")
     print("predicted accuracy of this campaign, as written:")
     print(plan_table(result))
     if args.pose_table or args.target_rms is not None:
