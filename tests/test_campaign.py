@@ -296,3 +296,20 @@ def test_pincal_join_reads_the_joint_file(name):
     assert list(log.sweeps) == labels
     written = np.deg2rad(log.angles) if name == "kr5" else log.angles
     assert np.array_equal(written, q)
+
+
+def test_a_dh_table_robot_stands_on_its_first_link(tmp_path):
+    """A DH table's URDF has link cylinders reaching the base plane on joint 1 (vertical): left out of the
+    floor check, as the height of nothing joint 1 carries changes; every other link is still checked."""
+    from pincal.collision import FLOOR, build_collision_checker
+    from pincal.dh_table import load_robot_from_dh
+
+    dh = load_robot_from_dh(Path(__file__).parent / "data" / "dh" / "ur5_classic.csv", "classic",
+                            out_urdf=tmp_path / "nominal.urdf")
+    checker = build_collision_checker(dh, 0.0, FIXTURE, FIXTURE_RADIUS)
+    under = [a for a, b in checker.removed_pairs if b == FLOOR]
+    assert under and all(
+        dh.model.names[checker.geometry.geometryObjects[checker.geometry.getGeometryId(a)].parentJoint]
+        == dh.joint_names[0] for a in under)
+    assert {"link_2_0", "link_6_0", "pincal_fixture"} <= set(checker.floor_objects)
+    assert checker.is_free(np.deg2rad(UR5_LOCK)) and not checker.is_free(np.zeros(6))

@@ -343,6 +343,9 @@ def _plan_campaign(args, robot, plan) -> int:
             tmp.write_text(program, encoding="utf-8")
     drawn = plan_calibration(robot, plan, plan.noise, noise_kind=plan.noise_kind, seed=args.seed)
     print(campaign.summary())
+    if checker.removed_pairs:
+        print("left out of the checks, in contact at zero readings already (mesh artefacts, the mounting): "
+              + "; ".join(f"{a}–{b}" for a, b in checker.removed_pairs))
     print(f"predicted RMS error: {result.predicted_rms * 1e3:.4g} mm for this campaign; "
           f"{drawn.predicted_rms * 1e3:.4g} mm for the plan as drawn, ignoring collisions, floor and margin")
     print("predicted accuracy of this campaign, as written:")

@@ -19,6 +19,12 @@ Self-collision pairs are all pairs of link geometries except:
   clipped into the limits). The robot stands there by design, so a contact
   there is an artefact of conservative meshes (e.g. a cable guard that
   reaches into the next-but-one link), and would otherwise reject everything.
+
+Likewise, a geometry carried only by joints turning about the root's vertical
+(the first link of most arms) keeps its height in every configuration: if it
+reaches under the floor at the reference configuration it does so always (the
+robot's mounting, e.g. a DH table's link cylinders), and it is left out of the
+floor check.
 """
 
 from __future__ import annotations
@@ -31,6 +37,7 @@ import pinocchio as pin
 from lxml import etree
 
 from .errors import PincalError
+from .kinematics import REVOLUTE_AXES
 from .robots import Robot, parse_urdf_xml
 
 __all__ = ["CollisionChecker", "UnsafeConfigurationError", "build_collision_checker", "interpolate"]
@@ -77,7 +84,8 @@ class CollisionChecker:
         floor: Height of the floor plane in the root frame [m].
         fixture_radius: Radius of the ball around the measured point [m].
         self_pairs: ((geometry name, geometry name), ...) self-collision pairs checked.
-        removed_pairs: Same, the pairs left out because in contact at the reference configuration.
+        removed_pairs: Same, the pairs left out because in contact at the reference configuration
+            (with the floor: geometries whose height no joint changes).
         floor_objects: Names of the geometries checked against the floor.
     """
 
@@ -126,6 +134,17 @@ def _geometry_model(robot: Robot) -> pin.GeometryModel:
     return pin.buildGeomFromUrdfString(robot.model, xml, pin.COLLISION, package_dirs=list(robot.package_dirs))
 
 
+def _turns_about_vertical_only(model: pin.Model, data: pin.Data, joint: int) -> bool:
+    """Whether every joint from the root to ``joint`` is revolute about the root's z axis
+    (placements in ``data`` computed): then nothing it carries changes height."""
+    while joint > 0:
+        axis = REVOLUTE_AXES.get(model.joints[joint].shortname())
+        if axis is None or abs(data.oMi[joint].rotation[2] @ np.array(axis)) < 1.0 - 1e-9:
+            return False
+        joint = model.parents[joint]
+    return True
+
+
 def _adjacent(model: pin.Model, ja: int, jb: int) -> bool:
     return ja == jb or model.parents[ja] == jb or model.parents[jb] == ja
 
@@ -166,12 +185,23 @@ def build_collision_checker(
 
     floor_id = geom.addGeometryObject(pin.GeometryObject(
         FLOOR, 0, 0, pin.SE3.Identity(), coal.Halfspace(np.array([0.0, 0.0, 1.0]), float(floor))))
-    floor_objects = []
     for a in links:
-        obj = geom.geometryObjects[a]
-        if obj.parentJoint != 0:
+        if geom.geometryObjects[a].parentJoint != 0:  # the base link stands on the floor
             geom.addCollisionPair(pin.CollisionPair(a, floor_id))
+    # A geometry only vertical axes carry keeps its height in every configuration: if it
+    # touches the floor at the reference configuration it always does (the mounting).
+    gdata = pin.GeometryData(geom)
+    pin.computeCollisions(model, data, geom, gdata, robot.full_configuration(reference), False)
+    floor_objects, under = [], []
+    for k in reversed(range(len(kept), len(geom.collisionPairs))):
+        pair = geom.collisionPairs[k]
+        obj = geom.geometryObjects[pair.first]
+        if gdata.collisionResults[k].isCollision() and _turns_about_vertical_only(model, data, obj.parentJoint):
+            geom.removeCollisionPair(pair)
+            under.append((obj.name, FLOOR))
+        else:
             floor_objects.append(obj.name)
+    floor_objects.reverse()
     if fixture is not None:
         last = robot.joint_ids[-1]
         at = robot.tip_placement().act(np.asarray(fixture, dtype=float))
@@ -182,6 +212,6 @@ def build_collision_checker(
         floor_objects.append(FIXTURE)
     return CollisionChecker(
         robot=robot, geometry=geom, floor=float(floor), fixture_radius=float(fixture_radius),
-        self_pairs=tuple(n for _, n in kept), removed_pairs=tuple(n for _, n in removed),
+        self_pairs=tuple(n for _, n in kept), removed_pairs=tuple(n for _, n in removed) + tuple(under),
         floor_objects=tuple(floor_objects),
     )
