@@ -189,7 +189,7 @@ def _sweep_side(checker, base_q, j, readings, label, step, dropped):
             continue
         contacts = checker.collisions(q)
         reason = ("in contact: " + "; ".join(f"{a} touches {b}" for a, b in contacts) if contacts
-                  else "the move there from the lock is blocked")
+                  else "the move there from the previous reading is blocked")
         for rest in readings[k:]:
             qr = base_q.copy()
             qr[j] = rest
