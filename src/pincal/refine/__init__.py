@@ -8,7 +8,7 @@ result), ``plan`` (the same information, before anyone measures).
 """
 
 from .model import AxisModel, parameter_names
-from .plan import PlanResult, plan_calibration
+from .plan import PlanResult, plan_calibration, predict_campaign
 from .refinement import Refinement, refine
 from .solver import FixedParameter, ModelFit, fit_model
 from .uncertainty import ErrorPrediction, SweepImpact, Uncertainty
@@ -25,5 +25,6 @@ __all__ = [
     "fit_model",
     "parameter_names",
     "plan_calibration",
+    "predict_campaign",
     "refine",
 ]
