@@ -281,7 +281,7 @@ def test_recalibrating_a_calibrated_urdf_replaces_comment_and_frame(tmp_path):
     again = load_robot(first)
     assert again.joint_names == nominal.joint_names
     cal2 = SimpleNamespace(robot=again, chain=truth.chain(), point_in_last=cal.point_in_last * 1.01,
-                           measurements=SimpleNamespace(source="<memory>"))
+                           measurements=SimpleNamespace(source="<memory>", targets=()))
     second = tmp_path / "second.urdf"
     write_calibrated_urdf(cal2, second, when=datetime(2027, 1, 1, tzinfo=timezone.utc))
     text = second.read_text()

@@ -1,8 +1,9 @@
 """Gross errors (a lost reflector, a mistyped row) found by a robust residual test.
 
-Each sweep is fitted with the joint-aware circle model
-``p_k = c + cos(q_k) A + sin(q_k) B`` (linear least squares), each base set
-with a plane. The noise scale σ is estimated robustly from all residuals at
+Each sweep and target is fitted with the joint-aware circle model
+``p_k = c + cos(q_k) A + sin(q_k) B`` (linear least squares), or, for a
+sweep recorded as points only, with a plane and a circle in it (its
+residuals are the distances to that circle); each base set with a plane. The noise scale σ is estimated robustly from all residuals at
 once (a median, so a few gross errors do not inflate it); the point with the
 largest residual is removed while that residual exceeds ``THRESHOLD`` σ, and
 its sweep refitted (one at a time, so that one gross error cannot hide
@@ -19,6 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .circle import fit_circle_algebraic
 from .measurements import POSE, Measurements
 
 __all__ = ["THRESHOLD", "find_outliers", "find_pose_outliers"]
@@ -73,6 +75,11 @@ class _SweepFit:
         drift = self.reach * float(np.linalg.norm(coef - self.coef))
         self.coef = coef
         return drift
+
+
+def _circle_residuals(points: np.ndarray) -> np.ndarray:
+    """(N,) distances [m] to the plane-and-circle fit of ``points`` (a points-only sweep)."""
+    return fit_circle_algebraic(points, None).residuals
 
 
 def _plane_residuals(points: np.ndarray) -> np.ndarray:
@@ -145,16 +152,27 @@ def _prune_sweep(fit: _SweepFit, rows: np.ndarray, residuals: np.ndarray, sigma:
 
 def find_outliers(meas: Measurements, threshold: float = THRESHOLD) -> np.ndarray:
     """Row indices of gross errors among the sweep and base rows, sorted."""
-    sweeps = [(j, meas.sweep_rows(j)) for j in range(meas.n_joints)]
-    sweeps = [(j, rows) for j, rows in sweeps if len(rows) > 4]
+    groups = []  # (rows, joint or None for points only), one per sweep and target
+    for s in range(meas.n_sweeps):
+        rows_s = meas.rows_of_sweep(s)
+        j = int(meas.kind[rows_s[0]])
+        for t in np.unique(meas.target[rows_s]):
+            rows = rows_s[meas.target[rows_s] == t]
+            if len(rows) > 4:
+                groups.append((rows, None if np.isnan(meas.q[rows[0], j]) else j))
     base = meas.base_rows()
     removed: list[int] = []
-    if sweeps:
-        fits = [_SweepFit(*_sweep_data(meas, j, rows)) for j, rows in sweeps]
-        residuals = [fit.residuals() for fit in fits]
+    if groups:
+        fits = [_SweepFit(*_sweep_data(meas, j, rows)) if j is not None else None for rows, j in groups]
+        residuals = [fit.residuals() if fit is not None else _circle_residuals(meas.points[rows])
+                     for fit, (rows, _) in zip(fits, groups)]
         sigma = max(np.median(np.concatenate(residuals)) / _CHI3_MEDIAN, _FLOOR)
-        for (_, rows), fit, res in zip(sweeps, fits, residuals):
-            removed += _prune_sweep(fit, rows, res, sigma, threshold, minimum=4)
+        for (rows, _), fit, res in zip(groups, fits, residuals):
+            if fit is not None:
+                removed += _prune_sweep(fit, rows, res, sigma, threshold, minimum=4)
+            else:
+                removed += _prune(lambda k: _circle_residuals(meas.points[k]), rows, sigma, threshold,
+                                  minimum=4, first=res)
     if len(base) > 4:
         first = _plane_residuals(meas.points[base])
         sigma = max(1.4826 * np.median(first), _FLOOR)

@@ -1,7 +1,8 @@
 """The whole calibration in one call, and its output files.
 
-``calibrate``: gross outliers found and excluded (``outliers``), circle
-point identification (``identify.identify``), ill-conditioning warned about
+``calibrate``: gross outliers found and excluded (``outliers``), streamed
+sweeps thinned (``sweep_circles``), circle point identification
+(``identify.identify``), ill-conditioning warned about
 (``conditioning``), then the joint refinement of the whole model
 (``refine.refine``). Data flow one way: file -> measurements -> identify ->
 refine -> Calibration -> urdf, report, viewer. ``write_outputs`` writes ``dh.csv``, ``report.json``,
@@ -21,6 +22,7 @@ from .measurements import POSE, Measurements
 from .outliers import find_outliers, find_pose_outliers
 from .report import dh_csv, report_dict, write_json
 from .robots import Robot
+from .sweep_circles import thin_streams
 from .urdf import write_calibrated_urdf
 
 __all__ = ["calibrate", "write_outputs"]
@@ -58,7 +60,7 @@ def calibrate(
         pose_rows = np.flatnonzero(meas.kind == POSE)
         pose_rows = pose_rows[~np.isin(pose_rows, rejected)]
         used = meas.subset(pose_rows)
-        poses = find_pose_outliers(used, cal.predict_device(np.nan_to_num(used.q)))
+        poses = find_pose_outliers(used, cal.predict_device(np.nan_to_num(used.q), used.target))
         if len(poses):
             rejected = np.union1d(rejected, pose_rows[poses])
             cal = _identify_without(meas, rejected, robot, method, heading_point)
@@ -72,10 +74,12 @@ def calibrate(
 
 def _identify_without(meas: Measurements, rejected: np.ndarray, robot: Robot, method: str,
                       heading_point: np.ndarray | None) -> Calibration:
-    """Circle point analysis of ``meas`` less the ``rejected`` rows, which it records by file line."""
+    """Circle point analysis of ``meas`` less the ``rejected`` rows (recorded by file line),
+    its streamed sweeps thinned (``sweep_circles.thin_streams``)."""
     lines = tuple(int(v) for v in meas.source_lines[rejected])
-    return identify(_without(meas, rejected), robot, method=method, heading_point=heading_point,
-                    rejected_lines=lines)
+    kept, thinned = thin_streams(_without(meas, rejected))
+    return identify(kept, robot, method=method, heading_point=heading_point, rejected_lines=lines,
+                    thinned=thinned)
 
 
 def _without(meas: Measurements, rows: np.ndarray) -> Measurements:

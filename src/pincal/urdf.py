@@ -387,8 +387,9 @@ def write_calibrated_urdf(
         source: The measurement file, hashed into the comment; default: the
             file ``cal.measurements`` were read from, if it still exists.
         targets: Target name → (3,) point in the last chain joint frame [m],
-            written as ``measured_point_<name>``; default: ``cal.point_in_last``
-            as ``measured_point``.
+            written as ``measured_point_<name>``; default: every target of
+            ``cal`` (one frame per named target; a file without target names:
+            ``cal.point_in_last`` as ``measured_point``).
         when: Date of the calibration (naive: local time); default: now.
 
     Raises:
@@ -398,6 +399,8 @@ def write_calibrated_urdf(
     """
     if source is None and cal.measurements.source != "<memory>" and Path(cal.measurements.source).is_file():
         source = cal.measurements.source
+    if targets is None and cal.measurements.targets:
+        targets = dict(zip(cal.measurements.targets, cal.points_in_last))
     points = _targets(cal.point_in_last, targets)
     comment = urdf_provenance(cal.robot, [_frame_names(t)[0] for t in points], source, when=when)
     write_chain_urdf(cal.robot, cal.chain, path, point_in_last=cal.point_in_last, targets=targets, comment=comment)
