@@ -263,7 +263,7 @@ def _cmd_identify(args) -> int:
     from .measurements import parse_coupling, read_measurements
     from .output import check_writable, staged_directory
     from .pipeline import calibrate, write_outputs
-    from .report import refinement_summary, table2
+    from .report import calibration_notes, refinement_summary, table2
 
     check_writable(args.out, args.force)
     robot = _load(args)
@@ -289,6 +289,8 @@ def _cmd_identify(args) -> int:
             names.append("nominal.urdf")
     std = cal.refinement.parameter_std() if cal.refinement is not None else None
     print(table2(robot.joint_names, {"nominal": cal.nominal, "identified": cal.identified}, reference="nominal", std=std))
+    for note in calibration_notes(cal):
+        print(note)
     if cal.refinement is not None:
         print(refinement_summary(cal.refinement))
     print(f"wrote {args.out}/: {', '.join(names)}")

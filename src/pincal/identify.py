@@ -24,7 +24,7 @@ from .calibration import Calibration, calibration_from_axes
 from .circle import fit_plane
 from .dh import PARALLEL_THRESHOLD
 from .errors import IdentificationError
-from .geometry import rotation_about
+from .geometry import perpendicular_basis, rotation_about
 from .lines import Line, Plane
 from .measurements import Measurements
 from .robots import Robot
@@ -176,24 +176,38 @@ def _points_at_zero(meas: Measurements, robot: Robot, axes: list[Line], sweeps: 
 
 
 def _nominal_phase_point(meas, robot, axes, sweeps, root, t: int, n: int) -> np.ndarray:
-    """A points-only target's point at zero readings, its phase on its last-joint-nearest circle nominal."""
-    rot, shift = root
+    """A target seen only in points-only sweeps: its point at zero readings.
+
+    On the circle of its sweep nearest the tip, carried to zero readings;
+    its angle about that sweep's axis (which the sweep cannot tell) is the
+    one that puts the point at the radius and height of every other sweep's
+    circle of that target (a search over the full turn, 0.5° apart); with
+    no other sweep, the angle of the nominal tip frame's origin.
+    """
     candidates = [(s, c) for s in sweeps for tt, c in zip(s.targets, s.circles) if tt == t]
     if not candidates:
         raise IdentificationError(f"target {t} is measured in no sweep and at no pose")
     sweep, circle = max(candidates, key=lambda sc: sc[0].joint)
-    # The nominal point of the tip frame (the target's fixture position is unknown: the circle's
-    # centre plus its radius towards where the nominal flange sits) at the sweep's lock.
-    lock = sweep.lock.copy()
-    tip = robot.chain().points(lock[None], robot.tip_placement().translation)[0]
-    guess = rot @ tip + shift
-    d = guess - circle.center
-    d -= (d @ circle.normal) * circle.normal
-    if np.linalg.norm(d) < 1e-9:
-        d = circle.zero_direction
-    at_lock = circle.center + circle.radius * d / np.linalg.norm(d)
-    rot_back, tr_back = undo_readings(axes, lock)
-    return rot_back @ at_lock + tr_back
+    rot_back, tr_back = undo_readings(axes, sweep.lock)
+    centre = rot_back @ circle.center + tr_back
+    normal = rot_back @ circle.normal
+    u, v = perpendicular_basis(normal)
+    phase = np.deg2rad(np.arange(0.0, 360.0, 0.5))
+    ring = centre + circle.radius * (np.cos(phase)[:, None] * u + np.sin(phase)[:, None] * v)  # zero readings
+    others = [(s, c) for s, c in candidates if s is not sweep]
+    if not others:
+        rot, shift = root
+        tip = robot.chain().points(np.zeros((1, n)), robot.tip_placement().translation)[0]
+        return ring[int(np.argmin(np.linalg.norm(ring - (rot @ tip + shift), axis=1)))]
+    cost = np.zeros(len(phase))
+    for s, c in others:
+        rot, tr = undo_readings(axes, s.lock)
+        at_lock = (ring - tr) @ rot  # x = Rᵀ (x₀ - t): the ring at the sweep's lock
+        d = at_lock - c.center
+        height = d @ c.normal
+        radius = np.linalg.norm(d - height[:, None] * c.normal, axis=1)
+        cost += height**2 + (radius - c.radius) ** 2
+    return ring[int(np.argmin(cost))]
 
 
 def identify(

@@ -47,6 +47,7 @@ def urdf_provenance(
     source: str | Path | None = None,
     *,
     when: datetime | None = None,
+    notes: tuple[str, ...] = (),
 ) -> str:
     """Text of the provenance comment (without ``<!--`` and ``-->``).
 
@@ -55,6 +56,7 @@ def urdf_provenance(
         frame_links: Links of the measured frames written.
         source: The measurement file (hashed from its bytes); ``None``: not from a file.
         when: Date of the calibration (naive: local time); default: now.
+        notes: More sentences, one paragraph each (what else stayed nominal).
 
     Raises:
         MeasurementFileError: ``source`` cannot be read.
@@ -78,6 +80,7 @@ def urdf_provenance(
         "collisions, joint axes and limits, the other joints and their origins). "
         f"The tip link {robot.tip_frame} is not measured: its frame stays nominal "
         f"relative to the measured point{'s' if len(frame_links) > 1 else ''}.",
+        *notes,
     ]
     wrap = dict(width=78, initial_indent="     ", subsequent_indent="     ",
                 break_long_words=False, break_on_hyphens=False)

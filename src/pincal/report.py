@@ -26,6 +26,7 @@ if TYPE_CHECKING:
     from .refine import PlanResult, Refinement
 
 __all__ = [
+    "calibration_notes",
     "dh_csv",
     "plan_table",
     "refinement_dict",
@@ -336,3 +337,29 @@ def plan_table(result: PlanResult) -> str:
             )
     lines += std_table(result.parameter_std, result.joint_names)
     return "\n".join(lines)
+
+
+def calibration_notes(cal: Calibration) -> list[str]:
+    """Printable lines on what the measurements did not fix and how it was fixed instead."""
+    names, meas = cal.robot.joint_names, cal.measurements
+    lines = []
+    if meas.base_frame == "none":
+        lines.append("base: no base rows and no registered device: the base tilt, the height of frame 1 on "
+                     f"{names[0]} and the heading keep their nominal values")
+    elif meas.base_frame == "device":
+        lines.append("base: the device frame is the root frame (base: device); tilt, height and heading identified")
+    only = sorted({names[s.joint] for s in cal.sweeps if s.points_only})
+    if only:
+        lines.append(f"points-only sweeps ({', '.join(only)}): their sense of rotation is the nominal model's")
+    missing = [n for j, n in enumerate(names) if all(s.joint != j for s in cal.sweeps)]
+    if missing:
+        lines.append(f"no sweep of {', '.join(missing)}: identified from the pose rows (started from the nominal axis)")
+    for index, (before, after) in sorted(cal.thinned.items()):
+        sweep = next(s for s in cal.sweeps if s.index == index)
+        lines.append(f"streamed sweep of {names[sweep.joint]}: {before} rows thinned to {after} "
+                     f"(points within {np.rad2deg(STREAM_BIN):g} deg on their circle averaged)")
+    if meas.couplings:
+        lines.append("couplings applied: " + "; ".join(
+            f"{names[c.joint]} += {c.factor:g} * {names[c.source]}" for c in meas.couplings)
+            + "; encoder offsets are those to add to the controller's own readings")
+    return lines

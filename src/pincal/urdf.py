@@ -402,5 +402,11 @@ def write_calibrated_urdf(
     if targets is None and cal.measurements.targets:
         targets = dict(zip(cal.measurements.targets, cal.points_in_last))
     points = _targets(cal.point_in_last, targets)
-    comment = urdf_provenance(cal.robot, [_frame_names(t)[0] for t in points], source, when=when)
+    notes = {
+        "none": ("Base: the measurements hold no base information: the base tilt, the height of frame 1 "
+                 "on axis 1 and the heading about it are the nominal robot's.",),
+        "device": ("Base: the root frame is the measuring device's frame (registered to the robot base "
+                   "before measuring).",),
+    }.get(cal.measurements.base_frame, ())
+    comment = urdf_provenance(cal.robot, [_frame_names(t)[0] for t in points], source, when=when, notes=notes)
     write_chain_urdf(cal.robot, cal.chain, path, point_in_last=cal.point_in_last, targets=targets, comment=comment)

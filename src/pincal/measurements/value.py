@@ -210,9 +210,9 @@ class Measurements:
 
     def needs_version_2(self) -> bool:
         """Whether only version 2 of the format can hold this value: targets, points-only
-        sweeps, a joint with several sweeps or none, couplings, ``base_frame == "device"``
-        (units are the writer's choice: ``write_measurements(..., units=)``)."""
-        if self.targets or self.couplings or self.base_frame == "device":
+        sweeps, a joint with several sweeps or none, couplings, no base rows (a version 1
+        file needs them) (units are the writer's choice: ``write_measurements(..., units=)``)."""
+        if self.targets or self.couplings or self.base_frame != "plane":
             return True
         s = self.sweep[self.sweep >= 0]
         joints = self.kind[self.sweep >= 0]

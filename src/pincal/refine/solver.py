@@ -227,6 +227,9 @@ class ModelFit:
         model: The fitted axes, point and base plane (device frame).
         parameter_names: (p,) names of the 4n + 6 local parameters.
         free: (p,) bool, fitted parameters; the others are listed in ``fixed``.
+        known: (p,) bool, parameters not fitted because a convention sets them
+            (the base plane of ``base: device`` or of no base information),
+            not because the data miss them: no uncertainty flows from them.
         fixed: Parameters not fitted, with why: every gauge and convention
             of the model, and any direction the data do not determine.
         information: (G, p, p) ``JᵀJ`` per group of rows at ``model`` (no 1/σ²).
@@ -248,6 +251,7 @@ class ModelFit:
     parameter_names: tuple[str, ...]
     free: np.ndarray
     fixed: tuple[FixedParameter, ...]
+    known: np.ndarray
     information: np.ndarray
     group_names: tuple[str, ...]
     group_rows: np.ndarray
@@ -314,8 +318,10 @@ def fit_model(
     fixed_idx, null = unidentified(information)
     free = np.ones(model.n_params, dtype=bool)
     free[fixed_idx] = False
+    known = np.zeros(model.n_params, dtype=bool)
     if plane_known:
         free[-3:] = False
+        known[-3:] = True
     fixed = structural_fixed(meas.joint_names, meas.base_frame)
     for k in fixed_idx:
         fixed.append(FixedParameter(names[k], "unidentified", describe_unidentified(model, names, k, null)))
@@ -334,7 +340,7 @@ def fit_model(
     else:
         sigma, source = noise_sigma(noise, noise_kind), "stated"
     return ModelFit(
-        model=sol.model, parameter_names=names, free=free, fixed=tuple(fixed),
+        model=sol.model, parameter_names=names, free=free, fixed=tuple(fixed), known=known,
         information=sol.normal.information, group_names=group_names(meas.joint_names),
         group_rows=problem.group_rows(), residuals=problem.residuals(sol.model, sol.normal),
         rms=float(np.sqrt(sol.normal.cost / max(m, 1))), start_rms=float(np.sqrt(start_cost / max(m, 1))),

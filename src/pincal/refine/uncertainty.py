@@ -160,6 +160,7 @@ class Uncertainty:
     convention: Convention
     names: tuple[str, ...]    # (p,) ``parameter_names``
     free: np.ndarray          # (p,) bool
+    known: np.ndarray         # (p,) bool: set by a convention (no null direction)
     information: np.ndarray   # (G, p, p) Σ JᵀJ per group (no 1/σ²)
     group_names: tuple[str, ...]
     group_rows: np.ndarray    # (G,) rows per group
@@ -179,7 +180,7 @@ class Uncertainty:
         convention = Convention(tuple(cal.identified.params.kind[:-1]), cal.measurements.base_frame,
                                 cal.nominal, cal.heading_point)
         return cls(
-            fit.model, convention, fit.parameter_names, fit.free,
+            fit.model, convention, fit.parameter_names, fit.free, fit.known,
             fit.information, fit.group_names, fit.group_rows, fit.sigma,
             np.asarray(cal.robot.lower, dtype=float), np.asarray(cal.robot.upper, dtype=float), evaluation,
         )
@@ -195,7 +196,7 @@ class Uncertainty:
         total = self.information.sum(axis=0)
         f = np.flatnonzero(self.free)
         out = []
-        for k in np.flatnonzero(~self.free):
+        for k in np.flatnonzero(~self.free & ~self.known):
             d = np.zeros(len(self.free))
             d[k] = 1.0
             if len(f):
