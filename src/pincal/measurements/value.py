@@ -170,7 +170,8 @@ class Measurements:
         return Measurements(
             self.joint_names, self.kind[rows], self.q[rows], self.points[rows],
             self.source_lines[rows], self.source, self.comments, self.target[rows], self.targets,
-            renumbered, self.couplings, self.base_frame, self.units, self.version,
+            renumbered, self.couplings, "device" if self.base_frame == "device" else None,  # by the rows kept
+            self.units, self.version,
         )
 
     def sweep_name(self, kind: int) -> str:
