@@ -335,3 +335,21 @@ def test_any_chain_by_urdf(random_chain, tmp_path):
     assert _header(out.read_text().splitlines()) == "sweep,j1,j2,j3,j4,j5,x,y,z"
     rows = _data_rows(out)
     assert [r[1:6] for r in rows] == q and [r[6:] for r in rows] == p
+
+
+@pytest.mark.parametrize("named", [False, True])
+def test_joined_millimetres_and_degrees_identify_as_the_si_file(campaign, tmp_path, named):
+    """The mm/deg export of a Spatial-Analyzer-like tracker and a joint log in degrees,
+    joined by order or by name, read by the v2 reader: the same identification as the SI file."""
+    kr5 = load("kr5")
+    original = tmp_path / "sim.csv"
+    write_measurements(campaign, original)
+    joints, points, *_ = write_exports(tmp_path, campaign, named=named, shuffle=named)
+    out = tmp_path / "joined.csv"
+    assert _join(joints, points, out, *MM_DEG) == 0
+    a, b = read_measurements(original, kr5), read_measurements(out, kr5)
+    np.testing.assert_allclose(b.q, a.q, rtol=1e-12, atol=0)
+    np.testing.assert_allclose(b.points, a.points, rtol=1e-12, atol=0)
+    cal_a, cal_b = calibrate(a, kr5), calibrate(b, kr5)
+    np.testing.assert_allclose(cal_b.chain.placements, cal_a.chain.placements, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(cal_b.points_in_last, cal_a.points_in_last, rtol=1e-12, atol=1e-12)
