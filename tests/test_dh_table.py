@@ -215,7 +215,7 @@ ROW = "j1,0.1,0,0.2,1.5"
     (f"# units: length=mm angle=deg\n{HEADER}\n", 2, "no joint rows"),
     (f"# units: length=in\n{HEADER}\n{ROW}\n", 1, "unknown length unit 'in'"),
     (f"# units: angle=grad\n{HEADER}\n{ROW}\n", 1, "unknown angle unit 'grad'"),
-    (f"# units: length=m time=s\n{HEADER}\n{ROW}\n", 1, "unknown key 'time'"),
+    (f"# units: length=m time=s\n{HEADER}\n{ROW}\n", 1, "unknown key 'time=s'"),
     (f"# units: length\n{HEADER}\n{ROW}\n", 1, "'length' is not key=value"),
     (f"# units: length=m length=mm\n{HEADER}\n{ROW}\n", 1, "'length' given twice"),
     (f"# units:\n{HEADER}\n{ROW}\n", 1, "empty units line"),

@@ -54,8 +54,10 @@ import numpy as np
 import pinocchio as pin
 
 from .errors import DHTableError
+from .geometry import rot_x, rot_z, translation
 from .output import atomic_file
 from .robots import Robot, load_robot
+from .units import ANGLE_UNITS, LENGTH_UNITS, parse_number, parse_units
 
 __all__ = ["BASE_LINK", "CONVENTIONS", "DEFAULT_LIMIT", "DHTable", "TIP_LINK", "dh_frames",
            "load_robot_from_dh", "read_dh_table", "table_urdf", "write_table_urdf"]
@@ -72,8 +74,6 @@ TIP_LINK = "flange"
 #: Name of the base link (DH frame 0).
 BASE_LINK = "base_link"
 
-_LENGTHS = {"m": 1.0, "mm": 1e-3}
-_ANGLES = {"rad": 1.0, "deg": math.pi / 180.0}
 _LIMITS = ("lower", "upper")
 _JOINT_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_.\-]*$")
 
@@ -122,29 +122,11 @@ def _split(text: str) -> list[str]:
 
 def _parse_units(path: Path, line_no: int, text: str) -> tuple[float, float]:
     """(length scale [m/unit], angle scale [rad/unit]) of a ``# units:`` line."""
-    length, angle = _LENGTHS["m"], _ANGLES["rad"]
-    body = text.split(":", 1)[1].strip()
-    if not body:
-        raise DHTableError(path, line_no, "empty units line; expected '# units: length=m|mm angle=rad|deg'")
-    seen = set()
-    for item in body.replace(",", " ").split():
-        key, sep, value = item.partition("=")
-        if not sep:
-            raise DHTableError(path, line_no, f"units: {item!r} is not key=value")
-        if key in seen:
-            raise DHTableError(path, line_no, f"units: {key!r} given twice")
-        seen.add(key)
-        if key == "length":
-            if value not in _LENGTHS:
-                raise DHTableError(path, line_no, f"units: unknown length unit {value!r}; use m or mm")
-            length = _LENGTHS[value]
-        elif key == "angle":
-            if value not in _ANGLES:
-                raise DHTableError(path, line_no, f"units: unknown angle unit {value!r}; use rad or deg")
-            angle = _ANGLES[value]
-        else:
-            raise DHTableError(path, line_no, f"units: unknown key {key!r}; use length= and angle=")
-    return length, angle
+    try:
+        length, angle = parse_units(text.split(":", 1)[1])
+    except ValueError as exc:
+        raise DHTableError(path, line_no, f"units: {exc}") from None
+    return LENGTH_UNITS[length], ANGLE_UNITS[angle]
 
 
 def _check_header(path: Path, line_no: int, fields: list[str], convention: str) -> bool:
@@ -169,12 +151,9 @@ def _check_header(path: Path, line_no: int, fields: list[str], convention: str) 
 
 def _number(path: Path, line_no: int, column: str, text: str) -> float:
     try:
-        value = float(text)
-    except ValueError:
-        raise DHTableError(path, line_no, f"column {column!r}: {text!r} is not a number") from None
-    if not math.isfinite(value):
-        raise DHTableError(path, line_no, f"column {column!r}: {text!r} is not finite")
-    return value
+        return parse_number(text)
+    except ValueError as exc:
+        raise DHTableError(path, line_no, f"column {column!r}: {exc}") from None
 
 
 def read_dh_table(path: str | Path, convention: str = "classic") -> DHTable:
@@ -193,7 +172,7 @@ def read_dh_table(path: str | Path, convention: str = "classic") -> DHTable:
         raise DHTableError(path, None, "no such DH table file") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise DHTableError(path, None, f"cannot read: {exc}") from None
-    length, angle = _LENGTHS["m"], _ANGLES["rad"]
+    length, angle = LENGTH_UNITS["m"], ANGLE_UNITS["rad"]
     units_line = None
     header: list[str] | None = None
     header_line = None
@@ -261,24 +240,6 @@ def read_dh_table(path: str | Path, convention: str = "classic") -> DHTable:
     )
 
 
-def _rx(angle: float) -> np.ndarray:
-    m = np.eye(4)
-    m[:3, :3] = pin.utils.rotate("x", angle)
-    return m
-
-
-def _rz(angle: float) -> np.ndarray:
-    m = np.eye(4)
-    m[:3, :3] = pin.utils.rotate("z", angle)
-    return m
-
-
-def _translation(x: float, y: float, z: float) -> np.ndarray:
-    m = np.eye(4)
-    m[:3, 3] = (x, y, z)
-    return m
-
-
 def dh_frames(table: DHTable, q: np.ndarray) -> np.ndarray:
     """(n + 1, 4, 4) DH frames 0..n in frame 0 at readings ``q`` (n,) [rad],
     straight from the table by the convention's product."""
@@ -286,9 +247,9 @@ def dh_frames(table: DHTable, q: np.ndarray) -> np.ndarray:
     for i in range(table.n_joints):
         theta = table.theta[i] + q[i]
         if table.convention == "classic":
-            step = _rz(theta) @ _translation(0, 0, table.d[i]) @ _translation(table.a[i], 0, 0) @ _rx(table.alpha[i])
+            step = rot_z(theta) @ translation(0, 0, table.d[i]) @ translation(table.a[i], 0, 0) @ rot_x(table.alpha[i])
         else:
-            step = _rx(table.alpha[i]) @ _translation(table.a[i], 0, 0) @ _rz(theta) @ _translation(0, 0, table.d[i])
+            step = rot_x(table.alpha[i]) @ translation(table.a[i], 0, 0) @ rot_z(theta) @ translation(0, 0, table.d[i])
         frames.append(frames[-1] @ step)
     return np.array(frames)
 
@@ -336,16 +297,16 @@ def table_urdf(table: DHTable, name: str | None = None) -> str:
     for i in range(n):
         if table.convention == "classic":
             previous = (np.eye(4) if i == 0 else
-                        _translation(0, 0, table.d[i - 1]) @ _translation(table.a[i - 1], 0, 0) @ _rx(table.alpha[i - 1]))
-            joint_origins.append(previous @ _rz(table.theta[i]))
+                        translation(0, 0, table.d[i - 1]) @ translation(table.a[i - 1], 0, 0) @ rot_x(table.alpha[i - 1]))
+            joint_origins.append(previous @ rot_z(table.theta[i]))
             elbow = np.array([0.0, 0.0, table.d[i]])
             end = np.array([table.a[i], 0.0, table.d[i]])
         else:
-            joint_origins.append(_rx(table.alpha[i]) @ _translation(table.a[i], 0, 0) @ _rz(table.theta[i])
-                                 @ _translation(0, 0, table.d[i]))
+            joint_origins.append(rot_x(table.alpha[i]) @ translation(table.a[i], 0, 0) @ rot_z(table.theta[i])
+                                 @ translation(0, 0, table.d[i]))
             if i + 1 < n:
                 elbow = np.array([table.a[i + 1], 0.0, 0.0])
-                end = elbow + _rx(table.alpha[i + 1])[:3, :3] @ np.array([0.0, 0.0, table.d[i + 1]])
+                end = elbow + rot_x(table.alpha[i + 1])[:3, :3] @ np.array([0.0, 0.0, table.d[i + 1]])
             else:
                 elbow = end = np.zeros(3)
         link_segments.append([
@@ -354,7 +315,7 @@ def table_urdf(table: DHTable, name: str | None = None) -> str:
             (elbow, end, radius),
         ])
     if table.convention == "classic":
-        flange = _translation(0, 0, table.d[-1]) @ _translation(table.a[-1], 0, 0) @ _rx(table.alpha[-1])
+        flange = translation(0, 0, table.d[-1]) @ translation(table.a[-1], 0, 0) @ rot_x(table.alpha[-1])
     else:
         flange = np.eye(4)
     source = table.source.name.replace("--", "-")

@@ -8,7 +8,8 @@ from pathlib import Path
 from typing import NamedTuple, Sequence
 
 from ..errors import MeasurementFileError
-from .value import ANGLE_UNITS, LENGTH_UNITS, Coupling
+from ..units import parse_units
+from .value import Coupling
 
 __all__ = ["Directives", "parse_coupling", "parse_directive", "DIRECTIVE"]
 
@@ -84,22 +85,11 @@ def parse_directive(key: str, value: str, found: Directives, joint_names: Sequen
     if key == "units":
         if found.units_line is not None:
             refuse(f"a second '# units:' directive (the first is on line {found.units_line})")
-        units, seen = {"length": "m", "angle": "rad"}, set()
-        allowed = {"length": LENGTH_UNITS, "angle": ANGLE_UNITS}
-        parts = value.split()
-        if not parts:
-            refuse("empty '# units:' directive: expected length=m|mm angle=rad|deg")
-        for part in parts:
-            k, eq, v = part.partition("=")
-            if k not in allowed or not eq:
-                refuse(f"unknown key {part!r} in '# units:' (expected length=m|mm angle=rad|deg)")
-            if k in seen:
-                refuse(f"'{k}' given twice in '# units:'")
-            if v not in allowed[k]:
-                refuse(f"unknown {k} unit {v!r} in '# units:' (expected {'|'.join(allowed[k])})")
-            seen.add(k)
-            units[k] = v
-        return found._replace(units=(units["length"], units["angle"]), units_line=line)
+        try:
+            units = parse_units(value)
+        except ValueError as exc:
+            refuse(f"'# units:': {exc}")
+        return found._replace(units=units, units_line=line)
     if key == "base":
         if found.base_line is not None:
             refuse(f"a second '# base:' directive (the first is on line {found.base_line})")

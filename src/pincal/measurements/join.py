@@ -46,6 +46,7 @@ import numpy as np
 
 from ..errors import MeasurementFileError, MeasurementUnitsError, PincalError
 from ..output import atomic_file, check_writable
+from ..units import ANGLE_UNITS, LENGTH_UNITS, NUMBER
 
 if TYPE_CHECKING:
     from ..robots import Robot
@@ -64,10 +65,6 @@ __all__ = [
     "write_joined",
 ]
 
-#: Length units a file may declare: metres per unit.
-LENGTH_UNITS = {"m": 1.0, "mm": 1e-3}
-#: Angle units a file may declare: radians per unit.
-ANGLE_UNITS = {"rad": 1.0, "deg": math.pi / 180}
 #: A joint value beyond its limit by more than this is refused [rad].
 LIMIT_SLACK = 1e-3
 #: The point cloud may span at most this many reaches of the robot...
@@ -78,8 +75,6 @@ MIN_SPAN_REACHES = 0.01
 _UNIT_WORDS = {"m": "metres", "mm": "millimetres", "rad": "radians", "deg": "degrees"}
 _SEPARATORS = (";", "\t", ",")
 _SEPARATOR_WORDS = {";": "';'", "\t": "tabs", ",": "','", " ": "spaces"}
-# Numbers as the measurement file reader accepts them: '.' decimals, optional exponent.
-_NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
 _COMMA_DECIMAL = re.compile(r"[+-]?[0-9]*,[0-9]+(?:[eE][+-]?[0-9]+)?")
 _TARGET = re.compile(r"[A-Za-z0-9_-]+")
 
@@ -240,7 +235,7 @@ def _content_lines(path: str | Path) -> tuple[list[tuple[int, str]], SourceFile]
 
 def _number(cell: str, path: str, line: int, what: str) -> float:
     """The value of a number cell; refuses anything else, naming the cause."""
-    if _NUMBER.fullmatch(cell):
+    if NUMBER.fullmatch(cell):
         value = float(cell)
         if math.isfinite(value):
             return value
@@ -410,7 +405,7 @@ def _fields(text: str, sep: str) -> list[str]:
 
 def _is_header(fields: list[str]) -> bool:
     return len(fields) == 4 and all(
-        axis in f.lower() and not _NUMBER.fullmatch(f) for f, axis in zip(fields[1:], "xyz"))
+        axis in f.lower() and not NUMBER.fullmatch(f) for f, axis in zip(fields[1:], "xyz"))
 
 
 def _fields_problem(fields: list[str], sep: str) -> str:

@@ -6,14 +6,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..units import ANGLE_UNITS, LENGTH_UNITS
+
 __all__ = ["BASE", "POSE", "Coupling", "Measurements", "number_sweeps_by_joint"]
 
 #: Row kinds besides sweeps (a sweep row's kind is its joint's chain index >= 0).
 BASE = -1
 POSE = -2
-#: Units a file may declare (``# units: length=L angle=A``), and their size in SI units.
-LENGTH_UNITS = {"m": 1.0, "mm": 1e-3}
-ANGLE_UNITS = {"rad": 1.0, "deg": np.pi / 180.0}
 BASE_FRAMES = ("device", "plane", "none")
 
 
