@@ -57,7 +57,7 @@ def parse_number(text: str) -> float:
         value = float(text)
         if math.isfinite(value):
             return value
-        raise ValueError(f"{text!r} is not finite (it overflows)")
+        raise ValueError(f"{text!r} is not a finite number (it overflows)")
     if text.strip().lstrip("+-").lower() in ("nan", "inf", "infinity"):
-        raise ValueError(f"{text!r} is not finite")
+        raise ValueError(f"{text!r} is not a finite number")
     raise ValueError(f"{text!r} is not a number")

@@ -46,7 +46,7 @@ import numpy as np
 
 from ..errors import MeasurementFileError, MeasurementUnitsError, PincalError
 from ..output import atomic_file, check_writable
-from ..units import ANGLE_UNITS, LENGTH_UNITS, NUMBER
+from ..units import ANGLE_UNITS, LENGTH_UNITS, NUMBER, parse_number
 
 if TYPE_CHECKING:
     from ..robots import Robot
@@ -235,17 +235,11 @@ def _content_lines(path: str | Path) -> tuple[list[tuple[int, str]], SourceFile]
 
 def _number(cell: str, path: str, line: int, what: str) -> float:
     """The value of a number cell; refuses anything else, naming the cause."""
-    if NUMBER.fullmatch(cell):
-        value = float(cell)
-        if math.isfinite(value):
-            return value
-        reason = f"{what} = {cell!r} is not a finite number (it overflows)"
-    elif cell.lstrip("+-").lower() in ("nan", "inf", "infinity"):
-        reason = f"{what} = {cell!r} is not a finite number"
-    elif _COMMA_DECIMAL.fullmatch(cell):
-        reason = f"{what} = {cell!r} has a comma decimal separator: export with '.' decimals"
-    else:
-        reason = f"{what} = {cell!r} is not a number"
+    try:
+        return parse_number(cell)
+    except ValueError as exc:
+        reason = (f"{what} = {cell!r} has a comma decimal separator: export with '.' decimals"
+                  if _COMMA_DECIMAL.fullmatch(cell) else f"{what} = {exc}")
     raise MeasurementFileError(path, line, reason)
 
 
