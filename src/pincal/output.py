@@ -2,7 +2,9 @@
 
 Files are written into a temporary sibling directory, which is renamed into
 place only when everything in it is written; an existing directory is
-replaced only with ``force``, and only after the new one is complete.
+replaced only with ``force``, and only after the new one is complete. The
+directory gets the permissions of an ordinary ``mkdir`` (``0o777`` less the
+umask), not the owner-only ones of a temporary directory.
 """
 
 from __future__ import annotations
@@ -16,7 +18,17 @@ from typing import Iterator
 
 from .errors import OutputExistsError
 
-__all__ = ["atomic_file", "check_writable", "staged_directory"]
+__all__ = ["atomic_file", "check_writable", "current_umask", "staged_directory"]
+
+
+def current_umask() -> int:
+    """The process's file mode creation mask (e.g. ``0o022``).
+
+    POSIX reads it only by setting it: it is set and restored at once.
+    """
+    mask = os.umask(0o077)
+    os.umask(mask)
+    return mask
 
 
 def check_writable(path: str | Path, force: bool) -> Path:
@@ -48,11 +60,14 @@ def staged_directory(path: str | Path, force: bool = False) -> Iterator[Path]:
     """Yield a temporary directory that becomes ``path`` on success.
 
     On any exception the temporary directory is removed and ``path`` is
-    left as it was.
+    left as it was. The directory's mode is ``0o777 & ~umask`` (0755 with the
+    usual umask 022), as ``mkdir`` would make it; files written into it keep
+    their own modes.
     """
     path = check_writable(path, force).absolute()
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", dir=path.parent))
+    os.chmod(tmp, 0o777 & ~current_umask())
     try:
         yield tmp
         if path.exists():
