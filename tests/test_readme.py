@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import os
 import re
+import shlex
+import subprocess
+import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -13,6 +17,32 @@ def _quickstart_commands() -> list[str]:
     section = re.search(r"^## Quickstart$(.*?)^## ", README, re.M | re.S).group(1)
     blocks = re.findall(r"```bash\n(.*?)```", section, re.S)
     return [line.strip() for block in blocks for line in block.splitlines() if line.strip()]
+
+
+def _section_commands(title: str) -> list[str]:
+    section = re.search(rf"^## {re.escape(title)}$(.*?)^## ", README, re.M | re.S).group(1)
+    block = re.search(r"```bash\n(.*?)```", section, re.S).group(1)
+    return [line.strip() for line in block.splitlines() if line.strip()]
+
+
+def test_using_it_on_your_robot_runs_as_printed(tmp_path):
+    """The workflow block, command by command, in a fresh folder beside the repository's urdf/."""
+    venv_pincal = ".venv/bin/pincal"
+    assert all(".venv" in c for c in _quickstart_commands())  # where the Quickstart installs
+    (tmp_path / "urdf").symlink_to(ROOT / "urdf")
+    env = dict(os.environ, MPLBACKEND="Agg")
+    commands = _section_commands("Using it on your robot")
+    assert [shlex.split(c)[1] for c in commands] == ["plan", "simulate", "identify", "view"]
+    for command in commands:
+        args = shlex.split(command, comments=True)
+        assert args[0] == venv_pincal, command
+        if args[1] == "view":  # the two robots side by side, not overlaid
+            assert float(args[args.index("--offset") + 1]) >= 0.3
+        run = subprocess.run([sys.executable, "-m", "pincal.cli", *args[1:]], cwd=tmp_path, env=env,
+                             capture_output=True, text=True, timeout=120)
+        assert run.returncode == 0, f"{command}\n{run.stderr}"
+    for name in ("meas.csv", "truth", "result/calibrated.urdf", "result/dh.csv", "view.html"):
+        assert (tmp_path / name).exists(), name
 
 
 def test_quickstart_has_two_commands_and_ci_runs_the_second():
