@@ -24,7 +24,9 @@ __all__ = ["atomic_file", "check_writable", "current_umask", "staged_directory"]
 def current_umask() -> int:
     """The process's file mode creation mask (e.g. ``0o022``).
 
-    POSIX reads it only by setting it: it is set and restored at once.
+    POSIX reads it only by setting it: it is set and restored at once, to
+    ``0o077`` meanwhile, so a file another thread creates in that instant is
+    private, never more open than intended.
     """
     mask = os.umask(0o077)
     os.umask(mask)
