@@ -170,10 +170,13 @@ def pose_errors(cal: "Calibration", meas: "Measurements | None" = None) -> tuple
     rows = meas.pose_rows()
     if len(rows) == 0:
         return np.zeros(0), np.zeros(0)
-    q, measured = meas.q[rows], meas.points[rows]
+    q, measured, target = meas.q[rows], meas.points[rows], meas.target[rows]
     pose = cal.base_in_device
-    nominal = cal.robot.chain().points(q, cal.point_in_last) @ pose[:3, :3].T + pose[:3, 3]
-    calibrated = cal.predict_device(q)
+    nominal = np.empty((len(rows), 3))
+    for t in np.unique(target):  # each target's point as identified, on the nominal chain
+        nominal[target == t] = cal.robot.chain().points(q[target == t], cal.points_in_last[t])
+    nominal = nominal @ pose[:3, :3].T + pose[:3, 3]
+    calibrated = cal.predict_device(q, target)
     return (
         np.linalg.norm(nominal - measured, axis=1),
         np.linalg.norm(calibrated - measured, axis=1),
