@@ -18,6 +18,7 @@ from .calibration import Calibration
 from .conditioning import check_conditioning
 from .identify import identify
 from .measurements import POSE, Measurements
+from .model_check import check_model
 from .outliers import find_outliers, find_pose_outliers
 from .report import dh_csv, report_dict, write_json
 from .robots import Robot
@@ -63,6 +64,7 @@ def calibrate(
             rejected = np.union1d(rejected, pose_rows[poses])
             cal = _identify_without(meas, rejected, robot, method, heading_point)
     check_conditioning(cal)
+    check_model(cal)
     if joint_refinement:
         from .refine import refine  # lazy: the refinement's imports are not needed without it
 
