@@ -146,3 +146,20 @@ def test_cli_prints_the_reversed_joint(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "pincal: warning: joint 'joint_a4' turns opposite to the URDF's joint axis" in err
     assert "180°" in err
+
+
+def test_kr5_like_corpus_against_the_kr5_arc_model():
+    # tests/data/make_bad_corpus.py simulates a KR5 sixx R650-like arm from its own classic DH
+    # table: joint 1 about the base's +z (the KR5 arc URDF turns it about -z), upper arm 270 mm
+    # (URDF: 600 mm). Calibrated against the KR5 arc URDF, both must be named.
+    from pathlib import Path
+
+    from pincal.measurements import read_measurements
+
+    nominal = robot("kr5")
+    meas = read_measurements(Path(__file__).parent / "data" / "good" / "kr5_sweeps.csv", nominal)
+    messages = _model_warnings(meas, nominal)[1]
+    assert messages[0].startswith("joint 'joint_a1' turns opposite to the URDF's joint axis")
+    (upper_arm,) = [m for m in messages if m.startswith("joint 'joint_a2': a = ")]
+    delta = float(re.search(r"Δ ([+-][0-9.]+) mm", upper_arm).group(1))
+    assert delta == pytest.approx((0.270 - 0.600) * 1e3, abs=1.0)
