@@ -82,6 +82,8 @@ def test_v2_without_v2_features_reads_as_v1(tmp_path):
     assert_same(read(GOOD / "kr5_v2_si.csv"), replace(v1, targets=("smr1",)))
 
 
+# The corpus comes from a KR5-like arm, not the kr5 URDF: model_check rightly warns.
+@pytest.mark.filterwarnings("ignore::pincal.PincalWarning")
 def test_v1_like_v2_file_calibrates_as_before():
     from pincal.pipeline import calibrate
     from pincal.robots import load_robot
