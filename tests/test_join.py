@@ -12,18 +12,18 @@ import hashlib
 import json
 import math
 import shutil
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import robot as load
 
 from pincal.cli import main
+from pincal.measurements import Coupling, read_measurements, write_measurements
 from pincal.measurements.join import join_exports, read_joint_log, read_point_export
-from pincal.measurements import read_measurements, write_measurements
 from pincal.pipeline import calibrate
 from pincal.simulation import CampaignPlan, perturb_robot, simulate
-
-from conftest import robot as load
 
 CORPUS = Path(__file__).parent / "data" / "bad_join"
 CASES = json.loads((CORPUS / "cases.json").read_text())
@@ -353,3 +353,18 @@ def test_joined_millimetres_and_degrees_identify_as_the_si_file(campaign, tmp_pa
     cal_a, cal_b = calibrate(a, kr5), calibrate(b, kr5)
     np.testing.assert_allclose(cal_b.chain.placements, cal_a.chain.placements, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(cal_b.points_in_last, cal_a.points_in_last, rtol=1e-12, atol=1e-12)
+
+
+def test_join_writes_the_coupling_directive(campaign, tmp_path):
+    """``--coupling`` on join: the directive is in the file, and the reader applies it."""
+    kr5 = load("kr5")
+    readings = replace(campaign, couplings=(Coupling(2, 1.0, 1),)).readings(campaign.q)
+    controller = replace(campaign, q=readings)  # what a FANUC-style controller logs
+    joints, points, *_ = write_exports(tmp_path, controller, si=True)
+    out = tmp_path / "joined.csv"
+    assert _join(joints, points, out, "--coupling", "joint_a3 += 1 * joint_a2") == 0
+    assert "# coupling: joint_a3 += 1.0 * joint_a2" in out.read_text().splitlines()
+    read = read_measurements(out, kr5)
+    np.testing.assert_allclose(read.q, campaign.q, rtol=0, atol=1e-12)  # the model's angles back
+    assert main(["join", str(joints), str(points), "--out", str(tmp_path / "x.csv"), "--robot", "kr5",
+                 "--coupling", "joint_a3 = joint_a2"]) == 2

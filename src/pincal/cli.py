@@ -120,6 +120,8 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, type=Path, metavar="MEAS.csv", help="measurement file to write")
     p.add_argument("--length-unit", choices=("m", "mm"), default="m", help="unit of the points (default m)")
     p.add_argument("--angle-unit", choices=("rad", "deg"), default="rad", help="unit of the joint values (default rad)")
+    p.add_argument("--coupling", action="append", default=[], metavar="'J += K * I'",
+                   help="the controller's coupling, written as a '# coupling:' directive (repeatable)")
     _add_robot(p)
     p.add_argument("--force", action="store_true", help="replace an existing output")
 
@@ -247,6 +249,16 @@ def _cmd_simulate(args) -> int:
     return 0
 
 
+def _couplings(args, robot) -> list:
+    """The ``--coupling`` options, parsed against the robot's chain."""
+    from .measurements import parse_coupling
+
+    try:
+        return [parse_coupling(text, robot.joint_names) for text in args.coupling]
+    except ValueError as e:
+        raise PincalError(f"--coupling: {e}") from None
+
+
 def _cmd_join(args) -> int:
     from .measurements.join import join_files
     from .output import check_writable
@@ -254,21 +266,21 @@ def _cmd_join(args) -> int:
     check_writable(args.out, args.force)
     robot = _load(args)
     joined = join_files(args.joints, args.points, args.out, robot, length_unit=args.length_unit,
-                        angle_unit=args.angle_unit, force=args.force)
+                        angle_unit=args.angle_unit, force=args.force, couplings=_couplings(args, robot))
     print(f"wrote {args.out} ({len(joined)} rows, joined by {'name' if joined.by_name else 'order'})")
     return 0
 
 
 def _cmd_identify(args) -> int:
-    from .measurements import parse_coupling, read_measurements
+    from .measurements import read_measurements
     from .output import check_writable, staged_directory
     from .pipeline import calibrate, write_outputs
     from .report import calibration_notes, refinement_summary, table2
 
     check_writable(args.out, args.force)
     robot = _load(args)
+    couplings = _couplings(args, robot)
     try:
-        couplings = [parse_coupling(text, robot.joint_names) for text in args.coupling]
         meas = read_measurements(args.measurements, robot, lock_tolerance=args.lock_tolerance,
                                  limit_tolerance=args.limit_tolerance, couplings=couplings)
     except ValueError as e:  # an option's value (read_measurements refuses before reading)

@@ -34,17 +34,20 @@ geometry are the reader's to check.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 
 from ..errors import MeasurementFileError, MeasurementUnitsError, PincalError
 from ..output import atomic_file, check_writable
 from ..units import ANGLE_UNITS, LENGTH_UNITS
+from .directives import format_coupling
+from .value import Coupling
 from .device_files import JointLog, PointExport, SourceFile, _printable, _read_only, read_joint_log, read_point_export
 
 if TYPE_CHECKING:
@@ -89,6 +92,7 @@ class JoinedMeasurements:
         q: (N, n) the joint values [rad]; NaN where empty (for checks only).
         points: (N, 3) the points [m] (for checks only).
         comments: Free comment lines, without the leading ``# ``.
+        couplings: The ``# coupling:`` directives to write (``J += K * I``), as given to the join.
     """
 
     joint_names: tuple[str, ...]
@@ -101,6 +105,7 @@ class JoinedMeasurements:
     q: np.ndarray
     points: np.ndarray
     comments: tuple[str, ...] = field(default=())
+    couplings: tuple[str, ...] = field(default=())
 
     def __len__(self) -> int:
         return len(self.rows)
@@ -117,6 +122,7 @@ class JoinedMeasurements:
         lines = [
             "# pincal-measurements v2",
             f"# units: length={self.length_unit} angle={self.angle_unit}",
+            *(f"# coupling: {c}" for c in self.couplings),
             *(f"# {c}" for c in self.comments),
             f"# source: joint readings {_printable(log.path)} (sha256 {log.sha256})",
             f"# source: points {_printable(points.path)} (sha256 {points.sha256})",
@@ -137,6 +143,7 @@ def join_exports(
     upper: np.ndarray | None = None,
     reach: float | None = None,
     comments: tuple[str, ...] = (),
+    couplings: Sequence[Coupling] = (),
 ) -> JoinedMeasurements:
     """Pair the rows of ``log`` with the points of ``points`` into a v2 measurement file.
 
@@ -149,6 +156,8 @@ def join_exports(
         upper: (n,) joint upper limits [rad], or None (then 2π).
         reach: The robot's reach [m], or None (no check of the cloud's size).
         comments: Free comment lines to write (no line breaks).
+        couplings: The controller's couplings (``# coupling:`` directives written;
+            the limits are judged on the model's angles, as the reader does).
 
     Returns:
         The file, rows in the log's order.
@@ -172,7 +181,10 @@ def join_exports(
     order = _pair_by_name(log, points) if log.names is not None else _pair_by_order(log, points)
     q = log.angles * ANGLE_UNITS[angle_unit]
     p = points.coordinates[order] * LENGTH_UNITS[length_unit]
-    _check_angles(log, angle_unit, lower, upper)
+    model = np.array(log.angles, dtype=float)
+    for c in couplings:  # the model's angle = reading + K * reading of the source
+        model[:, c.joint] = log.angles[:, c.joint] + c.factor * log.angles[:, c.source]
+    _check_angles(dataclasses.replace(log, angles=model), angle_unit, lower, upper)
     if reach is not None:
         _check_span(points, order, length_unit, float(reach))
     rows = tuple(
@@ -183,6 +195,7 @@ def join_exports(
     return JoinedMeasurements(
         log.joint_names, length_unit, angle_unit, log.names is not None, log.targets is not None,
         (log.source, points.source), rows, _read_only(q), _read_only(p), tuple(comments),
+        tuple(format_coupling(c, log.joint_names) for c in couplings),
     )
 
 
@@ -299,6 +312,7 @@ def join_files(
     length_unit: str = "m",
     angle_unit: str = "rad",
     force: bool = False,
+    couplings: Sequence[Coupling] = (),
 ) -> JoinedMeasurements:
     """Read ``joints`` and ``points``, join them for ``robot`` and write ``out``; one call.
 
@@ -310,6 +324,7 @@ def join_files(
         length_unit: ``m`` or ``mm``.
         angle_unit: ``rad`` or ``deg``.
         force: Replace an existing ``out``.
+        couplings: The controller's couplings, written as ``# coupling:`` directives.
 
     Raises:
         OutputExistsError: ``out`` exists and not ``force``.
@@ -325,6 +340,7 @@ def join_files(
     joined = join_exports(
         log, export, length_unit=length_unit, angle_unit=angle_unit, lower=robot.lower,
         upper=robot.upper, reach=robot.reach, comments=(f"robot: {_printable(robot.name)}",),
+        couplings=couplings,
     )
     write_joined(out, joined)
     return joined
