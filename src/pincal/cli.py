@@ -133,6 +133,10 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--method", choices=("sweep", "geometric", "algebraic"), default="sweep",
                    help="circle fit: sweep (uses the joint readings; default), geometric, or algebraic (the paper's)")
     p.add_argument("--no-refine", action="store_true", help="the paper's method alone: no joint refinement")
+    p.add_argument("--fixture", type=Path, metavar="FIXTURE.csv",
+                   help="designed positions of the measured targets in the tip link frame (CSV target,x,y,z; "
+                   "'# units: length=mm' allowed): with 3 or more targets, identify the tip frame and write it "
+                   "into calibrated.urdf (default: the tip frame stays nominal relative to the measured point)"),
     p.add_argument("--noise", type=float, metavar="MM", help="device noise [mm] for the uncertainty (default: from the residuals)")
     p.add_argument("--noise-kind", choices=("uniform", "gaussian"), default="uniform", help="noise model of --noise")
     p.add_argument("--reject-outliers", dest="reject_outliers", action="store_true", default=True,
@@ -265,8 +269,11 @@ def _cmd_identify(args) -> int:
     from .pipeline import calibrate, write_outputs
     from .report import refinement_summary, table2
 
+    from .tip_frame import fit_tip_frame, nominal_tip_note, read_fixture, tip_note, tip_urdf_edit
+
     check_writable(args.out, args.force)
     robot = _load(args)
+    fixture = None if args.fixture is None else read_fixture(args.fixture)
     try:
         couplings = [parse_coupling(text, robot.joint_names) for text in args.coupling]
         meas = read_measurements(args.measurements, robot, lock_tolerance=args.lock_tolerance,
@@ -279,16 +286,21 @@ def _cmd_identify(args) -> int:
         reject_outliers=args.reject_outliers,
         heading_point=None if args.heading_point is None else np.array(args.heading_point),
     )
+    tip = None if fixture is None else fit_tip_frame(cal, fixture)
     if cal.rejected_lines:
         lines = ", ".join(str(v) for v in cal.rejected_lines)
         print(f"rejected {len(cal.rejected_lines)} outlier(s) at {args.measurements} lines {lines}")
     with staged_directory(args.out, args.force) as tmp:
-        names = [p.name for p in write_outputs(cal, tmp, plots=args.plots)]
+        names = [p.name for p in write_outputs(cal, tmp, plots=args.plots, tip=tip)]
         if args.dh is not None:
             shutil.copyfile(robot.urdf_path, tmp / "nominal.urdf")
             names.append("nominal.urdf")
     std = cal.refinement.parameter_std() if cal.refinement is not None else None
     print(table2(robot.joint_names, {"nominal": cal.nominal, "identified": cal.identified}, reference="nominal", std=std))
+    if tip is None:
+        print(nominal_tip_note(robot, cal.point_in_last))
+    else:
+        print(tip_note(tip, tip_urdf_edit(robot, cal.chain.placements[-1], {}, tip.tip_in_last)))
     if cal.refinement is not None:
         print(refinement_summary(cal.refinement))
     print(f"wrote {args.out}/: {', '.join(names)}")

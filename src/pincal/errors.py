@@ -112,6 +112,24 @@ class DHTableError(RobotModelError):
         self.source = self.path
 
 
+class FixtureFileError(PincalError):
+    """A fixture file (``pincal.tip_frame``) breaks its format or does not fit the measurements.
+
+    Attributes:
+        path: The file.
+        line: 1-based line number in the file, or ``None`` if the problem is
+            not tied to one line (e.g. too few targets).
+        reason: What is wrong, in words.
+    """
+
+    def __init__(self, path: str | Path, line: int | None, reason: str):
+        self.path = str(path)
+        self.line = line
+        self.reason = reason
+        where = f"{self.path}:{line}" if line is not None else self.path
+        super().__init__(f"{where}: {reason}")
+
+
 class IdentificationError(PincalError):
     """The measurements do not determine the kinematics (e.g. a point on an axis)."""
 

@@ -86,13 +86,14 @@ def _without(meas: Measurements, rows: np.ndarray) -> Measurements:
     return meas.subset(keep)
 
 
-def write_outputs(cal: Calibration, directory: str | Path, plots: bool = False) -> list[Path]:
+def write_outputs(cal: Calibration, directory: str | Path, plots: bool = False, tip=None) -> list[Path]:
     """Write every output of ``cal`` into ``directory``; returns the paths written, in order.
 
     ``dh.csv``, ``report.json``, ``calibrated.urdf``; the controller exports
     of the calibrated URDF (``exports.write_exports``: ``dh_standard.csv``,
     ``dh_modified.csv``, ``ur_kinematics.yaml`` for UR arms); with ``plots``,
-    the PNG figures.
+    the PNG figures. ``tip``: the identified tip frame
+    (``tip_frame.fit_tip_frame``) to write into the URDF; ``None``: nominal.
     """
     from .exports import write_exports
     from .robots import load_robot
@@ -101,7 +102,7 @@ def write_outputs(cal: Calibration, directory: str | Path, plots: bool = False) 
     written = [directory / "dh.csv", directory / "report.json", directory / "calibrated.urdf"]
     written[0].write_text(dh_csv(cal), encoding="utf-8")
     write_json(report_dict(cal), written[1])
-    write_calibrated_urdf(cal, written[2])
+    write_calibrated_urdf(cal, written[2], tip=tip)
     written += write_exports(load_robot(written[2], tip=cal.robot.tip_frame), directory)
     if plots:
         from .plots import write_figures

@@ -47,6 +47,7 @@ def urdf_provenance(
     source: str | Path | None = None,
     *,
     when: datetime | None = None,
+    tip: str | None = None,
 ) -> str:
     """Text of the provenance comment (without ``<!--`` and ``-->``).
 
@@ -55,6 +56,8 @@ def urdf_provenance(
         frame_links: Links of the measured frames written.
         source: The measurement file (hashed from its bytes); ``None``: not from a file.
         when: Date of the calibration (naive: local time); default: now.
+        tip: What is said of the tip link frame (``tip_frame.tip_note`` or
+            ``nominal_tip_note``); default: that it stays nominal.
 
     Raises:
         MeasurementFileError: ``source`` cannot be read.
@@ -76,8 +79,8 @@ def urdf_provenance(
         f"Calibrated: the xyz and rpy of the <origin> of the chain joints {', '.join(robot.joint_names)}. {added}",
         f"Nominal, as in {robot.urdf_path.name}: everything else (links, inertials, visuals, "
         "collisions, joint axes and limits, the other joints and their origins). "
-        f"The tip link {robot.tip_frame} is not measured: its frame stays nominal "
-        f"relative to the measured point{'s' if len(frame_links) > 1 else ''}.",
+        + (tip if tip is not None else f"The tip link {robot.tip_frame} is not measured: its frame stays nominal "
+           f"relative to the measured point{'s' if len(frame_links) > 1 else ''}."),
     ]
     wrap = dict(width=78, initial_indent="     ", subsequent_indent="     ",
                 break_long_words=False, break_on_hyphens=False)

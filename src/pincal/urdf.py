@@ -11,6 +11,9 @@ shows only what the calibration changed:
   ``measured_point`` / ``measured_point_joint`` for the calibration's point,
   ``measured_point_<target>`` / ``measured_point_<target>_joint`` for named
   targets;
+- with an identified tip frame (``pincal.tip_frame``), the ``<origin>`` of
+  the fixed joint that carries the tip link, or for a tip link that is the
+  last chain joint's child, that joint's origin (a screw along its axis);
 - one provenance comment at the top (after the XML declaration): pincal
   version, measurement file and its SHA-256, UTC date, and what stayed nominal.
 
@@ -43,6 +46,7 @@ from .kinematics import SerialChain
 from .output import atomic_file
 from .provenance import PROVENANCE_MARKER, comment_safe, urdf_provenance
 from .robots import Robot, parse_urdf_xml
+from .tip_frame import TipFrameFit, nominal_tip_note, tip_note, tip_urdf_edit
 from .xmltext import XMLTextError, apply_edits, line_prefix, match_elements, same_document, scan, whole_lines
 
 __all__ = [
@@ -149,10 +153,18 @@ def _targets(point_in_last, targets) -> dict[str | None, np.ndarray]:
     return out
 
 
-def _plan(robot: Robot, chain: SerialChain, tree: etree._ElementTree, points: dict) -> _Edits:
+def _plan(robot: Robot, chain: SerialChain, tree: etree._ElementTree, points: dict,
+          tip_in_last: np.ndarray | None = None) -> _Edits:
     urdf, joints, links = robot.urdf_path, _top_level(tree, "joint"), _top_level(tree, "link")
     model = robot.model
     origins = {}
+    if tip_in_last is not None:
+        tip = tip_urdf_edit(robot, chain.placements[-1], points, tip_in_last)
+        if tip.chain_last is not None:
+            chain = SerialChain(np.concatenate([chain.placements[:-1], tip.chain_last[None]]), chain.axes)
+        else:
+            origins[tip.fixed_joint] = _origin_values(joints[tip.fixed_joint].find("origin"), tip.fixed_origin)
+        points = tip.points
     for name, placement in zip(robot.joint_names, chain.placements):
         if name not in joints or joints[name].find("parent") is None:
             raise RobotModelError(urdf, f"chain joint {name!r} is not a top-level <joint> with a <parent>")
@@ -302,6 +314,7 @@ def chain_urdf(
     point_in_last: np.ndarray | None = None,
     *,
     targets: Mapping[str, np.ndarray] | None = None,
+    tip_in_last: np.ndarray | None = None,
 ) -> etree._ElementTree:
     """The robot's URDF tree with the chain joint origins of ``chain``.
 
@@ -312,9 +325,12 @@ def chain_urdf(
             written as the fixed frame ``measured_point``; ``None`` for none.
         targets: Instead of ``point_in_last``: target name → (3,) point in
             the last chain joint frame [m], frames ``measured_point_<name>``.
+        tip_in_last: (4, 4) identified placement of the tip link frame in the
+            last chain joint frame [m] (``tip_frame.fit_tip_frame``); ``None``:
+            the tip frame stays nominal relative to the last joint frame.
     """
     tree = parse_urdf_xml(robot.urdf_path)
-    return _edit_tree(tree, _plan(robot, chain, tree, _targets(point_in_last, targets)), None)
+    return _edit_tree(tree, _plan(robot, chain, tree, _targets(point_in_last, targets), tip_in_last), None)
 
 
 def write_chain_urdf(
@@ -324,6 +340,7 @@ def write_chain_urdf(
     *,
     point_in_last: np.ndarray | None = None,
     targets: Mapping[str, np.ndarray] | None = None,
+    tip_in_last: np.ndarray | None = None,
     comment: str | None = None,
 ) -> None:
     """Write the robot's URDF file with ``chain``'s joint origins, as a minimal text diff.
@@ -333,7 +350,7 @@ def write_chain_urdf(
     ``comment``), else nothing is written. Atomic: a temporary file, renamed.
 
     Args:
-        robot, chain, point_in_last, targets: As in ``chain_urdf``.
+        robot, chain, point_in_last, targets, tip_in_last: As in ``chain_urdf``.
         path: Output file.
         comment: Text of a comment put first (after the XML declaration),
             replacing an older pincal provenance comment; ``None`` for none.
@@ -350,7 +367,7 @@ def write_chain_urdf(
         raise RobotModelError(urdf, f"cannot decode the file as {encoding}: {exc}") from None
     if comment is not None:
         comment = comment_safe(comment).encode(encoding, "replace").decode(encoding)
-    edits = _plan(robot, chain, tree, _targets(point_in_last, targets))
+    edits = _plan(robot, chain, tree, _targets(point_in_last, targets), tip_in_last)
     try:
         new_text = _edit_text(text, tree, edits, comment)
     except XMLTextError as exc:
@@ -376,6 +393,7 @@ def write_calibrated_urdf(
     source: str | Path | None = None,
     targets: Mapping[str, np.ndarray] | None = None,
     when: datetime | None = None,
+    tip: TipFrameFit | None = None,
 ) -> None:
     """Write the calibrated URDF of a ``Calibration`` (root = identified base frame).
 
@@ -390,6 +408,8 @@ def write_calibrated_urdf(
             written as ``measured_point_<name>``; default: ``cal.point_in_last``
             as ``measured_point``.
         when: Date of the calibration (naive: local time); default: now.
+        tip: The identified tip frame (``tip_frame.fit_tip_frame``), written
+            into the URDF; ``None``: it stays nominal (the comment says so).
 
     Raises:
         RobotModelError: the nominal URDF cannot be edited safely.
@@ -399,5 +419,10 @@ def write_calibrated_urdf(
     if source is None and cal.measurements.source != "<memory>" and Path(cal.measurements.source).is_file():
         source = cal.measurements.source
     points = _targets(cal.point_in_last, targets)
-    comment = urdf_provenance(cal.robot, [_frame_names(t)[0] for t in points], source, when=when)
-    write_chain_urdf(cal.robot, cal.chain, path, point_in_last=cal.point_in_last, targets=targets, comment=comment)
+    if tip is None:
+        note = nominal_tip_note(cal.robot, cal.point_in_last, "a fixture file to pincal identify")
+    else:
+        note = tip_note(tip, tip_urdf_edit(cal.robot, cal.chain.placements[-1], points, tip.tip_in_last))
+    comment = urdf_provenance(cal.robot, [_frame_names(t)[0] for t in points], source, when=when, tip=note)
+    write_chain_urdf(cal.robot, cal.chain, path, point_in_last=cal.point_in_last, targets=targets,
+                     tip_in_last=None if tip is None else tip.tip_in_last, comment=comment)
