@@ -267,8 +267,7 @@ def _cmd_identify(args) -> int:
     from .measurements import parse_coupling, read_measurements
     from .output import check_writable, staged_directory
     from .pipeline import calibrate, write_outputs
-    from .report import refinement_summary, table2
-
+    from .report import calibration_notes, refinement_summary, table2
     from .tip_frame import fit_tip_frame, nominal_tip_note, read_fixture, tip_note, tip_urdf_edit
 
     check_writable(args.out, args.force)
@@ -298,9 +297,11 @@ def _cmd_identify(args) -> int:
     std = cal.refinement.parameter_std() if cal.refinement is not None else None
     print(table2(robot.joint_names, {"nominal": cal.nominal, "identified": cal.identified}, reference="nominal", std=std))
     if tip is None:
-        print(nominal_tip_note(robot, cal.point_in_last))
+        print(nominal_tip_note(robot, cal.points_in_last))
     else:
         print(tip_note(tip, tip_urdf_edit(robot, cal.chain.placements[-1], {}, tip.tip_in_last)))
+    for note in calibration_notes(cal):
+        print(note)
     if cal.refinement is not None:
         print(refinement_summary(cal.refinement))
     print(f"wrote {args.out}/: {', '.join(names)}")

@@ -48,6 +48,7 @@ def urdf_provenance(
     *,
     when: datetime | None = None,
     tip: str | None = None,
+    notes: tuple[str, ...] = (),
 ) -> str:
     """Text of the provenance comment (without ``<!--`` and ``-->``).
 
@@ -58,6 +59,7 @@ def urdf_provenance(
         when: Date of the calibration (naive: local time); default: now.
         tip: What is said of the tip link frame (``tip_frame.tip_note`` or
             ``nominal_tip_note``); default: that it stays nominal.
+        notes: More sentences, one paragraph each (what else stayed nominal).
 
     Raises:
         MeasurementFileError: ``source`` cannot be read.
@@ -81,6 +83,7 @@ def urdf_provenance(
         "collisions, joint axes and limits, the other joints and their origins). "
         + (tip if tip is not None else f"The tip link {robot.tip_frame} is not measured: its frame stays nominal "
            f"relative to the measured point{'s' if len(frame_links) > 1 else ''}."),
+        *notes,
     ]
     wrap = dict(width=78, initial_indent="     ", subsequent_indent="     ",
                 break_long_words=False, break_on_hyphens=False)

@@ -316,18 +316,20 @@ def tip_urdf_edit(robot: Robot, last_placement: np.ndarray, points: dict, tip_in
     return TipUrdfEdit(None, dict(points), fixed[0].get("name"), np.linalg.inv(parent_in_last) @ tip_in_last)
 
 
-def nominal_tip_note(robot: Robot, point_in_last: np.ndarray, option: str = "--fixture") -> str:
+def nominal_tip_note(robot: Robot, points_in_last: np.ndarray, option: str = "--fixture") -> str:
     """Why the tip frame is only as good as the fixture drawing, with the calibration's numbers.
 
     Args:
         robot: The nominal robot.
-        point_in_last: (3,) the measured point in the last chain joint frame [m].
+        points_in_last: (T, 3) or (3,) the measured points in the last chain joint frame [m].
         option: How to give a fixture file, as the sentence's last words.
     """
-    distance = float(np.linalg.norm(robot.tip_placement().translation - np.asarray(point_in_last)))
+    points = np.atleast_2d(np.asarray(points_in_last, dtype=float))
+    distance = float(np.min(np.linalg.norm(points - robot.tip_placement().translation, axis=1)))
+    which = "point" if len(points) == 1 else "points (the nearest)"
     lever = distance * math.radians(0.1)
     return (f"The tip link {robot.tip_frame} is not measured: its frame stays nominal relative to the measured "
-            f"point, {distance * 1e3:.1f} mm from its origin, so it is only as good as the fixture drawing "
+            f"{which}, {distance * 1e3:.1f} mm from its origin, so it is only as good as the fixture drawing "
             f"(a fixture 0.1 mm and 0.1 deg off its drawing puts the tip frame up to "
             f"{(1e-4 + lever) * 1e3:.2f} mm and 0.1 deg off). To identify it, measure 3 or more "
             f"targets on the fixture and give their designed positions ({option}).")
