@@ -229,10 +229,11 @@ def test_read_fixture_units_and_errors(tmp_path):
         "target,x,y,z\nsmr1,1,2,zz\n": (2, "'zz' is not a number"),
         "target,x,y,z\nsmr1,1,2,3\nsmr1,1,2,4\n": (3, "given twice"),
         "# units: length=in\ntarget,x,y,z\n": (1, "unknown length unit"),
+        "# units: length=mm angle=grad\ntarget,x,y,z\n": (1, "unknown angle unit"),
         "target,x,y,z\n# units: length=mm\nsmr1,1,2,3\n": (2, "before the header"),
         "target,x,y,z\nsmr 1,1,2,3\n": (2, "target name"),
         "target,x,y,z\nsmr1,1,2,3,4\n": (2, "4 cells"),
-        "target,x,y,z\nsmr1,1,nan,3\n": (2, "not finite"),
+        "target,x,y,z\nsmr1,1,nan,3\n": (2, "not a finite number"),
         "target,x,y,z\n": (None, "no target rows"),
     }
     for text, (line, words) in bad.items():

@@ -54,6 +54,7 @@ import pinocchio as pin
 
 from .errors import FixtureFileError
 from .robots import Robot, parse_urdf_xml
+from .units import LENGTH_UNITS, parse_number, parse_units
 
 __all__ = [
     "MIN_SPREAD", "Fixture", "TipFrameFit", "TipUrdfEdit", "fit_tip_frame", "nominal_tip_note",
@@ -62,8 +63,6 @@ __all__ = [
 
 #: Least RMS distance of the fixture's targets from their best line [m]; below, collinear.
 MIN_SPREAD = 1e-3
-_LENGTHS = {"m": 1.0, "mm": 1e-3}
-_ANGLES = ("rad", "deg")
 _NAME = re.compile(r"[A-Za-z0-9_-]+\Z")
 _UNITS = re.compile(r"#[ \t]*units[ \t]*:(.*)\Z")
 _HEADER = ("target", "x", "y", "z")
@@ -88,32 +87,17 @@ class Fixture:
 
 def _number(cell: str, path, line: int, what: str) -> float:
     try:
-        value = float(cell)
-    except ValueError:
-        raise FixtureFileError(path, line, f"{what}: {cell.strip()!r} is not a number") from None
-    if not math.isfinite(value):
-        raise FixtureFileError(path, line, f"{what}: {cell.strip()!r} is not finite")
-    return value
+        return parse_number(cell)
+    except ValueError as exc:
+        raise FixtureFileError(path, line, f"{what}: {exc}") from None
 
 
 def _units(text: str, path, line: int) -> float:
-    """Length scale [m per unit] of a ``# units:`` line's value ``text``."""
-    scale, seen = 1.0, set()
-    for part in text.split():
-        key, _, value = part.partition("=")
-        if key not in ("length", "angle"):
-            raise FixtureFileError(path, line, f"unknown key {part!r} in '# units:' (expected length=m|mm)")
-        if key in seen:
-            raise FixtureFileError(path, line, f"'{key}' given twice in '# units:'")
-        seen.add(key)
-        allowed = tuple(_LENGTHS) if key == "length" else _ANGLES
-        if value not in allowed:
-            raise FixtureFileError(path, line, f"unknown {key} unit {value!r} in '# units:' (expected {'|'.join(allowed)})")
-        if key == "length":
-            scale = _LENGTHS[value]
-    if not seen:
-        raise FixtureFileError(path, line, "empty '# units:' line: expected length=m|mm")
-    return scale
+    """Length scale [m per unit] of a ``# units:`` line's value ``text`` (an angle unit is unused)."""
+    try:
+        return LENGTH_UNITS[parse_units(text)[0]]
+    except ValueError as exc:
+        raise FixtureFileError(path, line, f"'# units:' line: {exc}") from None
 
 
 def read_fixture(path: str | Path) -> Fixture:
