@@ -7,12 +7,14 @@ Pinocchio's forward kinematics of the written URDF against the truth's.
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pinocchio as pin
 import pytest
 
 from pincal.cli import main
-from pincal.errors import FixtureFileError
+from pincal.errors import FixtureFileError, PincalWarning
 from pincal.measurements import BASE, POSE, Measurements, write_measurements
 from pincal.noise import sample_noise
 from pincal.pipeline import calibrate
@@ -198,8 +200,9 @@ def test_kabsch_recovers_a_known_placement_from_three_points():
     rng = np.random.default_rng(3)
     placement = pin.SE3(pin.exp3(rng.normal(size=3)), rng.normal(size=3) * 0.1)
 
-    class Cal:  # the two things fit_tip_frame reads of a calibration
-        robot = load_robot("kr5")
+    class Cal:  # what fit_tip_frame reads of a calibration
+        robot = load_robot("ur5", tip="tool0")
+        chain = robot.chain()
         measurements = Measurements(("a",), np.zeros(1, int), np.zeros((1, 1)), np.zeros((1, 3)), np.zeros(1, int), targets=NAMES)
         points_in_last = np.array([placement.act(p) for p in DESIGNED])
 
@@ -216,6 +219,25 @@ def test_kabsch_recovers_a_known_placement_from_three_points():
     with pytest.raises(FixtureFileError, match="'smr9' is not measured") as info:
         fit_tip_frame(Cal, Fixture(("smr1", "smr9", "smr3"), DESIGNED, (2, 3, 4), "f.csv"))
     assert (info.value.path, info.value.line) == ("f.csv", 3)
+
+
+def test_a_joint_frame_tip_off_its_axis_is_warned_about():
+    kr5 = load_robot("kr5")  # tip link_6: the last joint's frame, axis z
+    screw = pin.SE3(pin.exp3(np.array([0, 0, 0.7])), np.array([0, 0, 0.01]))
+
+    class Cal:
+        robot, chain = kr5, kr5.chain()
+        measurements = Measurements(("a",), np.zeros(1, int), np.zeros((1, 1)), np.zeros((1, 3)), np.zeros(1, int), targets=NAMES)
+        points_in_last = np.array([screw.act(p) for p in DESIGNED])
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        np.testing.assert_allclose(fit_tip_frame(Cal, Fixture(NAMES, DESIGNED, (2, 3, 4))).tip_in_last,
+                                   screw.homogeneous, atol=1e-12)
+    tilted = screw * pin.SE3(pin.exp3(np.deg2rad([0.1, 0, 0])), np.zeros(3))
+    Cal.points_in_last = np.array([tilted.act(p) for p in DESIGNED])
+    with pytest.warns(PincalWarning, match=r"0\.100 deg tilted from the joint axis"):
+        fit_tip_frame(Cal, Fixture(NAMES, DESIGNED, (2, 3, 4)))
 
 
 def test_read_fixture_units_and_errors(tmp_path):

@@ -46,23 +46,27 @@ from __future__ import annotations
 
 import math
 import re
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
-from .errors import FixtureFileError
+from .errors import FixtureFileError, PincalWarning, RobotModelError
 from .robots import Robot, parse_urdf_xml
 from .units import LENGTH_UNITS, parse_number, parse_units
 
 __all__ = [
-    "MIN_SPREAD", "Fixture", "TipFrameFit", "TipUrdfEdit", "fit_tip_frame", "nominal_tip_note",
+    "MIN_SPREAD", "OFF_AXIS_WARNING", "Fixture", "TipFrameFit", "TipUrdfEdit", "fit_tip_frame", "nominal_tip_note",
     "read_fixture", "tip_note", "tip_urdf_edit",
 ]
 
 #: Least RMS distance of the fixture's targets from their best line [m]; below, collinear.
 MIN_SPREAD = 1e-3
+#: A tip frame that is the last joint's frame, fitted this far off the joint axis
+#: (tilt [rad], offset [m]), is warned about: the fixture's frame is not that joint frame.
+OFF_AXIS_WARNING = (math.radians(0.05), 5e-5)
 _NAME = re.compile(r"[A-Za-z0-9_-]+\Z")
 _UNITS = re.compile(r"#[ \t]*units[ \t]*:(.*)\Z")
 _HEADER = ("target", "x", "y", "z")
@@ -213,6 +217,10 @@ def fit_tip_frame(cal, fixture: Fixture) -> TipFrameFit:
         FixtureFileError: a fixture target is not a measured target (its line),
             fewer than 3 targets match by name, or they are collinear
             (within ``MIN_SPREAD`` of a line).
+
+    Warns:
+        PincalWarning: the tip link is the last joint's child and the fit puts its
+            frame off the joint axis by more than ``OFF_AXIS_WARNING``.
     """
     measured = tuple(cal.measurements.targets)
     for name, line in zip(fixture.names, fixture.lines):
@@ -230,11 +238,19 @@ def fit_tip_frame(cal, fixture: Fixture) -> TipFrameFit:
                                f"({rms_off_line * 1e3:.3g} mm RMS from a line, less than {MIN_SPREAD * 1e3:g} mm): "
                                "they cannot fix the tip frame's rotation about that line")
     identified = np.array([cal.points_in_last[measured.index(name)] for name in fixture.names])
-    return TipFrameFit(
+    fit = TipFrameFit(
         tip_frame=cal.robot.tip_frame, tip_in_last=_kabsch(designed, identified),
         nominal_in_last=cal.robot.tip_placement().homogeneous, names=fixture.names,
         designed=designed.copy(), identified=identified, fixture=fixture.source,
     )
+    edit = tip_urdf_edit(cal.robot, cal.chain.placements[-1], {}, fit.tip_in_last)
+    if edit.dropped_tilt > OFF_AXIS_WARNING[0] or edit.dropped_offset > OFF_AXIS_WARNING[1]:
+        warnings.warn(PincalWarning(
+            f"{fixture.source}: the tip link {fit.tip_frame} is the last joint's frame, but the fixture places it "
+            f"{math.degrees(edit.dropped_tilt):.3f} deg tilted from the joint axis and {edit.dropped_offset * 1e3:.3f} mm "
+            "off it: are the designed positions in that link's frame? Only a screw along the axis is written"),
+            stacklevel=2)
+    return fit
 
 
 @dataclass(frozen=True, eq=False)
@@ -295,6 +311,8 @@ def tip_urdf_edit(robot: Robot, last_placement: np.ndarray, points: dict, tip_in
         offset = float(np.linalg.norm(tip_in_last[:3, 3] - screw[:3, 3]))
         return TipUrdfEdit(np.asarray(last_placement) @ screw, moved, None, None, tilt, offset)
     fixed = [j for j in joints.values() if j.find("child") is not None and j.find("child").get("link") == robot.tip_frame]
+    if not fixed or fixed[0].find("parent") is None:
+        raise RobotModelError(robot.urdf_path, f"the tip link {robot.tip_frame!r} is the child of no top-level joint")
     parent = fixed[0].find("parent").get("link")
     parent_in_last = model.frames[model.getFrameId(parent, pin.FrameType.BODY)].placement.homogeneous
     return TipUrdfEdit(None, dict(points), fixed[0].get("name"), np.linalg.inv(parent_in_last) @ tip_in_last)
