@@ -11,6 +11,7 @@ __version__ = "0.1.0"
 from .errors import (
     DHTableError,
     DegenerateSweepError,
+    FixtureFileError,
     IdentificationError,
     MeasurementFileError,
     MeasurementUnitsError,
@@ -27,6 +28,7 @@ from .pipeline import calibrate, write_outputs
 from .refine import Refinement, plan_calibration, refine
 from .robots import Robot, load_robot
 from .simulation import CampaignPlan, perturb_robot, simulate
+from .tip_frame import fit_tip_frame, read_fixture
 from .urdf import write_calibrated_urdf
 
 __all__ = [
@@ -34,6 +36,7 @@ __all__ = [
     "CampaignPlan",
     "DHTableError",
     "DegenerateSweepError",
+    "FixtureFileError",
     "IdentificationError",
     "Line",
     "MeasurementFileError",
@@ -48,10 +51,12 @@ __all__ = [
     "RobotModelError",
     "__version__",
     "calibrate",
+    "fit_tip_frame",
     "identify",
     "load_robot",
     "perturb_robot",
     "plan_calibration",
+    "read_fixture",
     "read_measurements",
     "refine",
     "simulate",

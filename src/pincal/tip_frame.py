@@ -39,7 +39,9 @@ Written into the URDF (``tip_urdf_edit``):
   writing it would need a tilted ``<axis>``, which Pinocchio builds as an
   unaligned revolute joint that pincal does not read back. The measured
   point frames on that link are re-expressed in the new joint frame, so the
-  chain's points do not move.
+  chain's points do not move. A fit more than ``OFF_AXIS_WARNING`` off the
+  axis is warned about (``PincalWarning``): the designed positions are then
+  likely not in that link's frame.
 """
 
 from __future__ import annotations
