@@ -7,6 +7,7 @@ Pinocchio's forward kinematics of the written URDF against the truth's.
 
 from __future__ import annotations
 
+import json
 import warnings
 
 import numpy as np
@@ -280,6 +281,10 @@ def test_cli_identify_with_and_without_fixture(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "tip frame tool0 is identified from 3 targets of the fixture fixture.csv" in out
     assert "identified from 3 targets" in (tmp_path / "b" / "calibrated.urdf").read_text()
+    report_a, report_b = (json.loads((tmp_path / d / "report.json").read_text()) for d in "ab")
+    assert report_a["tip_frame"]["identified"] is False and "--fixture" in report_a["tip_frame"]["note"]
+    assert report_b["tip_frame"]["identified"] is True and report_b["tip_frame"]["targets"] == list(NAMES)
+    assert report_b["tip_frame"]["fit_rms_m"] < 1e-4
     fixture.write_text("target,x,y,z\nsmr1,0.05,0.03,0.08\nsmr2,-0.04,0.035,0.08\n")
     assert main(common + ["--out", str(tmp_path / "c"), "--fixture", str(fixture)]) == 2
     err = capsys.readouterr().err

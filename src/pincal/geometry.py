@@ -13,6 +13,7 @@ import numpy as np
 __all__ = [
     "cross3",
     "cross_columns",
+    "kabsch",
     "perpendicular_basis",
     "rot_x",
     "rot_y",
@@ -69,6 +70,15 @@ def turn_columns(axis: np.ndarray, cos: np.ndarray, sin: np.ndarray, v: np.ndarr
         return out
     along = axis @ v
     return cos * v + sin * cross_columns(axis[:, None], v) + np.outer(axis, (1.0 - cos) * along)
+
+
+def kabsch(source: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """(3, 3) the proper rotation R minimising Σ |R s_k - t_k|² over rows of ``source`` and
+    ``target`` (K, 3) (Kabsch: SVD of their correlation, a reflection turned into a rotation).
+    Centre the rows first for a rigid fit."""
+    u, _, vt = np.linalg.svd(np.asarray(target, dtype=float).T @ np.asarray(source, dtype=float))
+    sign = np.sign(np.linalg.det(u @ vt)) or 1.0
+    return u @ np.diag([1.0, 1.0, sign]) @ vt
 
 
 def perpendicular_basis(direction: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -24,7 +24,7 @@ from .calibration import Calibration, calibration_from_axes
 from .circle import fit_plane
 from .dh import PARALLEL_THRESHOLD
 from .errors import IdentificationError
-from .geometry import perpendicular_basis, rotation_about
+from .geometry import kabsch, perpendicular_basis, rotation_about
 from .lines import Line, Plane
 from .measurements import Measurements
 from .robots import Robot
@@ -68,10 +68,7 @@ def device_from_root(nominal: list[Line], measured: list[Line]) -> tuple[np.ndar
     the moved nominal points to the measured lines (``Σ P_i t = Σ P_i (m_i - R n_i)``,
     ``P_i`` the projector normal to line i).
     """
-    a = np.array([m.direction for m in measured])
-    b = np.array([n.direction for n in nominal])
-    u, _, vt = np.linalg.svd(a.T @ b)
-    rot = u @ np.diag([1.0, 1.0, np.sign(np.linalg.det(u @ vt)) or 1.0]) @ vt
+    rot = kabsch(np.array([n.direction for n in nominal]), np.array([m.direction for m in measured]))
     lhs, rhs = np.zeros((3, 3)), np.zeros(3)
     for n, m in zip(nominal, measured):
         proj = np.eye(3) - np.outer(m.direction, m.direction)

@@ -107,7 +107,7 @@ def write_outputs(cal: Calibration, directory: str | Path, plots: bool = False, 
     directory = Path(directory)
     written = [directory / "dh.csv", directory / "report.json", directory / "calibrated.urdf"]
     written[0].write_text(dh_csv(cal), encoding="utf-8")
-    write_json(report_dict(cal), written[1])
+    write_json(report_dict(cal, tip), written[1])
     write_calibrated_urdf(cal, written[2], tip=tip)
     written += write_exports(load_robot(written[2], tip=cal.robot.tip_frame), directory)
     if plots:

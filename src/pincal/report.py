@@ -89,8 +89,9 @@ def _param_std(cal: Calibration) -> dict[str, np.ndarray] | None:
     return None if cal.refinement is None else cal.refinement.parameter_std()
 
 
-def report_dict(cal: Calibration) -> dict:
-    """Everything ``report.json`` holds, as plain JSON types (SI units)."""
+def report_dict(cal: Calibration, tip=None) -> dict:
+    """Everything ``report.json`` holds, as plain JSON types (SI units); ``tip``: the tip
+    frame identified from a fixture (``tip_frame.fit_tip_frame``), or ``None`` (nominal)."""
     names = cal.robot.joint_names
     meas = cal.measurements
     sweeps = []
@@ -168,6 +169,21 @@ def report_dict(cal: Calibration) -> dict:
             "relative to the measured point, whose azimuth on the fixture is unknown",
         },
     }
+    report["tip_frame"] = {"link": cal.robot.tip_frame, "identified": tip is not None}
+    if tip is not None:
+        shift, turn = tip.shift
+        report["tip_frame"].update({
+            "fixture": tip.fixture,
+            "targets": list(tip.names),
+            "fit_rms_m": tip.rms,
+            "target_errors_m": {n: float(e) for n, e in zip(tip.names, tip.target_errors)},
+            "shift_from_nominal_m": shift,
+            "rotation_from_nominal_rad": turn,
+            "placement_in_last_joint": [[float(v) for v in row] for row in tip.tip_in_last],
+        })
+    else:
+        report["tip_frame"]["note"] = ("stays nominal relative to the measured point: give the designed "
+                                       "target positions (--fixture) of 3 or more measured targets to identify it")
     if cal.refinement is not None:
         report["refinement"] = refinement_dict(cal.refinement)
     return report

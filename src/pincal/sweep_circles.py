@@ -29,7 +29,7 @@ import numpy as np
 
 from .circle import CircleFit, fit_circle, joint_scale
 from .errors import DegenerateSweepError
-from .geometry import perpendicular_basis
+from .geometry import kabsch, perpendicular_basis
 from .lines import Line
 from .measurements import Measurements
 
@@ -152,9 +152,7 @@ def _kabsch_residual(nominal: np.ndarray, measured: np.ndarray, unknown: list[in
     """Σ |R nominal_k - measured_k|² of the best proper rotation R, ``measured`` with ``signs`` applied."""
     m = measured.copy()
     m[unknown] *= np.asarray(signs)[:, None]
-    u, _, vt = np.linalg.svd(m.T @ nominal)
-    d = np.sign(np.linalg.det(u @ vt)) or 1.0
-    rot = u @ np.diag([1.0, 1.0, d]) @ vt
+    rot = kabsch(nominal, m)
     return float(np.sum((nominal @ rot.T - m) ** 2))
 
 

@@ -56,6 +56,7 @@ import numpy as np
 import pinocchio as pin
 
 from .errors import FixtureFileError, PincalWarning, RobotModelError
+from .geometry import kabsch
 from .robots import Robot, parse_urdf_xml
 from .units import LENGTH_UNITS, parse_number, parse_units
 
@@ -204,9 +205,7 @@ class TipFrameFit:
 def _kabsch(source: np.ndarray, target: np.ndarray) -> np.ndarray:
     """(4, 4) the proper rigid transform taking ``source`` (K, 3) nearest to ``target`` (K, 3)."""
     cs, ct = source.mean(axis=0), target.mean(axis=0)
-    u, _, vt = np.linalg.svd((source - cs).T @ (target - ct))
-    sign = np.sign(np.linalg.det(vt.T @ u.T)) or 1.0
-    rotation = vt.T @ np.diag([1.0, 1.0, sign]) @ u.T
+    rotation = kabsch(source - cs, target - ct)
     out = np.eye(4)
     out[:3, :3], out[:3, 3] = rotation, ct - rotation @ cs
     return out
