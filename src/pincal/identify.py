@@ -24,8 +24,8 @@ from .calibration import Calibration, calibration_from_axes
 from .circle import fit_plane
 from .dh import PARALLEL_THRESHOLD
 from .errors import IdentificationError
-from .geometry import kabsch, perpendicular_basis, rotation_about
-from .lines import Line, Plane
+from .geometry import perpendicular_basis, rotation_about
+from .lines import Line, Plane, fit_rigid
 from .measurements import Measurements
 from .robots import Robot
 from .sweep_circles import SweepFit, fit_sweeps, orient_points_only
@@ -62,19 +62,9 @@ def _nominal_lines_at_locks(robot: Robot, sweeps: tuple[SweepFit, ...]) -> list[
 
 
 def device_from_root(nominal: list[Line], measured: list[Line]) -> tuple[np.ndarray, np.ndarray]:
-    """(R (3, 3), t (3,)) of the rigid motion that best maps ``nominal`` lines onto ``measured``.
-
-    R by Kabsch on the directions; t by least squares on the distances of
-    the moved nominal points to the measured lines (``Σ P_i t = Σ P_i (m_i - R n_i)``,
-    ``P_i`` the projector normal to line i).
-    """
-    rot = kabsch(np.array([n.direction for n in nominal]), np.array([m.direction for m in measured]))
-    lhs, rhs = np.zeros((3, 3)), np.zeros(3)
-    for n, m in zip(nominal, measured):
-        proj = np.eye(3) - np.outer(m.direction, m.direction)
-        lhs += proj
-        rhs += proj @ (m.point - rot @ n.point)
-    return rot, np.linalg.lstsq(lhs, rhs, rcond=None)[0]
+    """(R (3, 3), t (3,)) of the rigid motion that best maps the ``nominal`` axes (root
+    frame) onto the ``measured`` ones (device frame): ``lines.fit_rigid``."""
+    return fit_rigid(nominal, measured)[:2]
 
 
 def zero_configuration_axes(
@@ -245,7 +235,7 @@ def identify(
     if not sweeps:
         raise IdentificationError("the measurements hold no sweep: circle point analysis needs at least one")
     nominal_lines = _nominal_lines_at_locks(robot, sweeps)
-    sweeps = orient_points_only(sweeps, np.array([line.direction for line in nominal_lines]))
+    sweeps = orient_points_only(sweeps, nominal_lines)
     root = device_from_root(nominal_lines, [s.axis for s in sweeps])
     nominal_zero = robot.chain().joint_frames(np.zeros((1, robot.n_joints)))[0]
     fallback = [

@@ -19,13 +19,14 @@ from enum import Enum
 
 import numpy as np
 
-from .geometry import cross3, rotation_about
+from .geometry import cross3, kabsch, rotation_about
 
 __all__ = [
     "Line",
     "Plane",
     "Relation",
     "common_normal",
+    "fit_rigid",
     "dual_cross",
     "dual_dot",
     "relation",
@@ -171,3 +172,26 @@ def common_normal(u: Line, v: Line) -> tuple[np.ndarray, np.ndarray, float, floa
     w = v.point - u.point
     t = float(np.dot(cross3(w, b), n)) / s
     return u.point + t * a, n, float(np.dot(w, n)), float(np.arctan2(s, np.dot(a, b)))
+
+
+def fit_rigid(source: list[Line], target: list[Line]) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """The rigid motion ``x -> R x + t`` that best maps the ``source`` lines onto the ``target`` ones.
+
+    R by Kabsch on the directions (oriented lines: a direction must map onto
+    its partner's, not its opposite); t by least squares on the distances of
+    the moved source points to the target lines (``Σ P_k t = Σ P_k (m_k - R s_k)``,
+    ``P_k`` the projector normal to target line k).
+
+    Returns:
+        (R (3, 3), t (3,) [m], Σ |R a_k - b_k|² of the directions, Σ of the squared
+        distances of the moved source points from the target lines [m²]).
+    """
+    a = np.array([s.direction for s in source])
+    b = np.array([m.direction for m in target])
+    rot = kabsch(a, b)
+    projectors = np.eye(3) - np.einsum("ki,kj->kij", b, b)
+    points = np.array([s.point for s in source]) @ rot.T
+    gaps = np.array([m.point for m in target]) - points
+    shift = np.linalg.lstsq(projectors.sum(axis=0), np.einsum("kij,kj->i", projectors, gaps), rcond=None)[0]
+    off = np.einsum("kij,kj->ki", projectors, gaps - shift)
+    return rot, shift, float(np.sum((a @ rot.T - b) ** 2)), float(np.sum(off**2))

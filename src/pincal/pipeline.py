@@ -54,8 +54,10 @@ def calibrate(
         heading_point: (3,) measured reference point for the base heading
             [m, device frame] (``identify.identify``); default: nominal heading.
     """
+    # Streams thinned first: hundreds of dwell points would make the moving ones look like outliers.
+    meas, thinned = thin_streams(meas)
     rejected = find_outliers(meas) if reject_outliers else np.zeros(0, dtype=int)
-    cal = _identify_without(meas, rejected, robot, method, heading_point)
+    cal = _identify_without(meas, rejected, robot, method, heading_point, thinned)
     if reject_outliers:
         # Only the kept pose rows are tested: predict those alone, not every row.
         pose_rows = np.flatnonzero(meas.kind == POSE)
@@ -64,7 +66,7 @@ def calibrate(
         poses = find_pose_outliers(used, cal.predict_device(np.nan_to_num(used.q), used.target))
         if len(poses):
             rejected = np.union1d(rejected, pose_rows[poses])
-            cal = _identify_without(meas, rejected, robot, method, heading_point)
+            cal = _identify_without(meas, rejected, robot, method, heading_point, thinned)
     check_conditioning(cal)
     check_model(cal)
     if joint_refinement:
@@ -75,13 +77,12 @@ def calibrate(
 
 
 def _identify_without(meas: Measurements, rejected: np.ndarray, robot: Robot, method: str,
-                      heading_point: np.ndarray | None) -> Calibration:
-    """Circle point analysis of ``meas`` less the ``rejected`` rows (recorded by file line),
-    its streamed sweeps thinned (``sweep_circles.thin_streams``)."""
+                      heading_point: np.ndarray | None, thinned: dict) -> Calibration:
+    """Circle point analysis of ``meas`` less the ``rejected`` rows (recorded by file line);
+    ``thinned`` records how its streamed sweeps were thinned."""
     lines = tuple(int(v) for v in meas.source_lines[rejected])
-    kept, thinned = thin_streams(_without(meas, rejected))
-    return identify(kept, robot, method=method, heading_point=heading_point, rejected_lines=lines,
-                    thinned=thinned)
+    return identify(_without(meas, rejected), robot, method=method, heading_point=heading_point,
+                    rejected_lines=lines, thinned=thinned)
 
 
 def _without(meas: Measurements, rows: np.ndarray) -> Measurements:

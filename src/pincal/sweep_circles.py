@@ -29,8 +29,8 @@ import numpy as np
 
 from .circle import CircleFit, fit_circle, joint_scale
 from .errors import DegenerateSweepError
-from .geometry import kabsch, perpendicular_basis
-from .lines import Line
+from .geometry import perpendicular_basis
+from .lines import Line, fit_rigid
 from .measurements import Measurements
 
 __all__ = ["STREAM_BIN", "SweepFit", "fit_sweeps", "orient_points_only", "thin_streams"]
@@ -116,44 +116,49 @@ def fit_sweeps(meas: Measurements, method: str) -> tuple[SweepFit, ...]:
     return tuple(out)
 
 
-def orient_points_only(sweeps: tuple[SweepFit, ...], nominal_directions: np.ndarray) -> tuple[SweepFit, ...]:
+def orient_points_only(sweeps: tuple[SweepFit, ...], nominal: list[Line]) -> tuple[SweepFit, ...]:
     """Each points-only sweep turned to the sense of rotation the nominal model gives it.
 
-    The device frame is unknown, so the senses are chosen together: the
-    rotation device ← root that best maps the nominal axis directions of all
-    sweeps (at their locks) onto the measured ones (Kabsch), over the senses
-    of the points-only sweeps, has the smallest residual for the right ones
-    (a wrong sense leaves an axis pointing backwards, or needs a reflection).
+    The device frame is unknown, so the senses are chosen together: the rigid
+    motion device ← root that best maps the nominal axes of all sweeps (at
+    their locks) onto the measured ones (``lines.fit_rigid``), over the
+    senses of the points-only sweeps, fits best for the right ones: a wrong
+    sense leaves an axis pointing backwards, or asks for a rotation that
+    puts the nominal axes' positions away from the measured ones (directions
+    alone can be symmetric: the KR5's at zero readings, under a half turn
+    about axis 1). The fit weighs directions and positions, the latter in
+    units of the axes' spread.
 
     Args:
         sweeps: The sweeps, senses known for those with readings.
-        nominal_directions: (S, 3) the nominal axis direction of each sweep at its lock (root frame).
+        nominal: (S,) the nominal axis of each sweep's joint at its lock (root frame).
     """
     unknown = [k for k, s in enumerate(sweeps) if s.points_only]
     if not unknown:
         return sweeps
-    measured = np.array([s.axis.direction for s in sweeps])
+    measured = [s.axis for s in sweeps]
+    centres = np.array([line.point for line in measured])
+    scale = max(float(np.sqrt(np.mean(np.sum((centres - centres.mean(axis=0)) ** 2, axis=1)))), 1e-3)
+
+    def misfit(signs) -> float:
+        lines = list(measured)
+        for k, sign in zip(unknown, signs):
+            if sign < 0:
+                lines[k] = lines[k].reversed()
+        _, _, directions, positions = fit_rigid(nominal, lines)
+        return directions + positions / scale**2
+
     if len(unknown) <= _EXHAUSTIVE_SIGNS:
-        best = min(itertools.product((1.0, -1.0), repeat=len(unknown)),
-                   key=lambda signs: _kabsch_residual(nominal_directions, measured, unknown, signs))
+        best = min(itertools.product((1.0, -1.0), repeat=len(unknown)), key=misfit)
     else:  # one at a time, each against the others as they stand
         best = [1.0] * len(unknown)
         for k in range(len(unknown)):
-            best[k] = min((1.0, -1.0), key=lambda sign: _kabsch_residual(
-                nominal_directions, measured, unknown, [*best[:k], sign, *best[k + 1:]]))
+            best[k] = min((1.0, -1.0), key=lambda sign: misfit([*best[:k], sign, *best[k + 1:]]))
     out = list(sweeps)
     for k, sign in zip(unknown, best):
         if sign < 0:
             out[k] = sweeps[k].flipped()
     return tuple(out)
-
-
-def _kabsch_residual(nominal: np.ndarray, measured: np.ndarray, unknown: list[int], signs) -> float:
-    """Σ |R nominal_k - measured_k|² of the best proper rotation R, ``measured`` with ``signs`` applied."""
-    m = measured.copy()
-    m[unknown] *= np.asarray(signs)[:, None]
-    rot = kabsch(nominal, m)
-    return float(np.sum((nominal @ rot.T - m) ** 2))
 
 
 def thin_streams(meas: Measurements, bin_width: float = STREAM_BIN) -> tuple[Measurements, dict[int, tuple[int, int]]]:
