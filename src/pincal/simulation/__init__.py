@@ -1,6 +1,7 @@
 """Synthetic campaigns: a perturbed "real" robot, its measurements, the truth behind them, the KR5 demo."""
 
 from .simulate import (
+    TARGET_SIDE,
     CampaignPlan,
     Perturbation,
     SimulatedCampaign,
@@ -9,18 +10,24 @@ from .simulate import (
     random_device_in_root,
     simulate,
     sweep_angles,
+    target_offsets,
 )
+from .stream import StreamProfile, stream_readings
 from .truth import truth_chain, truth_points, write_truth
 
 __all__ = [
     "CampaignPlan",
     "Perturbation",
     "SimulatedCampaign",
+    "StreamProfile",
+    "TARGET_SIDE",
     "perturb_robot",
     "random_configurations",
     "random_device_in_root",
     "simulate",
+    "stream_readings",
     "sweep_angles",
+    "target_offsets",
     "truth_chain",
     "truth_points",
     "write_truth",

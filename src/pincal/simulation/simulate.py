@@ -8,14 +8,17 @@ anywhere, with uniform (as in the paper) or Gaussian noise.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
 
-from ..measurements import BASE, POSE, Measurements
+from ..measurements import BASE, POSE, Coupling, Measurements
+from ..measurements.value import BASE_FRAMES
 from ..noise import sample_noise
 from ..robots import Robot
+from .stream import StreamProfile, stream_readings
 
 __all__ = [
     "CampaignPlan",
@@ -26,10 +29,13 @@ __all__ = [
     "random_device_in_root",
     "simulate",
     "sweep_angles",
+    "target_offsets",
 ]
 
 #: Default fixture point in the tip frame [m]: off the last axis, like a tracker nest.
 DEFAULT_FIXTURE = np.array([0.05, 0.03, 0.08])
+#: Side of the triangle of three targets around the fixture point [m].
+TARGET_SIDE = 0.06
 
 
 @dataclass(frozen=True, eq=False)
@@ -108,21 +114,49 @@ def random_device_in_root(rng: np.random.Generator, distance: tuple[float, float
     return placement
 
 
+
+def target_offsets(count: int, side: float = TARGET_SIDE) -> np.ndarray:
+    """(count, 3) offsets [m] of ``count`` targets from the fixture point, in the tip frame:
+    zero for one target; else the corners of a regular polygon in the tip's x-y plane
+    centred on the fixture (three targets: an equilateral triangle of side ``side``)."""
+    if count < 1:
+        raise ValueError(f"targets must be >= 1, got {count}")
+    if count == 1:
+        return np.zeros((1, 3))
+    radius = side / np.sqrt(3.0)
+    angle = np.pi / 2 + 2 * np.pi * np.arange(count) / count
+    return np.column_stack([radius * np.cos(angle), radius * np.sin(angle), np.zeros(count)])
+
+
 @dataclass(frozen=True)
 class CampaignPlan:
     """What to measure: sweeps, base points, poses, and the device and fixture that measure them.
 
+    Chain joints are 0-based indices here (``points_only``, ``no_sweep``, ``coupling``).
+
     Attributes:
-        points: Points per sweep.
+        points: Points per sweep (a stream: about as many samples while the joint moves).
         arc: Arc of every sweep [rad]; ``None`` for the widest the limits allow.
         lock: (n,) readings [rad] the other joints are locked at; ``None``
             for zero (clipped into the limits).
-        base_points: Points measured on the base plane.
+        base_points: Points measured on the base plane (``base="plane"`` only).
         base_radius: (min, max) distance of base points from the root [m].
         poses: Extra points at random configurations (``pose`` rows).
         noise: Device noise per coordinate [m]: half-width (uniform) or σ (Gaussian).
         noise_kind: ``"uniform"`` (as in the paper) or ``"gaussian"``.
-        fixture: (3,) measured point in the tip frame [m].
+        fixture: (3,) measured point in the tip frame [m] (with several targets, their centroid).
+        targets: Targets on the fixture (``target_offsets``), named ``smr1..smrN`` when
+            more than one; each is measured at every configuration.
+        points_only: Joints whose sweeps are recorded without the swept joint's readings.
+        base: ``"plane"`` (base rows), ``"device"`` (no base rows; the device frame is the
+            root frame: ``device_in_root`` is the identity) or ``"none"`` (no base rows, the
+            device anywhere).
+        no_sweep: Joints without a sweep (identified from the poses: needs ``poses``).
+        coupling: (joint J, factor K, source I) per coupled joint: the file's readings are
+            the controller's, model angle of J = reading(J) + K * reading(I).
+        stream: Record each sweep as a stream (``stream_profile``): dwells, ramps,
+            overshoots, repeated points where the joint stands still.
+        stream_profile: How a streamed sweep moves and is sampled.
     """
 
     points: int = 36
@@ -134,10 +168,42 @@ class CampaignPlan:
     noise: float = 1e-5
     noise_kind: str = "uniform"
     fixture: tuple[float, float, float] = tuple(DEFAULT_FIXTURE)
+    targets: int = 1
+    points_only: tuple[int, ...] = ()
+    base: str = "plane"
+    no_sweep: tuple[int, ...] = ()
+    coupling: tuple[tuple[int, float, int], ...] = ()
+    stream: bool = False
+    stream_profile: StreamProfile = field(default_factory=StreamProfile)
 
     def lock_configuration(self, robot: Robot) -> np.ndarray:
         lock = np.zeros(robot.n_joints) if self.lock is None else np.asarray(self.lock, dtype=float)
         return np.clip(lock, robot.lower, robot.upper)
+
+    def check(self, n_joints: int) -> None:
+        """Raise ``ValueError`` naming the first inconsistency of this plan for an ``n_joints`` chain."""
+        if self.base not in BASE_FRAMES:
+            raise ValueError(f"base must be one of {BASE_FRAMES}, got {self.base!r}")
+        if self.targets < 1:
+            raise ValueError(f"targets must be >= 1, got {self.targets}")
+        for what, joints in (("points_only", self.points_only), ("no_sweep", self.no_sweep),
+                             ("coupling", [j for c in self.coupling for j in (c[0], c[2])])):
+            bad = [j for j in joints if not 0 <= j < n_joints]
+            if bad:
+                raise ValueError(f"{what}: joint index {bad[0]} outside the chain (0..{n_joints - 1})")
+        if set(self.points_only) & set(self.no_sweep):
+            raise ValueError("a joint cannot be both points_only and no_sweep")
+        if self.no_sweep and self.poses == 0:
+            raise ValueError("joints without a sweep are identified from poses: set poses > 0")
+        coupled = [c[0] for c in self.coupling]
+        if len(set(coupled)) < len(coupled):
+            raise ValueError("coupling: one coupling per joint")
+        for joint, _, source in self.coupling:
+            if joint == source or source in coupled:
+                raise ValueError("coupling: a joint coupled to itself or a chain of couplings")
+            if source in self.points_only:
+                raise ValueError(f"coupling: joint {source} is points-only, but its readings are needed "
+                                 f"to convert joint {joint}'s")
 
 
 @dataclass(frozen=True, eq=False)
@@ -146,15 +212,42 @@ class SimulatedCampaign:
 
     Attributes:
         measurements: The measured rows (device frame).
-        device_in_root: (4, 4) placement of the device in the truth root frame.
-        point_in_last: (3,) measured point in the last chain joint frame [m].
+        device_in_root: (4, 4) placement of the device in the truth root frame
+            (the identity for ``base="device"``).
+        points_in_last: (T, 3) each target's point in the last chain joint frame [m].
+        target_names: (T,) the targets' names (``("",)`` for one unnamed target).
         plan: The plan measured.
     """
 
     measurements: Measurements
     device_in_root: np.ndarray
-    point_in_last: np.ndarray
+    points_in_last: np.ndarray
+    target_names: tuple[str, ...] = ("",)
     plan: CampaignPlan = field(default_factory=CampaignPlan)
+
+    @property
+    def point_in_last(self) -> np.ndarray:
+        """(3,) the first target's point in the last chain joint frame [m]."""
+        return self.points_in_last[0]
+
+
+def _sweep_configurations(robot: Robot, plan: CampaignPlan, lock: np.ndarray) -> tuple[list, list, list]:
+    """Per swept joint: readings (K, n), kind (K,) and whether each equals the one before."""
+    blocks_q, blocks_kind, blocks_repeat = [], [], []
+    for j in range(robot.n_joints):
+        if j in plan.no_sweep:
+            continue
+        angles = sweep_angles(robot.lower[j], robot.upper[j], plan.points, plan.arc, lock[j])
+        if plan.stream:
+            margin = plan.stream_profile.overshoot
+            ends = np.clip(angles[[0, -1]], robot.lower[j] + margin, robot.upper[j] - margin)
+            angles = stream_readings(ends[0], ends[1], plan.points, plan.stream_profile)
+        q = np.tile(lock, (len(angles), 1))
+        q[:, j] = angles
+        blocks_q.append(q)
+        blocks_kind.append(np.full(len(angles), j))
+        blocks_repeat.append(np.concatenate([[False], angles[1:] == angles[:-1]]))
+    return blocks_q, blocks_kind, blocks_repeat
 
 
 def simulate(
@@ -163,50 +256,111 @@ def simulate(
 ) -> SimulatedCampaign:
     """Measure ``robot`` (the real one) as ``plan`` says.
 
-    Rows: base points first, then one sweep per chain joint, then poses.
-    ``device_in_root``: (4, 4) placement of the device in the root frame;
-    default: random (``random_device_in_root``).
+    Rows: base points first, then one sweep per chain joint (less
+    ``plan.no_sweep``), then poses; with several targets, every target at
+    each configuration, in turn. ``device_in_root``: (4, 4) placement of the
+    device in the root frame; default: random (``random_device_in_root``),
+    the identity for ``plan.base == "device"``. Samples of a stream where the
+    joint stands still repeat one measurement (the same noise).
+
+    The random draws (poses, base points, device, noise) come in the same
+    order whatever the plan, so the default plan's output is unchanged.
+
+    Raises:
+        ValueError: The plan does not fit the robot (``CampaignPlan.check``), or a device
+            pose other than the identity with ``base="device"``.
     """
-    rng = np.random.default_rng(seed)
     n = robot.n_joints
+    plan.check(n)
+    if plan.base == "device":
+        if device_in_root is not None and not np.allclose(device_in_root, np.eye(4), rtol=0, atol=0):
+            raise ValueError('base="device": the device frame is the root frame (device_in_root = identity)')
+        device_in_root = np.eye(4)
+    rng = np.random.default_rng(seed)
     lock = plan.lock_configuration(robot)
-    blocks_q, blocks_kind = [], []
-    for j in range(n):
-        angles = sweep_angles(robot.lower[j], robot.upper[j], plan.points, plan.arc, lock[j])
-        q = np.tile(lock, (len(angles), 1))
-        q[:, j] = angles
-        blocks_q.append(q)
-        blocks_kind.append(np.full(len(angles), j))
+    blocks_q, blocks_kind, blocks_repeat = _sweep_configurations(robot, plan, lock)
     if plan.poses:
         blocks_q.append(random_configurations(robot, plan.poses, rng))
         blocks_kind.append(np.full(plan.poses, POSE))
+        blocks_repeat.append(np.zeros(plan.poses, dtype=bool))
     q = np.vstack(blocks_q)
     kind = np.concatenate(blocks_kind)
+    repeat = np.concatenate(blocks_repeat)
     tip = robot.tip_placement()
-    point_in_last = tip.act(np.asarray(plan.fixture, dtype=float))
-    root_points = robot.chain().points(q, point_in_last)
+    fixture = np.asarray(plan.fixture, dtype=float)
+    points_in_last = np.array([tip.act(fixture + offset) for offset in target_offsets(plan.targets)])
+    t_count = plan.targets
+    # Every target at each configuration, in turn: rows are (configuration, target).
+    # A repeated configuration repeats the measurement of its run's first one, target by target.
+    first = np.maximum.accumulate(np.where(repeat, 0, np.arange(len(q))))
+    source = (first[:, None] * t_count + np.arange(t_count)).ravel()
+    q = np.repeat(q, t_count, axis=0)
+    kind = np.repeat(kind, t_count)
+    target = np.tile(np.arange(t_count), len(q) // t_count)
+    chain = robot.chain()
+    root_points = np.empty((len(q), 3))
+    for t in range(t_count):
+        root_points[target == t] = chain.points(q[target == t], points_in_last[t])
 
     radius = rng.uniform(*plan.base_radius, plan.base_points)
     angle = rng.uniform(-np.pi, np.pi, plan.base_points)
     base = np.column_stack([radius * np.cos(angle), radius * np.sin(angle), np.zeros(plan.base_points)])
+    if plan.base != "plane":
+        base = base[:0]
 
     if device_in_root is None:
         device_in_root = random_device_in_root(rng)
     all_root = np.vstack([base, root_points])
     device = (all_root - device_in_root[:3, 3]) @ device_in_root[:3, :3]
-    device = device + sample_noise(rng, device.shape, plan.noise, plan.noise_kind)
-    q_all = np.vstack([np.full((plan.base_points, n), np.nan), q])
-    kind_all = np.concatenate([np.full(plan.base_points, BASE), kind])
+    # One noise draw per distinct measurement: a standing joint's samples repeat it.
+    source = np.concatenate([np.arange(len(base)), len(base) + source])
+    fresh = source == np.arange(len(source))
+    noise = sample_noise(rng, (int(fresh.sum()), 3), plan.noise, plan.noise_kind)
+    device = device + noise[(np.cumsum(fresh) - 1)[source]]
+    q_all = np.vstack([np.full((len(base), n), np.nan), q])
+    kind_all = np.concatenate([np.full(len(base), BASE), kind])
+    for j in plan.points_only:
+        q_all[kind_all == j, j] = np.nan
+    names = tuple(f"smr{t + 1}" for t in range(t_count)) if t_count > 1 else ()
+    comments = [
+        f"robot: {robot.name}",
+        f"simulated: noise {plan.noise_kind} {plan.noise * 1e3:g} mm, "
+        f"{plan.points} points a sweep, seed {seed}",
+    ]
+    variant = _variant_text(plan, robot.joint_names)
+    if variant:
+        comments.append(f"simulated campaign: {variant}")
     meas = Measurements(
         joint_names=robot.joint_names,
         kind=kind_all,
         q=q_all,
         points=device,
         source_lines=np.zeros(len(kind_all), dtype=int),
-        comments=(
-            f"robot: {robot.name}",
-            f"simulated: noise {plan.noise_kind} {plan.noise * 1e3:g} mm, "
-            f"{plan.points} points a sweep, seed {seed}",
-        ),
+        comments=tuple(comments),
+        target=np.concatenate([np.full(len(base), -1), target]),
+        targets=names,
+        couplings=tuple(Coupling(int(j), float(k), int(i)) for j, k, i in plan.coupling),
+        base_frame=plan.base,
     )
-    return SimulatedCampaign(meas, device_in_root, point_in_last, plan)
+    if meas.needs_version_2() or plan.base == "none":  # version 1 has base rows
+        meas = dataclasses.replace(meas, version=2)
+    return SimulatedCampaign(meas, device_in_root, points_in_last, names or ("",), plan)
+
+
+def _variant_text(plan: CampaignPlan, names: tuple[str, ...]) -> str:
+    """What sets ``plan`` apart from a plain campaign, in words ('' for none)."""
+    parts = []
+    if plan.targets > 1:
+        parts.append(f"{plan.targets} targets")
+    if plan.points_only:
+        parts.append("points only: " + " ".join(names[j] for j in plan.points_only))
+    if plan.base != "plane":
+        parts.append(f"base {plan.base}")
+    if plan.no_sweep:
+        parts.append("no sweep: " + " ".join(names[j] for j in plan.no_sweep))
+    for j, k, i in plan.coupling:
+        parts.append(f"coupling {names[j]} += {k:g} * {names[i]}")
+    if plan.stream:
+        p = plan.stream_profile
+        parts.append(f"stream {p.rate:g} Hz, dwell {p.dwell:g} s, overshoot {np.rad2deg(p.overshoot):g} deg")
+    return "; ".join(parts)

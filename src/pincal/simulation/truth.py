@@ -26,10 +26,15 @@ def write_truth(
     campaign: SimulatedCampaign,
     force: bool = False,
 ) -> None:
-    """Write ``truth.urdf`` (the real robot, with the frame ``measured_point``)
-    and ``perturbation.json`` (SI units) into ``directory``, atomically."""
+    """Write ``truth.urdf`` (the real robot, with the frame ``measured_point``, or with
+    several targets one frame ``measured_point_<name>`` each) and ``perturbation.json``
+    (SI units; every target's point) into ``directory``, atomically."""
+    names = campaign.target_names
+    named = len(campaign.points_in_last) > 1 or names != ("",)
+    targets = dict(zip(names, campaign.points_in_last)) if named else None
     with staged_directory(directory, force) as tmp:
-        write_chain_urdf(nominal, truth.chain(), tmp / "truth.urdf", point_in_last=campaign.point_in_last)
+        write_chain_urdf(nominal, truth.chain(), tmp / "truth.urdf", point_in_last=campaign.point_in_last,
+                         targets=targets)
         plan = campaign.plan
         data = {
             "robot": nominal.name,
@@ -44,6 +49,11 @@ def write_truth(
             "device_pose_in_root": [[float(v) for v in row] for row in campaign.device_in_root],
             "point_in_last_joint_m": [float(v) for v in campaign.point_in_last],
             "fixture_in_tip_m": [float(v) for v in plan.fixture],
+            "targets": [
+                {"name": name, "frame": f"measured_point_{name}" if named else "measured_point",
+                 "point_in_last_joint_m": [float(v) for v in point]}
+                for name, point in zip(names, campaign.points_in_last)
+            ],
             "tip_frame": nominal.tip_frame,
             "plan": {
                 "points_per_sweep": plan.points,
@@ -53,6 +63,19 @@ def write_truth(
                 "poses": plan.poses,
                 "noise_m": plan.noise,
                 "noise_kind": plan.noise_kind,
+                "targets": plan.targets,
+                "points_only": [nominal.joint_names[j] for j in plan.points_only],
+                "base": plan.base,
+                "no_sweep": [nominal.joint_names[j] for j in plan.no_sweep],
+                "coupling": [
+                    {"joint": nominal.joint_names[j], "factor": float(k), "source": nominal.joint_names[i]}
+                    for j, k, i in plan.coupling
+                ],
+                "stream": None if not plan.stream else {
+                    "rate_hz": plan.stream_profile.rate, "dwell_s": plan.stream_profile.dwell,
+                    "overshoot_rad": plan.stream_profile.overshoot, "settle_s": plan.stream_profile.settle,
+                    "ramp": plan.stream_profile.ramp,
+                },
             },
         }
         (tmp / "perturbation.json").write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
