@@ -89,6 +89,72 @@ def _add_campaign(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--force", action="store_true", help="replace existing output files")
 
 
+def _add_variants(parser: argparse.ArgumentParser) -> None:
+    g = parser.add_argument_group(
+        "campaign variants", "what real campaigns bring (spec v2; JOINT: a chain joint's URDF name or its 1-based index)")
+    g.add_argument("--targets", type=int, default=1, metavar="N",
+                   help="N targets on the fixture (a triangle of side 60 mm around --fixture for 3), "
+                   "named smr1..smrN, each measured at every configuration (default 1)")
+    g.add_argument("--points-only", metavar="JOINT[,JOINT...]|all",
+                   help="record these joints' sweeps without the swept joint's reading (empty cells)")
+    g.add_argument("--base", choices=("plane", "device", "none"), default="plane",
+                   help="plane: base-plane rows (default); device: no base rows, the device frame is the robot's "
+                   "root frame ('# base: device'); none: no base rows, the device anywhere")
+    g.add_argument("--no-sweep", metavar="JOINT[,JOINT...]",
+                   help="joints without a sweep, identified from the poses (needs --poses N)")
+    g.add_argument("--coupling", action="append", default=[], metavar="'J += K * I'",
+                   help="write controller readings with this coupling (the model angle of J is its reading + K x "
+                   "the reading of I) and the '# coupling:' directive (repeatable)")
+    g.add_argument("--stream", action="store_true",
+                   help="record each sweep as a 100 Hz stream: 2 s dwells at both ends, 0.2 deg overshoots, "
+                   "ramps; the joint crosses the arc in --points / 100 s")
+    g.add_argument("--units", default="m,rad", metavar="m|mm,rad|deg",
+                   help="units of the file written (default m,rad; anything else writes spec v2 with '# units:')")
+
+
+def _joint_list(text: str | None, robot, option: str) -> tuple[int, ...]:
+    """0-based chain indices of ``text``: joint names or 1-based indices, comma-separated, or ``all``."""
+    if text is None:
+        return ()
+    if text.strip() == "all":
+        return tuple(range(robot.n_joints))
+    out = []
+    for item in (v.strip() for v in text.split(",")):
+        if item in robot.joint_names:
+            out.append(robot.joint_names.index(item))
+        elif item.isdigit() and 1 <= int(item) <= robot.n_joints:
+            out.append(int(item) - 1)
+        else:
+            raise PincalError(f"{option}: {item!r} is neither a chain joint ({', '.join(robot.joint_names)}) "
+                              f"nor an index 1..{robot.n_joints}")
+    return tuple(sorted(set(out)))
+
+
+def _variant_plan(args, robot, plan):
+    """``plan`` with the campaign variants of ``pincal simulate``'s options, and the file's units."""
+    import dataclasses
+
+    from .measurements import parse_coupling
+
+    units = tuple(v.strip() for v in args.units.split(","))
+    if len(units) != 2 or units[0] not in ("m", "mm") or units[1] not in ("rad", "deg"):
+        raise PincalError(f"--units: expected m|mm,rad|deg (e.g. mm,deg), got {args.units!r}")
+    no_sweep = _joint_list(args.no_sweep, robot, "--no-sweep")
+    if no_sweep and args.poses <= 0:
+        raise PincalError("--no-sweep: a joint without a sweep is identified from poses; give --poses N (N > 0)")
+    try:
+        couplings = [parse_coupling(text, robot.joint_names) for text in args.coupling]
+        plan = dataclasses.replace(
+            plan, targets=args.targets, points_only=_joint_list(args.points_only, robot, "--points-only"),
+            base=args.base, no_sweep=no_sweep, stream=args.stream,
+            coupling=tuple((c.joint, c.factor, c.source) for c in couplings),
+        )
+        plan.check(robot.joint_names)
+    except ValueError as e:
+        raise PincalError(f"campaign variant: {e}") from None
+    return plan, units
+
+
 def _build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="pincal",
@@ -108,6 +174,7 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--perturb-mm", type=float, default=1.0, help="joint placement translation error per axis [mm] (default 1)")
     p.add_argument("--perturb-deg", type=float, default=0.1, help="joint placement rotation error per axis [deg] (default 0.1)")
     p.add_argument("--truth", type=Path, metavar="DIR", help="also write the truth: DIR/truth.urdf and DIR/perturbation.json")
+    _add_variants(p)
     p.add_argument("--force", action="store_true", help="replace existing outputs")
 
     p = sub.add_parser("join", help="join a joint log and a device's point export into a measurement file",
@@ -237,12 +304,14 @@ def _cmd_simulate(args) -> int:
     truth, perturbation = perturb_robot(
         robot, args.perturb_mm * 1e-3, np.deg2rad(args.perturb_deg), seed=args.seed
     )
-    campaign = simulate(truth, _sweep_plan(args, robot), seed=args.seed)
+    plan, units = _variant_plan(args, robot, _sweep_plan(args, robot))
+    campaign = simulate(truth, plan, seed=args.seed)
     if args.truth is not None:
         from .simulation import write_truth
 
         write_truth(args.truth, robot, truth, perturbation, campaign, force=args.force)
-    write_measurements(campaign.measurements, args.out)
+    meas = campaign.measurements
+    write_measurements(meas, args.out, units=units, version=2 if meas.version == 2 else None)
     print(f"wrote {args.out} ({len(campaign.measurements)} rows)")
     return 0
 

@@ -180,8 +180,9 @@ class CampaignPlan:
         lock = np.zeros(robot.n_joints) if self.lock is None else np.asarray(self.lock, dtype=float)
         return np.clip(lock, robot.lower, robot.upper)
 
-    def check(self, n_joints: int) -> None:
-        """Raise ``ValueError`` naming the first inconsistency of this plan for an ``n_joints`` chain."""
+    def check(self, joint_names: tuple[str, ...]) -> None:
+        """Raise ``ValueError`` naming the first inconsistency of this plan for the chain ``joint_names``."""
+        n_joints = len(joint_names)
         if self.base not in BASE_FRAMES:
             raise ValueError(f"base must be one of {BASE_FRAMES}, got {self.base!r}")
         if self.targets < 1:
@@ -202,8 +203,8 @@ class CampaignPlan:
             if joint == source or source in coupled:
                 raise ValueError("coupling: a joint coupled to itself or a chain of couplings")
             if source in self.points_only:
-                raise ValueError(f"coupling: joint {source} is points-only, but its readings are needed "
-                                 f"to convert joint {joint}'s")
+                raise ValueError(f"coupling: {joint_names[source]} is points-only, but its readings are "
+                                 f"needed to convert {joint_names[joint]}'s")
 
 
 @dataclass(frozen=True, eq=False)
@@ -271,7 +272,7 @@ def simulate(
             pose other than the identity with ``base="device"``.
     """
     n = robot.n_joints
-    plan.check(n)
+    plan.check(robot.joint_names)
     if plan.base == "device":
         if device_in_root is not None and not np.allclose(device_in_root, np.eye(4), rtol=0, atol=0):
             raise ValueError('base="device": the device frame is the root frame (device_in_root = identity)')
