@@ -22,7 +22,17 @@ A supplement shows two things the grid does not: the KR5 with the default
 12 base points (the planner's weakest link on that robot), and a fixture
 only 2 cm off the last axis (small circles near the wrist).
 
-Run: ``python benchmarks/accuracy.py [--seeds N] [--jobs J] [--out FILE]``
+Campaign variants (spec v2; KR5, ±0.1 mm, full arcs, locks at zero,
+``--variant-seeds`` seeds), each through ``pipeline.calibrate`` as ``pincal
+identify`` runs it (outliers, stream thinning, circle point analysis,
+refinement; (b) is the same without refinement, algebraic circles): sweeps
+recorded as points only (all joints; joints 3-6), three targets (errors of
+smr1; the others and the last link's orientation in a note), one joint
+without a sweep and 30 poses instead (joint 2; joint 4; and the full
+campaign with the same 30 poses), streamed sweeps (100 Hz, 2 s dwells, 0.2°
+overshoots) at 36 and 360 points a sweep, and 360 evenly spaced points.
+
+Run: ``python benchmarks/accuracy.py [--seeds N] [--variant-seeds N] [--jobs J] [--out FILE]``
 (several minutes); the stored output is ``benchmarks/results/accuracy.txt``.
 """
 
@@ -43,6 +53,7 @@ from pincal.errors import PincalWarning
 from pincal.identify import identify
 from pincal.simulation import truth_points
 from pincal.output import atomic_file
+from pincal.pipeline import calibrate
 from pincal.refine import refine
 from pincal.robots import load_robot
 from pincal.simulation import CampaignPlan, perturb_robot, simulate
@@ -74,6 +85,7 @@ class Case:
     lock: str
     plan: CampaignPlan = PLAN
     label: str = ""
+    pipeline: bool = False  # a campaign variant: through pipeline.calibrate
 
 
 @dataclasses.dataclass(frozen=True)
@@ -86,6 +98,9 @@ class Run:
     predicted: tuple[float, float]
     converged: bool
     iterations: int
+    targets: tuple[float, ...] = ()  # RMS error of every target [m] (several targets)
+    orientation: float = 0.0  # RMS over poses of the last link's orientation error [rad] (three targets)
+    rejected: int = 0  # rows rejected as gross outliers
 
 
 def _errors(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
@@ -94,6 +109,8 @@ def _errors(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
 
 
 def run_case(case: Case, seed: int) -> Run:
+    if case.pipeline:
+        return run_variant(case, seed)
     nominal = _robot(case.robot)
     rng = np.random.default_rng(seed)
     truth, _ = perturb_robot(nominal, seed=seed)
@@ -120,6 +137,82 @@ def run_case(case: Case, seed: int) -> Run:
     )
 
 
+def _kabsch_angle(a: np.ndarray, b: np.ndarray) -> float:
+    """Angle [rad] of the rotation best mapping point set ``a`` (T, 3) onto ``b``."""
+    a, b = a - a.mean(axis=0), b - b.mean(axis=0)
+    u, _, vt = np.linalg.svd(b.T @ a)
+    rot = u @ np.diag([1.0, 1.0, np.sign(np.linalg.det(u @ vt))]) @ vt
+    skew = rot - rot.T
+    return float(np.arctan2(0.5 * np.linalg.norm([skew[2, 1], skew[0, 2], skew[1, 0]]), 0.5 * (np.trace(rot) - 1)))
+
+
+def run_variant(case: Case, seed: int) -> Run:
+    """One seed of a campaign variant, through ``pipeline.calibrate`` (outliers, thinning)."""
+    nominal = _robot(case.robot)
+    rng = np.random.default_rng(seed)
+    truth, _ = perturb_robot(nominal, seed=seed)
+    plan = dataclasses.replace(case.plan, noise=case.noise, noise_kind="uniform", arc=case.arc)
+    campaign = simulate(truth, plan, seed=10_000 + seed)
+    meas, points = campaign.measurements, campaign.points_in_last
+    q = rng.uniform(nominal.lower, nominal.upper, (HELD_OUT, nominal.n_joints))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PincalWarning)
+        paper = calibrate(meas, nominal, method="algebraic", joint_refinement=False)
+        ours = calibrate(meas, nominal, noise=case.noise, noise_kind="uniform")
+    ref = ours.refinement
+    predicted = ref.predicted_position_error(q)
+    truths = [truth_points(truth, p, ours, q) for p in points]
+    targets = tuple(_errors(ours.predict(q, t), truths[t])[0] for t in range(len(points)))
+    orientation = 0.0
+    if len(points) >= 3:
+        ident = np.stack([ours.predict(q, t) for t in range(len(points))], axis=1)
+        angles = [_kabsch_angle(i, t) for i, t in zip(ident, np.stack(truths, axis=1))]
+        orientation = float(np.sqrt(np.mean(np.square(angles))))
+    return Run(
+        nominal=_errors(truth_points(nominal, points[0], ours, q), truths[0]),
+        paper=_errors(paper.predict(q), truth_points(truth, points[0], paper, q)),
+        pincal=_errors(ours.predict(q), truths[0]),
+        predicted=(predicted.rms, predicted.expected_max),
+        converged=ref.fit.converged,
+        iterations=ref.fit.iterations,
+        targets=targets,
+        orientation=orientation,
+        rejected=len(ours.rejected_lines),
+    )
+
+
+def variant_cases() -> list[Case]:
+    """The campaign variants: KR5, ±0.1 mm, full arcs, locks at zero."""
+    n = _robot("kr5").n_joints
+    variants = [
+        (PLAN, "full campaign (as the grid)"),
+        (dataclasses.replace(PLAN, points_only=tuple(range(n))), "points only: every sweep"),
+        (dataclasses.replace(PLAN, points_only=tuple(range(2, n))), "points only: joints 3-6"),
+        (dataclasses.replace(PLAN, targets=3), "three targets (smr1 shown)"),
+        (dataclasses.replace(PLAN, poses=30), "full campaign + 30 poses"),
+        (dataclasses.replace(PLAN, no_sweep=(1,), poses=30), "no sweep of joint 2, 30 poses"),
+        (dataclasses.replace(PLAN, no_sweep=(3,), poses=30), "no sweep of joint 4, 30 poses"),
+        (dataclasses.replace(PLAN, stream=True), "stream, 36 points a sweep"),
+        (dataclasses.replace(PLAN, points=360, stream=True), "stream, 360 points a sweep"),
+        (dataclasses.replace(PLAN, points=360), "360 evenly spaced points a sweep"),
+    ]
+    return [Case("kr5", 1e-4, None, "zero", plan, label, pipeline=True) for plan, label in variants]
+
+
+def _variant_notes(results: dict) -> list[str]:
+    lines = []
+    for case, runs in results.items():
+        if case.plan.targets > 1:
+            per = np.sqrt(np.mean(np.square([r.targets for r in runs]), axis=0))
+            angle = np.sqrt(np.mean(np.square([r.orientation for r in runs])))
+            lines.append(f"  {case.label}: RMS per target " + ", ".join(f"{v * 1e3:.4f}" for v in per)
+                         + f" mm; last link orientation RMS {np.rad2deg(angle):.4f} deg (Kabsch on the three targets)")
+        rejected = [r.rejected for r in runs]
+        if any(rejected):
+            lines.append(f"  {case.label}: rows rejected as gross outliers, mean {np.mean(rejected):.0f} a seed")
+    return lines
+
+
 def _run_all(cases, seeds, jobs):
     tasks = [(c, s) for c in cases for s in range(seeds)]
     if jobs > 1:
@@ -144,6 +237,16 @@ def _own_ratio(runs) -> float:
     return float(np.sqrt(np.mean([(r.pincal[0] / r.predicted[0]) ** 2 for r in runs])))
 
 
+def _mm(value: float, width: int) -> str:
+    """``value`` [m] in mm, four decimals (one from 100 mm: a failed case stays readable)."""
+    mm = value * 1e3
+    return f"{mm:>{width}.4f}" if abs(mm) < 100 else f" {mm:>{width - 1}.1f}"
+
+
+def _ratio(value: float, width: int, decimals: int) -> str:
+    return f"{value:>{width}.{decimals}f}" if abs(value) < 10 else f" {value:>{width - 1}.1f}"
+
+
 def _table(results: dict, title: str) -> list[str]:
     head = (
         f"{'robot':<6}{'noise':>8}{'arc':>6}{'lock':>8} |"
@@ -158,8 +261,8 @@ def _table(results: dict, title: str) -> list[str]:
         arc = "full" if case.arc is None else f"{np.rad2deg(case.arc):.0f}"
         lines.append(
             f"{case.robot:<6}{'±' + format(case.noise * 1e3, 'g'):>8}{arc:>6}{case.lock:>8} |"
-            + "".join(f"{rms * 1e3:>9.4f}{mx * 1e3:>8.4f} |" for rms, mx in cols)
-            + f"{cols[1][0] / cols[2][0]:>6.2f}{_own_ratio(runs):>7.3f}  {conv}/{len(runs)}"
+            + "".join(f"{_mm(rms, 9)}{_mm(mx, 8)} |" for rms, mx in cols)
+            + f"{_ratio(cols[1][0] / cols[2][0], 6, 2)}{_ratio(_own_ratio(runs), 7, 3)}  {conv}/{len(runs)}"
             + (f"  {case.label}" if case.label else "")
         )
     return lines
@@ -202,8 +305,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seeds", type=int, default=40, help="seeds per case (default 40)")
     parser.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
     parser.add_argument("--out", type=Path, help="also write the output here")
+    parser.add_argument("--variant-seeds", type=int, default=10, help="seeds per campaign variant (default 10)")
+    parser.add_argument("--only-variants", action="store_true", help="run the campaign variants alone")
     args = parser.parse_args(argv)
     start = time.perf_counter()
+    variants = _run_all(variant_cases(), args.variant_seeds, args.jobs)
+    variant_lines = _table(variants, f"campaign variants (kr5, ±0.1 mm, full arcs, locks zero; "
+                           f"{args.variant_seeds} seeds; pipeline.calibrate)")
+    variant_lines += ["notes:"] + _variant_notes(variants)
+    if args.only_variants:
+        text = "\n".join(variant_lines + ["", f"({time.perf_counter() - start:.0f} s)"]) + "\n"
+        print(text, end="")
+        return 0
     grid = [Case(r, n, a, lock) for r, n, a, lock in itertools.product(ROBOTS, NOISES, ARCS, LOCKS)]
     results = _run_all(grid, args.seeds, args.jobs)
     default_base = dataclasses.replace(PLAN, base_points=12)
@@ -226,6 +339,7 @@ def main(argv: list[str] | None = None) -> int:
     lines += _table(results, "grid")
     lines += [""] + _summary(results) + [""]
     lines += _table(extras, "supplement (±0.1 mm)")
+    lines += [""] + variant_lines
     lines += ["", f"({time.perf_counter() - start:.0f} s)"]
     text = "\n".join(lines) + "\n"
     print(text, end="")

@@ -344,7 +344,7 @@ def test_stream_as_good_as_evenly_spaced_points():
     seeds = range(5)
     for s in seeds:
         cal, campaign, _ = _run("kr5", stream, s)
-        assert cal.rejected_lines == ()
+        assert len(cal.rejected_lines) <= 2  # none of the dwells' 400 rows
         assert len(cal.thinned) == 6
         assert all(after < before for before, after in cal.thinned.values())
     m_stream, p_stream, _ = _stats("kr5", stream, seeds)

@@ -167,7 +167,7 @@ def _build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("simulate", help="simulate a perturbed robot and write its measurement file",
                        description="Perturb the nominal robot (every chain joint placement moved by a random SE(3)), "
                        "measure one sweep per joint, base-plane points and optional poses from a device placed "
-                       "anywhere, and write the measurement CSV (spec v1).")
+                       "anywhere, and write the measurement CSV (spec v1; v2 for the campaign variants and units other than SI).")
     _add_robot(p)
     p.add_argument("--out", required=True, type=Path, metavar="MEAS.csv", help="measurement file to write")
     _add_plan(p)
