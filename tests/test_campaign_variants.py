@@ -56,7 +56,7 @@ def _round_trip(campaign, robot, tmp_path=None, **write):
     if tmp_path is None:
         return meas
     path = tmp_path / "meas.csv"
-    write_measurements(meas, path, version=2 if meas.version == 2 else None, **write)
+    write_measurements(meas, path, **write)
     return read_measurements(path, robot)
 
 
@@ -233,7 +233,7 @@ def test_points_only_all_joints_noise_free_panda():
 
 
 @pytest.mark.xfail(strict=True, reason="lead: as above (senses of points-only sweeps ambiguous on the "
-                   "KR5), seeds 2-4 come out with every horizontal axis reversed")
+                   "KR5): seeds 1-4 of 5 come out 0.9-2.4 m RMS off, seed 0 at 0.09 mm")
 def test_points_only_all_joints_accuracy_kr5():
     n = 6
     full, _, _ = _stats("kr5", FULL)

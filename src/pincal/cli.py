@@ -316,8 +316,7 @@ def _cmd_simulate(args) -> int:
         from .simulation import write_truth
 
         write_truth(args.truth, robot, truth, perturbation, campaign, force=args.force)
-    meas = campaign.measurements
-    write_measurements(meas, args.out, units=units, version=2 if meas.version == 2 else None)
+    write_measurements(campaign.measurements, args.out, units=units)
     print(f"wrote {args.out} ({len(campaign.measurements)} rows)")
     return 0
 

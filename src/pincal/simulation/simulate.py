@@ -4,6 +4,12 @@ The real robot is a copy of the nominal Pinocchio model with every chain
 joint placement moved by a small random SE(3). The measurements are the
 forward kinematics of that copy, seen from a measuring device placed
 anywhere, with uniform (as in the paper) or Gaussian noise.
+
+A plan may also ask for what real campaigns bring (measurement file v2):
+several targets, sweeps recorded as points only, a device registered to the
+base or no base information, joints without a sweep, coupled controller
+readings, sweeps streamed at 100 Hz (``stream``). The default plan draws the
+same random numbers in the same order as it always did: its file is unchanged.
 """
 
 from __future__ import annotations
@@ -343,7 +349,7 @@ def simulate(
         couplings=tuple(Coupling(int(j), float(k), int(i)) for j, k, i in plan.coupling),
         base_frame=plan.base,
     )
-    if meas.needs_version_2() or plan.base == "none":  # version 1 has base rows
+    if meas.needs_version_2():
         meas = dataclasses.replace(meas, version=2)
     return SimulatedCampaign(meas, device_in_root, points_in_last, names or ("",), plan)
 
