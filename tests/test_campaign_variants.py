@@ -215,10 +215,6 @@ def test_cli_options(tmp_path, capsys):
 # --- round trips against the truth ------------------------------------------------------------
 
 
-@pytest.mark.xfail(strict=True, reason="lead: points-only senses are chosen by a Kabsch fit of axis "
-                   "directions alone (sweep_circles.orient_points_only); the KR5's axes at zero are "
-                   "symmetric under a half turn (about z: A2..A6 horizontal; about x: A1,A2,A3,A5 "
-                   "flipped), so the wrong senses fit as well and the model is off by ~1 m")
 def test_points_only_all_joints_noise_free_kr5():
     plan = dataclasses.replace(FULL, points_only=tuple(range(6)))
     for s in (1, 2):
@@ -232,8 +228,6 @@ def test_points_only_all_joints_noise_free_panda():
     assert _errors(cal, campaign, truth).max() < 1e-9
 
 
-@pytest.mark.xfail(strict=True, reason="lead: as above (senses of points-only sweeps ambiguous on the "
-                   "KR5): seeds 1-4 of 5 come out 0.9-2.4 m RMS off, seed 0 at 0.09 mm")
 def test_points_only_all_joints_accuracy_kr5():
     n = 6
     full, _, _ = _stats("kr5", FULL)
@@ -354,9 +348,6 @@ def test_stream_as_good_as_evenly_spaced_points():
     assert 0.9 < p_stream / p_even < 1.1
 
 
-@pytest.mark.xfail(strict=True, reason="lead: outliers are sought on the raw stream before thinning "
-                   "(pipeline.calibrate): with 36 points a sweep the two dwells hold 400 of 477 rows, "
-                   "~310 moving rows are rejected and the error is ~4x the evenly spaced campaign's")
 def test_stream_of_36_points_no_outliers():
     cal, _, _ = _run("kr5", CampaignPlan(points=36, stream=True), 0)
     assert len(cal.rejected_lines) <= 2
