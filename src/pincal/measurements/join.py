@@ -46,6 +46,7 @@ import numpy as np
 from ..errors import MeasurementFileError, MeasurementUnitsError, PincalError
 from ..output import atomic_file, check_writable
 from ..units import ANGLE_UNITS, LENGTH_UNITS
+from .checks import _limit
 from .directives import format_coupling
 from .value import Coupling
 from .device_files import JointLog, PointExport, SourceFile, _printable, _read_only, read_joint_log, read_point_export
@@ -238,19 +239,10 @@ def _outside(q: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     return (q < lo - LIMIT_SLACK) | (q > hi + LIMIT_SLACK)
 
 
-def _limits(limit: np.ndarray | None, n: int, default: float) -> np.ndarray:
-    if limit is None:
-        return np.full(n, default)
-    out = np.asarray(limit, dtype=float)
-    if out.shape != (n,):
-        raise ValueError(f"limits have shape {out.shape}, expected ({n},)")
-    return np.where(np.isfinite(out), out, default)
-
-
 def _check_angles(log: JointLog, unit: str, lower: np.ndarray | None, upper: np.ndarray | None) -> None:
     """Refuse the first joint value beyond its limits, saying whether the other unit fits."""
     n = len(log.joint_names)
-    lo, hi = _limits(lower, n, -2 * math.pi), _limits(upper, n, 2 * math.pi)
+    lo, hi = _limit(lower, n, -2 * math.pi, "lower"), _limit(upper, n, 2 * math.pi, "upper")
     out = _outside(log.angles * ANGLE_UNITS[unit], lo, hi)
     if not out.any():
         return

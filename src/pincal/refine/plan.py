@@ -27,7 +27,7 @@ from ..identify import identify
 from ..measurements import BASE, Measurements
 from ..noise import check_noise_kind
 from ..robots import Robot
-from ..simulation import CampaignPlan, simulate
+from ..simulation import CampaignPlan, base_plane_points, simulate
 from .model import AxisModel
 from .solver import FixedParameter, fit_model
 from .uncertainty import ErrorPrediction, SweepImpact, Uncertainty
@@ -153,10 +153,7 @@ def predict_campaign(
     kind = np.asarray(kind, dtype=int)
     if q.ndim != 2 or q.shape[1] != robot.n_joints or kind.shape != (len(q),):
         raise ValueError(f"q {q.shape} and kind {kind.shape} do not describe rows of {robot.n_joints} readings")
-    rng = np.random.default_rng(seed)
-    radius = rng.uniform(*plan.base_radius, plan.base_points)
-    angle = rng.uniform(-np.pi, np.pi, plan.base_points)
-    base = np.column_stack([radius * np.cos(angle), radius * np.sin(angle), np.zeros(plan.base_points)])
+    base = base_plane_points(plan, np.random.default_rng(seed))
     point_in_last = robot.tip_placement().act(np.asarray(plan.fixture, dtype=float))
     n = robot.n_joints
     meas = Measurements(

@@ -30,6 +30,7 @@ __all__ = [
     "CampaignPlan",
     "Perturbation",
     "SimulatedCampaign",
+    "base_plane_points",
     "perturb_robot",
     "random_configurations",
     "random_device_in_root",
@@ -257,6 +258,14 @@ def _sweep_configurations(robot: Robot, plan: CampaignPlan, lock: np.ndarray) ->
     return blocks_q, blocks_kind, blocks_repeat
 
 
+def base_plane_points(plan: CampaignPlan, rng: np.random.Generator) -> np.ndarray:
+    """(B, 3) the plan's base points in the root frame [m]: on z = 0, at random angles and at
+    distances in ``plan.base_radius`` from the root."""
+    radius = rng.uniform(*plan.base_radius, plan.base_points)
+    angle = rng.uniform(-np.pi, np.pi, plan.base_points)
+    return np.column_stack([radius * np.cos(angle), radius * np.sin(angle), np.zeros(plan.base_points)])
+
+
 def simulate(
     robot: Robot, plan: CampaignPlan = CampaignPlan(), seed: int | None = 0,
     device_in_root: np.ndarray | None = None,
@@ -309,9 +318,7 @@ def simulate(
     for t in range(t_count):
         root_points[target == t] = chain.points(q[target == t], points_in_last[t])
 
-    radius = rng.uniform(*plan.base_radius, plan.base_points)
-    angle = rng.uniform(-np.pi, np.pi, plan.base_points)
-    base = np.column_stack([radius * np.cos(angle), radius * np.sin(angle), np.zeros(plan.base_points)])
+    base = base_plane_points(plan, rng)
     if plan.base != "plane":
         base = base[:0]
 
