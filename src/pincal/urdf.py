@@ -27,6 +27,10 @@ chain joint i in joint i-1's frame is ``F_i · origin_i``, ``F_i`` the
 placement of joint i's parent link in joint i-1's frame (fixed joints
 between them, unchanged). So ``origin_i = F_i⁻¹ · M_i`` for the corrected
 placement ``M_i``.
+
+(One module, past 400 lines: planning the edits, making them on the text and
+on the tree, and checking one against the other are one transaction; split,
+each half would have to trust the other's invariants without seeing them.)
 """
 
 from __future__ import annotations
