@@ -36,7 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..calibration import Calibration
-from ..geometry import cross_columns, perpendicular_basis, rotation_about, skew, turn_columns
+from ..geometry import perpendicular_basis, rotation_about, turn_columns
 from ..identify import undo_readings
 from ..lines import Line, Plane
 
@@ -45,7 +45,31 @@ __all__ = ["AxisModel", "parameter_names"]
 
 def _apply(rot: np.ndarray, vec: np.ndarray) -> np.ndarray:
     """(3, N) rotations ``rot`` (3, 3, N) applied to the constant vector ``vec`` (3,)."""
-    return rot[:, 0] * vec[0] + rot[:, 1] * vec[1] + rot[:, 2] * vec[2]
+    out = rot[:, 0] * vec[0]
+    out += rot[:, 1] * vec[1]
+    out += rot[:, 2] * vec[2]
+    return out
+
+
+def _combine(a: np.ndarray, b: np.ndarray, c: np.ndarray, k: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """``k[0] a + k[1] b + k[2] c`` of (3, N) arrays (``c`` may be (3, 1)) and a constant (3,)."""
+    if out is None:
+        out = a * k[0]
+    else:
+        np.multiply(a, k[0], out=out)
+    out += b * k[1]
+    out += c * k[2]
+    return out
+
+
+def _cross_into(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
+    """``out = a × b`` column by column, (3, N) each, without temporaries of (3, N)."""
+    np.multiply(a[1], b[2], out=out[0])
+    out[0] -= a[2] * b[1]
+    np.multiply(a[2], b[0], out=out[1])
+    out[1] -= a[0] * b[2]
+    np.multiply(a[0], b[1], out=out[2])
+    out[2] -= a[1] * b[0]
 
 
 @dataclass(frozen=True, eq=False)
@@ -182,58 +206,73 @@ class AxisModel:
         x, jac = self.columns(q, target)[:2]
         return x.T.copy(), np.transpose(jac, (2, 1, 0))
 
-    def columns(self, q: np.ndarray, target: np.ndarray | int = 0):
+    def columns(self, q: np.ndarray, target: np.ndarray | int = 0, axes: bool = True):
         """As ``point_jacobian``, component-major for speed: x (3, N), J (4n + 3T + 3, 3, N),
         and each joint's axis where the joints before it have moved it: directions
-        and anchors, (n, 3, N) each.
+        and anchors, (n, 3, N) each (``None`` with ``axes=False``, which saves their copy).
 
-        Rotations are (3, 3, N) arrays, so that every operation runs on
-        contiguous rows of N numbers.
+        Every operation runs on contiguous rows of N numbers. No rotation is
+        formed but the last: with ``B_i = (u_i, v_i, ω_i)`` axis i's basis and
+        ``U, V, W`` its columns turned by ``G_{<i}``, ``G_{≤i} = (U', V', W) B_iᵀ``
+        (``U' = cos U + sin V``, ``V' = cos V - sin U``), so axis i + 1's
+        turned basis is ``(U', V', W) B_iᵀ B_{i+1}`` (a constant 3 × 3 matrix
+        on the right), its moved anchor ``a_{i+1} = a_i + (U', V', W) B_iᵀ
+        (c_{i+1} - c_i)``, and ``(G_{<i} - G_{≤i}) (u, v) = (U - U', V - V')``.
         """
         q = np.atleast_2d(np.asarray(q, dtype=float))
         target = np.broadcast_to(np.asarray(target), (len(q),))
         n_rows, n = len(q), self.n_joints
         cos, sin = np.cos(q.T), np.sin(q.T)
-        basis = self.bases()
-        jac = np.zeros((self.n_params, 3, n_rows))
-        rot, shift = None, None  # G_{<i} (3, 3, N) and the translation (3, N)
+        frames = np.transpose(self.bases()[:n], (0, 2, 1))  # (n, 2, 3) -> (n, 3, 2): columns u, v
+        frames = np.concatenate([frames, self.directions[:, :, None]], axis=2)  # (n, 3, 3): B_i
+        jac = np.empty((self.n_params, 3, n_rows))
+        jac[4 * n:] = 0.0
         moved, moved_directions = [], []
+        big = frames[0][:, :, None]  # (3, 3, 1): U, V, W of axis 1 (G_{<1} = I)
+        anchor = np.repeat(self.anchors[0][:, None], n_rows, axis=1)
         for i in range(n):
-            w, c = self.directions[i], self.anchors[i]
-            u, v = basis[i]
+            big_u, big_v, big_w = big[:, 0], big[:, 1], big[:, 2]
             ci, si = cos[i], sin[i]
-            if rot is None:
-                big_u, big_v, anchor = u[:, None], v[:, None], np.repeat(c[:, None], n_rows, axis=1)
-            else:
-                big_u, big_v, anchor = _apply(rot, u), _apply(rot, v), _apply(rot, c) + shift
-            # (G_{<i} - G_{≤i}) u and v, with R_i u = cos u + sin v, R_i v = cos v - sin u.
-            d_u = (1.0 - ci) * big_u - si * big_v
-            d_v = (1.0 - ci) * big_v + si * big_u
-            jac[4 * i + 2], jac[4 * i + 3] = d_u, d_v
+            turned_u = ci * big_u
+            turned_u += si * big_v
+            turned_v = ci * big_v
+            turned_v -= si * big_u
+            np.subtract(big_u, turned_u, out=jac[4 * i + 2])
+            np.subtract(big_v, turned_v, out=jac[4 * i + 3])
             moved.append(anchor)
-            moved_directions.append(np.repeat(w[:, None], n_rows, axis=1) if rot is None else _apply(rot, w))
-            # G_{≤i} = G_{<i} R_i, R_i = cos I + (1 - cos) w wᵀ + sin [w]×.
-            skew_w = skew(w)
-            if rot is None:
-                rot = (np.eye(3)[:, :, None] * ci + np.outer(w, w)[:, :, None] * (1.0 - ci)
-                       + skew_w[:, :, None] * si)
-            else:
-                rot_w = _apply(rot, w)
-                rot_k = np.stack([_apply(rot, skew_w[:, b]) for b in range(3)], axis=1)
-                rot = rot * ci + (rot_w * (1.0 - ci))[:, None, :] * w[None, :, None] + rot_k * si
-            shift = anchor - _apply(rot, c)
-        p = self.points[target].T  # (3, N)
-        x = rot[:, 0] * p[0] + rot[:, 1] * p[1] + rot[:, 2] * p[2] + shift
-        for i, anchor in enumerate(moved):
-            arm = x - anchor
-            jac[4 * i], jac[4 * i + 1] = cross_columns(jac[4 * i + 2], arm), cross_columns(jac[4 * i + 3], arm)
-        d_point = np.moveaxis(rot, 1, 0)
+            if axes:
+                moved_directions.append(np.repeat(big_w, n_rows, axis=1) if i == 0 else big_w)
+            if i + 1 < n:
+                change = frames[i].T @ frames[i + 1]  # B_iᵀ B_{i+1}
+                step = frames[i].T @ (self.anchors[i + 1] - self.anchors[i])
+                big = np.empty((3, 3, n_rows))
+                for b in range(3):
+                    _combine(turned_u, turned_v, big_w, change[:, b], out=big[:, b])
+                anchor = anchor + _combine(turned_u, turned_v, big_w, step)
+        last = frames[n - 1]
+        arm0 = last.T @ (self.points - self.anchors[n - 1]).T  # (3, T): B_nᵀ (p_t - c_n)
         if self.n_targets == 1:
-            jac[4 * n: 4 * n + 3] = d_point
+            x = anchor + _combine(turned_u, turned_v, big_w, arm0[:, 0])
+            for a in range(3):  # ∂x/∂p = G_{≤n}: its column a is (U', V', W) B_nᵀ e_a
+                _combine(turned_u, turned_v, big_w, last[a], out=jac[4 * n + a])
         else:
+            k = arm0[:, target]  # (3, N)
+            x = anchor + turned_u * k[0]
+            x += turned_v * k[1]
+            x += big_w * k[2]
             for t in np.unique(target):
                 mine = target == t
-                jac[self.point_columns(int(t)), :, mine] = d_point[:, :, mine]
+                cols = self.point_columns(int(t))
+                for a in range(3):
+                    jac[cols.start + a][:, mine] = _combine(turned_u[:, mine], turned_v[:, mine],
+                                                            big_w[:, mine] if big_w.shape[1] > 1 else big_w,
+                                                            last[a])
+        for i, a in enumerate(moved):
+            arm = x - a
+            _cross_into(jac[4 * i + 2], arm, jac[4 * i])
+            _cross_into(jac[4 * i + 3], arm, jac[4 * i + 1])
+        if not axes:
+            return x, jac, None, None
         return x, jac, np.array(moved_directions), np.array(moved)
 
     def base_jacobian(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -30,8 +30,11 @@ from .model import AxisModel
 
 __all__ = ["CHUNK_ROWS", "NormalEquations", "Problem", "SweepStatistics", "group_names"]
 
-#: Rows per chunk when accumulating the normal equations.
+#: Rows per chunk when accumulating the normal equations (and of the solver's warm start).
 CHUNK_ROWS = 65536
+#: Rows evaluated at a time within a chunk: their (p, 3, rows) Jacobian and temporaries stay
+#: near the cache (about 2x faster than whole chunks; the sums are the same to rounding).
+_CACHE_ROWS = 8192
 
 
 def group_names(joint_names: tuple[str, ...]) -> tuple[str, ...]:
@@ -201,8 +204,9 @@ class Problem:
                 grad += np.einsum("apk,ak->p", rows, moved)
                 info[s.group] += np.einsum("ab,apk,bqk->pq", s.moment, rows, rows)
         general = np.empty((len(self.q), 3))
-        for start in range(0, len(self.q), chunk):
-            stop = min(start + chunk, len(self.q))
+        step = max(1, min(chunk, _CACHE_ROWS))
+        for start in range(0, len(self.q), step):
+            stop = min(start + step, len(self.q))
             x, jac = _point_rows(model, self.q[start:stop], self.target[start:stop], self.unknown[start:stop],
                                  self.points[start:stop])
             res = x - self.points[start:stop].T
@@ -210,6 +214,10 @@ class Problem:
             cost += float(np.sum(res * res))
             grad += jac.reshape(p, -1) @ res.ravel()
             groups = self.group[start:stop]
+            if groups[0] == groups[-1] and (groups == groups[0]).all():  # one group (pose rows): no copy
+                block = jac.reshape(p, -1)
+                info[groups[0]] += block @ block.T
+                continue
             edges = np.flatnonzero(np.diff(groups)) + 1
             for lo, hi in zip(np.r_[0, edges], np.r_[edges, len(groups)]):
                 block = jac[:, :, lo:hi].reshape(p, -1)
@@ -250,7 +258,7 @@ def _point_rows(model: AxisModel, q: np.ndarray, target: np.ndarray, unknown: np
     """
     rows = np.flatnonzero(unknown >= 0)
     if len(rows) == 0:
-        return model.columns(q, target)[:2]
+        return model.columns(q, target, axes=False)[:2]
     q = q.copy()
     q[rows, unknown[rows]] = 0.0
     sub = q[rows]
@@ -263,7 +271,7 @@ def _point_rows(model: AxisModel, q: np.ndarray, target: np.ndarray, unknown: np
     v -= np.sum(v * omega, axis=0) * omega
     theta = np.arctan2(np.sum(omega * np.cross(u, v, axis=0), axis=0), np.sum(u * v, axis=0))
     q[rows, j] = theta
-    x, jac, directions, anchors = model.columns(q, target)
+    x, jac = model.columns(q, target, axes=False)[:2]
     tangent = np.cross(omega, x[:, rows] - anchor, axis=0)
     unit = tangent / np.maximum(np.linalg.norm(tangent, axis=0), 1e-300)
     along = np.einsum("pcr,cr->pr", jac[:, :, rows], unit)
