@@ -1,0 +1,138 @@
+"""What the speed work must not change: the public names, the start-up imports, the
+refinement's Jacobians and normal equations, and the rank test (against SciPy)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from conftest import robot
+
+from pincal.identify import identify
+from pincal.refine import AxisModel
+from pincal.refine.normal_equations import Problem
+from pincal.refine.pivoted_qr import pivoted_qr
+from pincal.simulation import CampaignPlan, perturb_robot, simulate
+
+
+def _python(code: str) -> str:
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
+
+
+def test_the_package_imports_nothing_heavy_and_keeps_every_public_name():
+    out = _python(
+        "import sys, pincal\n"
+        "print(sorted(m for m in ('numpy', 'pinocchio', 'scipy', 'lxml') if m in sys.modules))\n"
+        "import importlib\n"
+        "for name in pincal.__all__:\n"
+        "    obj = getattr(pincal, name)\n"
+        "    mod = getattr(obj, '__module__', None)\n"
+        "    assert name == '__version__' or getattr(importlib.import_module(mod), name) is obj, name\n"
+        "print(len(pincal.__all__), sorted(pincal.__all__) == sorted(set(pincal.__all__)))\n"
+    )
+    assert out.splitlines() == ["[]", "28 True"]
+
+
+def test_refine_and_identify_stay_the_functions_whatever_is_imported_first():
+    out = _python(
+        "import pincal.refine.solver, pincal.identify, pincal.pipeline\n"
+        "import pincal\n"
+        "from pincal import refine, identify\n"
+        "print(callable(refine), callable(identify), pincal.refine is refine, pincal.identify is identify)\n"
+    )
+    assert out == "True True True True"
+
+
+def test_the_cli_imports_only_what_a_command_needs():
+    out = _python(
+        "import sys, pincal.cli\n"
+        "print(sorted(m for m in ('pinocchio', 'scipy', 'matplotlib', 'meshcat', 'lxml', 'pyarrow', 'pincal.refine')"
+        " if m in sys.modules))\n"
+    )
+    assert out == "[]"
+
+
+def _information(rank: int, p: int, seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    root = rng.standard_normal((rank, p)) * np.logspace(0, -3, p)
+    return root.T @ root
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_pivoted_qr_matches_scipy(seed):
+    from scipy.linalg import qr
+
+    rng = np.random.default_rng(seed)
+    for a in (rng.standard_normal((30, 30)), rng.standard_normal((40, 12)), rng.standard_normal((8, 15)),
+              _information(30, 30, seed)):
+        _, r_ref, piv_ref = qr(a, pivoting=True, mode="economic")
+        r, piv = pivoted_qr(a)
+        assert np.array_equal(piv, piv_ref)
+        assert np.allclose(np.abs(r), np.abs(r_ref), rtol=0, atol=1e-12 * np.abs(r_ref).max())
+        assert np.allclose(a[:, piv].T @ a[:, piv], r.T @ r, rtol=0, atol=1e-12 * np.abs(a).max() ** 2)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_pivoted_qr_finds_the_rank_and_the_columns_scipy_leaves_out(seed):
+    from scipy.linalg import qr
+
+    info = _information(24, 30, seed)
+    values, vectors = np.linalg.eigh(info)
+    root = np.sqrt(np.clip(values, 0.0, None))[:, None] * vectors.T
+    _, r_ref, piv_ref = qr(root, pivoting=True, mode="economic")
+    r, piv = pivoted_qr(root)
+    tol = 1e-7 * np.sqrt(values[-1])
+    rank_ref, rank = int(np.sum(np.abs(np.diag(r_ref)) > tol)), int(np.sum(np.abs(np.diag(r)) > tol))
+    assert rank == rank_ref == 24
+    assert np.array_equal(np.sort(piv[rank:]), np.sort(piv_ref[rank_ref:]))
+
+
+def _model_and_rows(targets: int, rows: int = 300):
+    nominal = robot("kr5")
+    truth, _ = perturb_robot(nominal, seed=5)
+    meas = simulate(truth, CampaignPlan(noise=1e-5, poses=rows), seed=6).measurements
+    model = AxisModel.from_calibration(identify(meas, nominal))
+    if targets > 1:
+        offsets = np.random.default_rng(7).uniform(-0.05, 0.05, (targets - 1, 3))
+        model = AxisModel(model.directions, model.anchors, np.vstack([model.points, model.points[0] + offsets]),
+                          model.plane_normal, model.plane_anchor)
+    return model, meas
+
+
+def test_columns_of_several_targets_match_finite_differences():
+    model, meas = _model_and_rows(targets=3)
+    q = meas.q[meas.kind == -2][:40]
+    target = np.random.default_rng(8).integers(0, 3, len(q))
+    x, jac, directions, anchors = model.columns(q, target)
+    assert np.allclose(x.T, model.predict(q, target), atol=1e-14)
+    h = 1e-6
+    numeric = np.stack([(model.retract(e).predict(q, target) - model.retract(-e).predict(q, target)) / (2 * h)
+                        for e in np.eye(model.n_params) * h], axis=0)  # (p, N, 3)
+    assert np.abs(np.transpose(jac, (0, 2, 1)) - numeric).max() < 1e-8
+    x2, jac2, none1, none2 = model.columns(q, target, axes=False)
+    assert none1 is None and none2 is None and np.array_equal(x, x2) and np.array_equal(jac, jac2)
+    # The moved axes: axis i where joints 1..i-1 have turned it, checked by turning the zero-reading axes.
+    for i in range(1, model.n_joints):
+        partial = AxisModel(model.directions[:i], model.anchors[:i], np.vstack([model.anchors[i],
+                            model.anchors[i] + model.directions[i]]), model.plane_normal, model.plane_anchor)
+        a = partial.predict(q[:, :i], 0)
+        b = partial.predict(q[:, :i], 1)
+        assert np.allclose(anchors[i].T, a, atol=1e-12) and np.allclose(directions[i].T, b - a, atol=1e-12)
+
+
+def test_normal_equations_do_not_depend_on_the_chunk():
+    model, meas = _model_and_rows(targets=1, rows=20000)
+    problem = Problem.build(meas, model)
+    whole, small = problem.normal_equations(model), problem.normal_equations(model, chunk=777)
+    scale = np.abs(whole.information).max()
+    assert np.abs(whole.information - small.information).max() < 1e-12 * scale
+    assert np.abs(whole.gradient - small.gradient).max() < 1e-12 * np.abs(whole.gradient).max()
+    assert whole.cost == pytest.approx(small.cost, rel=1e-12)
+    # ... and equal the normal equations of the Jacobian formed row by row.
+    x, jac = model.point_jacobian(problem.q)
+    res = (x - problem.points).ravel()
+    block = jac.transpose(2, 0, 1).reshape(model.n_params, -1)  # (p, 3N), rows interleaved as res
+    general = whole.information[-1]
+    assert np.abs(general - block @ block.T).max() < 1e-12 * np.abs(general).max()
