@@ -227,8 +227,16 @@ def profile(path: Path, top: int = 40) -> str:
 # --------------------------------------------------------------------------- driver side
 
 
+def _worker_env() -> dict:
+    """The environment of the workers: the command's (one BLAS thread unless set, as ``pincal.cli``
+    sets it before numpy loads)."""
+    env = dict(os.environ)
+    env.setdefault("OPENBLAS_NUM_THREADS", "1")
+    return env
+
+
 def _run_worker(args: list[str]) -> dict:
-    done = subprocess.run([sys.executable, __file__, *args], capture_output=True, text=True)
+    done = subprocess.run([sys.executable, __file__, *args], capture_output=True, text=True, env=_worker_env())
     if done.returncode != 0:
         raise RuntimeError(f"worker {args} failed:\n{done.stderr[-3000:]}")
     return json.loads(done.stdout.splitlines()[-1])
@@ -325,7 +333,9 @@ def _report(sweeps: list[dict], poses: dict, small: dict, micro_result: dict, im
         "(b) read_measurements (parse and validate); (c) the whole job in process: pincal.cli.main(['identify', "
         "FILE, '--robot', 'kr5', '--out', DIR]) = load robot, read, calibrate, write dh.csv, report.json, "
         "calibrated.urdf; command: the same as a process, start-up included.",
-        "peak: RSS high-water mark over (c) in the worker (imports and robot included) and of the command.",
+        "peak: RSS high-water mark over (c) in the worker (imports and robot included) and of the command. "
+        f"BLAS threads: OPENBLAS_NUM_THREADS={_worker_env()['OPENBLAS_NUM_THREADS']} in the workers, as the "
+        "command sets it unless the environment does.",
         "",
         f"{'file':<7} {'rows':>9} {'MB':>6} | {'(a) s':>7} {'(b) s':>7} {'b/a':>5} {'(c) s':>7} {'c/a':>5} | "
         f"{'cmd s':>6} {'cmd/a':>6} | {'peak (c)':>8} {'cmd':>5} MiB",

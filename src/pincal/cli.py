@@ -7,6 +7,7 @@ existing output), with one line on stderr and no output left behind.
 from __future__ import annotations
 
 import argparse
+import os
 import shutil
 import sys
 import tempfile
@@ -14,7 +15,13 @@ import warnings
 from pathlib import Path
 from typing import TextIO
 
-import numpy as np
+# One BLAS thread unless the environment says otherwise (read when numpy loads, so set before it):
+# the command's linear algebra is on matrices of about 30 columns, where OpenBLAS's threads cost
+# more than they save, and on a busy machine far more (a 30 x 30 eigh: 0.1 ms alone, 20 ms with
+# two threads on two busy cores). No effect where numpy was imported first (a library caller).
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
 
 from . import __version__
 from .errors import PincalError, PincalWarning
