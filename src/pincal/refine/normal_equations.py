@@ -75,7 +75,10 @@ class SweepStatistics:
     def build(cls, joint: int, target: int, rows: np.ndarray, meas: Measurements,
               reference: AxisModel) -> "SweepStatistics":
         q = meas.q[rows, joint]
-        phi = np.column_stack([np.ones_like(q), np.cos(q), np.sin(q)])
+        phi = np.empty((len(q), 3))
+        phi[:, 0] = 1.0
+        np.cos(q, out=phi[:, 1])
+        np.sin(q, out=phi[:, 2])
         virtual = np.tile(meas.q[rows[0]], (3, 1))
         virtual[:, joint] = (0.0, 0.5 * np.pi, np.pi)
         coef = _affine_coefficients(reference.predict(virtual, target))
@@ -134,19 +137,24 @@ class Problem:
         kind = np.asarray(meas.kind)
         n = meas.n_joints
         sweeps, general = [], []
+        one_target = len(meas.targets) <= 1  # then every row but base rows has target 0
         for s in range(meas.n_sweeps):
             rows_s = meas.rows_of_sweep(s)
             j = int(kind[rows_s[0]])
-            for t in np.unique(meas.target[rows_s]):
-                rows = rows_s[meas.target[rows_s] == t]
+            for t in ((0,) if one_target else np.unique(meas.target[rows_s])):
+                rows = rows_s if one_target else rows_s[meas.target[rows_s] == t]
                 if np.isnan(meas.q[rows[0], j]):  # points only
                     general.append(rows)
                     continue
-                others = np.arange(n) != j
-                locked = np.all(meas.q[rows][:, others] == meas.q[rows[0], others], axis=1)
-                if locked.sum() >= 3:
-                    sweeps.append(SweepStatistics.build(j, int(t), rows[locked], meas, reference))
-                    general.append(rows[~locked])
+                q = meas.q[rows]
+                differs = q != q[0]  # NaN differs
+                differs[:, j] = False
+                locked = ~differs.any(axis=1)
+                count = int(np.count_nonzero(locked))
+                if count >= 3:
+                    every = count == len(rows)
+                    sweeps.append(SweepStatistics.build(j, int(t), rows if every else rows[locked], meas, reference))
+                    general.append(rows[:0] if every else rows[~locked])
                 else:
                     general.append(rows)
         general.append(np.flatnonzero(kind == POSE))
