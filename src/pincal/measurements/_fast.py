@@ -32,7 +32,9 @@ def parse_fast(data: bytes, start: int, first_line: int, names: tuple[str, ...])
     if data.find(b"\r", start) >= 0:
         data, start = _without_crlf(data, start)
     u = np.frombuffer(data, dtype=np.uint8)
-    newlines, commas = _scan_body(u, start, ascii_known=data.isascii())
+    arrow = _pyarrow() if u.size - start >= _PYARROW_MIN_BYTES else None
+    # pyarrow refuses a row of the wrong cell count itself: the commas are counted for loadtxt only.
+    newlines, commas = _scan_body(u, start, ascii_known=data.isascii(), count_commas=arrow is None)
     starts, ends = _line_spans(newlines, start, u.size)
     if starts.size == 0 or (ends - starts).max() > MAX_LINE_CHARS:
         raise _Fallback
@@ -46,11 +48,11 @@ def parse_fast(data: bytes, start: int, first_line: int, names: tuple[str, ...])
     base = kind == BASE
     _check_base_cells(u, starts[rows[base]], n)
     comment_spans = list(zip(starts[comment].tolist(), ends[comment].tolist()))
-    commas -= sum(data.count(b",", s, e) for s, e in comment_spans)
-    if commas != (n + 3) * rows.size:
-        raise _Fallback  # with the parser's check that no row is short, every row has n + 4 cells
+    if arrow is None:
+        commas -= sum(data.count(b",", s, e) for s, e in comment_spans)
+        if commas != (n + 3) * rows.size:
+            raise _Fallback  # with the parser's check that no row is short, every row has n + 4 cells
     lines_before = data.count(b"\n", 0, start)
-    arrow = _pyarrow() if u.size - start >= _PYARROW_MIN_BYTES else None
     if arrow is None:
         values = _numbers_loadtxt(_row_lines(data, starts, ends, rows, base, lines_before, n), n)
     else:
@@ -157,8 +159,8 @@ def _without_crlf(data: bytes, start: int) -> tuple[bytes, int]:
     return data.replace(b"\r\n", b"\n"), start - data.count(b"\r\n", 0, start)
 
 
-def _scan_body(u: np.ndarray, start: int, ascii_known: bool) -> tuple[np.ndarray, int]:
-    """(offsets of the ``\n`` from ``start`` on, number of commas there).
+def _scan_body(u: np.ndarray, start: int, ascii_known: bool, count_commas: bool = True) -> tuple[np.ndarray, int]:
+    """(offsets of the ``\n`` from ``start`` on, number of commas there (0 unless ``count_commas``)).
 
     ``_Fallback`` on a byte that is not ASCII or a control character other
     than ``\n`` (numpy's float parser strips some, such as ``\x1c``, as
@@ -173,7 +175,8 @@ def _scan_body(u: np.ndarray, start: int, ascii_known: bool) -> tuple[np.ndarray
         if not (chunk[found] == ord("\n")).all():
             raise _Fallback
         newlines.append(found + i)
-        commas += int(np.count_nonzero(chunk == ord(",")))
+        if count_commas:
+            commas += int(np.count_nonzero(chunk == ord(",")))
     return (np.concatenate(newlines) if newlines else np.zeros(0, dtype=np.intp)), commas
 
 

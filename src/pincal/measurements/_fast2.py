@@ -34,7 +34,10 @@ def parse_fast_v2(data: bytes, start: int, first_line: int, layout: _Layout) -> 
         data, start = _without_crlf(data, start)
     names, n, t = layout.names, len(layout.names), int(layout.target)
     u = np.frombuffer(data, dtype=np.uint8)
-    newlines, commas = _scan_body(u, start, ascii_known=data.isascii())
+    # pyarrow (for a body this big) refuses a row of the wrong cell count itself: the commas are
+    # counted for loadtxt only.
+    may_arrow = _fast._pyarrow() if u.size - start >= _fast._PYARROW_MIN_BYTES else None
+    newlines, commas = _scan_body(u, start, ascii_known=data.isascii(), count_commas=may_arrow is None)
     starts, ends = _line_spans(newlines, start, u.size)
     if starts.size == 0 or (ends - starts).max() > MAX_LINE_CHARS:
         raise _Fallback
@@ -45,15 +48,18 @@ def parse_fast_v2(data: bytes, start: int, first_line: int, layout: _Layout) -> 
         raise _Fallback
     kind = _label_codes(data, starts[rows], names)
     comment_spans = list(zip(starts[comment].tolist(), ends[comment].tolist()))
-    commas -= sum(data.count(b",", s, e) for s, e in comment_spans)
-    if commas != (layout.n_cells - 1) * rows.size:
-        raise _Fallback
+    if may_arrow is None:
+        commas -= sum(data.count(b",", s, e) for s, e in comment_spans)
+        if commas != (layout.n_cells - 1) * rows.size:
+            raise _Fallback
     targets = _targets(u, starts[rows], kind, names) if t else None
     body = _without_comments(data, start, comment_spans)
     b = np.frombuffer(body, dtype=np.uint8)
     empty = int(np.count_nonzero((b[:-1] == ord(",")) & (b[1:] == ord(","))))
     empty -= int(np.count_nonzero(kind == BASE)) * t  # base rows' empty target cells
-    arrow = _fast._pyarrow() if len(body) >= _fast._PYARROW_MIN_BYTES else None
+    arrow = may_arrow if len(body) >= _fast._PYARROW_MIN_BYTES else None
+    if arrow is None and may_arrow is not None and body.count(b",") != (layout.n_cells - 1) * rows.size:
+        raise _Fallback  # the comment lines made the body small: loadtxt's count, not done by the scan
     values = _numbers_loadtxt(body, n, t) if arrow is None else _numbers_pyarrow(arrow, body, n, t)
     nan = np.isnan(values)
     if (values.shape != (rows.size, n + 3) or np.count_nonzero(nan) != empty
