@@ -212,6 +212,7 @@ class Problem:
                 grad += np.einsum("apk,ak->p", rows, moved)
                 info[s.group] += np.einsum("ab,apk,bqk->pq", s.moment, rows, rows)
         general = np.empty((len(self.q), 3))
+        k = p - 3  # the parameters a point row's Jacobian can be non-zero on
         step = max(1, min(chunk, _CACHE_ROWS))
         for start in range(0, len(self.q), step):
             stop = min(start + step, len(self.q))
@@ -220,16 +221,17 @@ class Problem:
             res = x - self.points[start:stop].T
             general[start:stop] = res.T
             cost += float(np.sum(res * res))
-            grad += jac.reshape(p, -1) @ res.ravel()
+            jac = jac[:k]  # the base plane's columns are zero on point rows
+            grad[:k] += jac.reshape(k, -1) @ res.ravel()
             groups = self.group[start:stop]
             if groups[0] == groups[-1] and (groups == groups[0]).all():  # one group (pose rows): no copy
-                block = jac.reshape(p, -1)
-                info[groups[0]] += block @ block.T
+                block = jac.reshape(k, -1)
+                info[groups[0], :k, :k] += block @ block.T
                 continue
             edges = np.flatnonzero(np.diff(groups)) + 1
             for lo, hi in zip(np.r_[0, edges], np.r_[edges, len(groups)]):
-                block = jac[:, :, lo:hi].reshape(p, -1)
-                info[groups[lo]] += block @ block.T
+                block = jac[:, :, lo:hi].reshape(k, -1)
+                info[groups[lo], :k, :k] += block @ block.T
         if len(self.base):
             res, jac = model.base_jacobian(self.base)
             cost += float(res @ res)
