@@ -24,6 +24,7 @@ __version__ = "0.1.0"
 _LAZY = {
     "DHTableError": ".errors",
     "DegenerateSweepError": ".errors",
+    "FixtureFileError": ".errors",
     "IdentificationError": ".errors",
     "MeasurementFileError": ".errors",
     "MeasurementUnitsError": ".errors",
@@ -48,6 +49,8 @@ _LAZY = {
     "CampaignPlan": ".simulation",
     "perturb_robot": ".simulation",
     "simulate": ".simulation",
+    "fit_tip_frame": ".tip_frame",
+    "read_fixture": ".tip_frame",
     "write_calibrated_urdf": ".urdf",
 }
 
@@ -56,6 +59,7 @@ __all__ = [
     "CampaignPlan",
     "DHTableError",
     "DegenerateSweepError",
+    "FixtureFileError",
     "IdentificationError",
     "Line",
     "MeasurementFileError",
@@ -70,10 +74,12 @@ __all__ = [
     "RobotModelError",
     "__version__",
     "calibrate",
+    "fit_tip_frame",
     "identify",
     "load_robot",
     "perturb_robot",
     "plan_calibration",
+    "read_fixture",
     "read_measurements",
     "refine",
     "simulate",
@@ -117,8 +123,9 @@ sys.modules[__name__].__class__ = _Package
 
 if TYPE_CHECKING:  # for type checkers and IDEs: the names as plain imports
     from .calibration import Calibration
-    from .errors import (DHTableError, DegenerateSweepError, IdentificationError, MeasurementFileError,
-                         MeasurementUnitsError, OutputExistsError, PincalError, PincalWarning, RobotModelError)
+    from .errors import (DHTableError, DegenerateSweepError, FixtureFileError, IdentificationError,
+                         MeasurementFileError, MeasurementUnitsError, OutputExistsError, PincalError, PincalWarning,
+                         RobotModelError)
     from .identify import identify
     from .lines import Line, Plane
     from .measurements import Measurements, read_measurements, write_measurements
@@ -126,4 +133,5 @@ if TYPE_CHECKING:  # for type checkers and IDEs: the names as plain imports
     from .refine import Refinement, plan_calibration, refine
     from .robots import Robot, load_robot
     from .simulation import CampaignPlan, perturb_robot, simulate
+    from .tip_frame import fit_tip_frame, read_fixture
     from .urdf import write_calibrated_urdf

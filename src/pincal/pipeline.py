@@ -1,7 +1,8 @@
 """The whole calibration in one call, and its output files.
 
-``calibrate``: gross outliers found and excluded (``outliers``), circle
-point identification (``identify.identify``), ill-conditioning warned about
+``calibrate``: gross outliers found and excluded (``outliers``), streamed
+sweeps thinned (``sweep_circles``), circle point identification
+(``identify.identify``), ill-conditioning warned about
 (``conditioning``), then the joint refinement of the whole model
 (``refine.refine``). Data flow one way: file -> measurements -> identify ->
 refine -> Calibration -> urdf, report, viewer. ``write_outputs`` writes ``dh.csv``, ``report.json``,
@@ -18,9 +19,11 @@ from .calibration import Calibration
 from .conditioning import check_conditioning
 from .identify import identify
 from .measurements import POSE, Measurements
+from .model_check import check_model
 from .outliers import find_outliers, find_pose_outliers
 from .report import dh_csv, report_dict, write_json
 from .robots import Robot
+from .sweep_circles import thin_streams
 from .urdf import write_calibrated_urdf
 
 __all__ = ["calibrate", "write_outputs"]
@@ -58,11 +61,12 @@ def calibrate(
         pose_rows = np.flatnonzero(meas.kind == POSE)
         pose_rows = pose_rows[~np.isin(pose_rows, rejected)]
         used = meas.subset(pose_rows)
-        poses = find_pose_outliers(used, cal.predict_device(np.nan_to_num(used.q)))
+        poses = find_pose_outliers(used, cal.predict_device(np.nan_to_num(used.q), used.target))
         if len(poses):
             rejected = np.union1d(rejected, pose_rows[poses])
             cal = _identify_without(meas, rejected, robot, method, heading_point)
     check_conditioning(cal)
+    check_model(cal)
     if joint_refinement:
         from .refine import refine  # lazy: the refinement's imports are not needed without it
 
@@ -72,10 +76,12 @@ def calibrate(
 
 def _identify_without(meas: Measurements, rejected: np.ndarray, robot: Robot, method: str,
                       heading_point: np.ndarray | None) -> Calibration:
-    """Circle point analysis of ``meas`` less the ``rejected`` rows, which it records by file line."""
+    """Circle point analysis of ``meas`` less the ``rejected`` rows (recorded by file line),
+    its streamed sweeps thinned (``sweep_circles.thin_streams``)."""
     lines = tuple(int(v) for v in meas.source_lines[rejected])
-    return identify(_without(meas, rejected), robot, method=method, heading_point=heading_point,
-                    rejected_lines=lines)
+    kept, thinned = thin_streams(_without(meas, rejected))
+    return identify(kept, robot, method=method, heading_point=heading_point, rejected_lines=lines,
+                    thinned=thinned)
 
 
 def _without(meas: Measurements, rows: np.ndarray) -> Measurements:
@@ -86,13 +92,14 @@ def _without(meas: Measurements, rows: np.ndarray) -> Measurements:
     return meas.subset(keep)
 
 
-def write_outputs(cal: Calibration, directory: str | Path, plots: bool = False) -> list[Path]:
+def write_outputs(cal: Calibration, directory: str | Path, plots: bool = False, tip=None) -> list[Path]:
     """Write every output of ``cal`` into ``directory``; returns the paths written, in order.
 
     ``dh.csv``, ``report.json``, ``calibrated.urdf``; the controller exports
     of the calibrated URDF (``exports.write_exports``: ``dh_standard.csv``,
     ``dh_modified.csv``, ``ur_kinematics.yaml`` for UR arms); with ``plots``,
-    the PNG figures.
+    the PNG figures. ``tip``: the identified tip frame
+    (``tip_frame.fit_tip_frame``) to write into the URDF; ``None``: nominal.
     """
     from .exports import write_exports
     from .robots import load_robot
@@ -100,8 +107,8 @@ def write_outputs(cal: Calibration, directory: str | Path, plots: bool = False) 
     directory = Path(directory)
     written = [directory / "dh.csv", directory / "report.json", directory / "calibrated.urdf"]
     written[0].write_text(dh_csv(cal), encoding="utf-8")
-    write_json(report_dict(cal), written[1])
-    write_calibrated_urdf(cal, written[2])
+    write_json(report_dict(cal, tip), written[1])
+    write_calibrated_urdf(cal, written[2], tip=tip)
     written += write_exports(load_robot(written[2], tip=cal.robot.tip_frame), directory)
     if plots:
         from .plots import write_figures

@@ -6,14 +6,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..units import ANGLE_UNITS, LENGTH_UNITS
+
 __all__ = ["BASE", "POSE", "Coupling", "Measurements", "number_sweeps_by_joint"]
 
 #: Row kinds besides sweeps (a sweep row's kind is its joint's chain index >= 0).
 BASE = -1
 POSE = -2
-#: Units a file may declare (``# units: length=L angle=A``), and their size in SI units.
-LENGTH_UNITS = {"m": 1.0, "mm": 1e-3}
-ANGLE_UNITS = {"rad": 1.0, "deg": np.pi / 180.0}
 BASE_FRAMES = ("device", "plane", "none")
 
 
@@ -170,7 +169,8 @@ class Measurements:
         return Measurements(
             self.joint_names, self.kind[rows], self.q[rows], self.points[rows],
             self.source_lines[rows], self.source, self.comments, self.target[rows], self.targets,
-            renumbered, self.couplings, self.base_frame, self.units, self.version,
+            renumbered, self.couplings, "device" if self.base_frame == "device" else None,  # by the rows kept
+            self.units, self.version,
         )
 
     def sweep_name(self, kind: int) -> str:
@@ -210,9 +210,9 @@ class Measurements:
 
     def needs_version_2(self) -> bool:
         """Whether only version 2 of the format can hold this value: targets, points-only
-        sweeps, a joint with several sweeps or none, couplings, ``base_frame == "device"``
-        (units are the writer's choice: ``write_measurements(..., units=)``)."""
-        if self.targets or self.couplings or self.base_frame == "device":
+        sweeps, a joint with several sweeps or none, couplings, no base rows (a version 1
+        file needs them) (units are the writer's choice: ``write_measurements(..., units=)``)."""
+        if self.targets or self.couplings or self.base_frame != "plane":
             return True
         s = self.sweep[self.sweep >= 0]
         joints = self.kind[self.sweep >= 0]
