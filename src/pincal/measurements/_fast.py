@@ -33,6 +33,20 @@ def parse_fast(data: bytes, start: int, first_line: int, names: tuple[str, ...])
         data, start = _without_crlf(data, start)
     u = np.frombuffer(data, dtype=np.uint8)
     arrow = _pyarrow() if u.size - start >= _PYARROW_MIN_BYTES else None
+    n = len(names)
+    # pyarrow parses the body (as if it had no comment lines) while numpy checks it.
+    early = None if arrow is None else _Background(_numbers_pyarrow, arrow, data, start, [], n)
+    try:
+        return _parse_checked(data, u, start, first_line, names, arrow, early)
+    finally:
+        if early is not None:
+            early.join()
+
+
+def _parse_checked(data: bytes, u: np.ndarray, start: int, first_line: int, names: tuple[str, ...],
+                   arrow, early: "_Background | None") -> _Parsed:
+    """``parse_fast`` once the parser is chosen: ``early``, pyarrow's numbers of the whole body,
+    is used if the body has no comment line."""
     # pyarrow refuses a row of the wrong cell count itself: the commas are counted for loadtxt only.
     newlines, commas = _scan_body(u, start, ascii_known=data.isascii(), count_commas=arrow is None)
     starts, ends = _line_spans(newlines, start, u.size)
@@ -55,6 +69,8 @@ def parse_fast(data: bytes, start: int, first_line: int, names: tuple[str, ...])
     lines_before = data.count(b"\n", 0, start)
     if arrow is None:
         values = _numbers_loadtxt(_row_lines(data, starts, ends, rows, base, lines_before, n), n)
+    elif early is not None and not comment_spans:
+        values = early.result()
     else:
         values = _numbers_pyarrow(arrow, data, start, comment_spans, n)
     # Base rows' joint cells were checked empty and so read NaN: every other value must be finite.
@@ -64,6 +80,36 @@ def parse_fast(data: bytes, start: int, first_line: int, names: tuple[str, ...])
         raise _Fallback
     comments = tuple(_comment_text(data[s:e].decode("ascii")) for s, e in comment_spans)
     return _Parsed(kind, values[:, :n], values[:, n:], rows + first_line, comments)
+
+
+class _Background:
+    """``fn(*args)`` run in a thread, its result (or exception) kept for ``result()``.
+
+    pyarrow's CSV reader and numpy's loops let go of the GIL, so the parse and
+    the checks of a big file overlap.
+    """
+
+    def __init__(self, fn, *args) -> None:
+        import threading
+
+        self._value, self._error = None, None
+        self._thread = threading.Thread(target=self._run, args=(fn, args), daemon=True)
+        self._thread.start()
+
+    def _run(self, fn, args) -> None:
+        try:
+            self._value = fn(*args)
+        except BaseException as e:  # kept for result(), raised there
+            self._error = e
+
+    def join(self) -> None:
+        self._thread.join()
+
+    def result(self):
+        self.join()
+        if self._error is not None:
+            raise self._error
+        return self._value
 
 
 def _row_lines(data: bytes, starts: np.ndarray, ends: np.ndarray, rows: np.ndarray,

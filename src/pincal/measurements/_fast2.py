@@ -17,7 +17,7 @@ import itertools
 import numpy as np
 
 from . import _fast
-from ._fast import _label_codes, _line_spans, _scan_body, _without_crlf
+from ._fast import _Background, _label_codes, _line_spans, _scan_body, _without_crlf
 from .syntax import MAX_LINE_CHARS, _Fallback, _Layout, _Parsed, _comment_text
 from .value import BASE, POSE
 
@@ -32,11 +32,25 @@ def parse_fast_v2(data: bytes, start: int, first_line: int, layout: _Layout) -> 
     """The data rows of ``data[start:]`` of a version 2 file; raise ``_Fallback`` at any doubt."""
     if data.find(b"\r", start) >= 0:
         data, start = _without_crlf(data, start)
-    names, n, t = layout.names, len(layout.names), int(layout.target)
+    n, t = len(layout.names), int(layout.target)
     u = np.frombuffer(data, dtype=np.uint8)
     # pyarrow (for a body this big) refuses a row of the wrong cell count itself: the commas are
     # counted for loadtxt only.
     may_arrow = _fast._pyarrow() if u.size - start >= _fast._PYARROW_MIN_BYTES else None
+    # pyarrow parses the body (as if it had no comment lines) while numpy checks it.
+    early = None if may_arrow is None else _Background(_numbers_pyarrow, may_arrow, memoryview(data)[start:], n, t)
+    try:
+        return _parse_checked(data, u, start, first_line, layout, may_arrow, early)
+    finally:
+        if early is not None:
+            early.join()
+
+
+def _parse_checked(data: bytes, u: np.ndarray, start: int, first_line: int, layout: _Layout, may_arrow,
+                   early: "_Background | None") -> _Parsed:
+    """``parse_fast_v2`` once the parser may be pyarrow: ``early``, pyarrow's numbers of the whole
+    body, is used if the body has no comment line."""
+    names, n, t = layout.names, len(layout.names), int(layout.target)
     newlines, commas = _scan_body(u, start, ascii_known=data.isascii(), count_commas=may_arrow is None)
     starts, ends = _line_spans(newlines, start, u.size)
     if starts.size == 0 or (ends - starts).max() > MAX_LINE_CHARS:
@@ -60,7 +74,12 @@ def parse_fast_v2(data: bytes, start: int, first_line: int, layout: _Layout) -> 
     arrow = may_arrow if len(body) >= _fast._PYARROW_MIN_BYTES else None
     if arrow is None and may_arrow is not None and body.count(b",") != (layout.n_cells - 1) * rows.size:
         raise _Fallback  # the comment lines made the body small: loadtxt's count, not done by the scan
-    values = _numbers_loadtxt(body, n, t) if arrow is None else _numbers_pyarrow(arrow, body, n, t)
+    if arrow is None:
+        values = _numbers_loadtxt(body, n, t)
+    elif early is not None and not comment_spans:
+        values = early.result()
+    else:
+        values = _numbers_pyarrow(arrow, body, n, t)
     nan = np.isnan(values)
     if (values.shape != (rows.size, n + 3) or np.count_nonzero(nan) != empty
             or np.count_nonzero(np.isfinite(values)) != values.size - empty):
