@@ -6,10 +6,11 @@ Writes a file of ROWS rows (default 10^6) with ``write_measurements`` (every
 number at full ``repr`` precision, random non-zero locks), then times, best of
 3, wall and CPU:
 
-- ``read_measurements`` end to end (fast path: numpy's C ``loadtxt``);
+- ``read_measurements`` end to end (fast path: pyarrow's CSV reader for bodies of
+  ``_PYARROW_MIN_BYTES`` or more when it is installed, numpy's C ``loadtxt`` else);
 - ``np.loadtxt`` alone on the numeric columns (the floor of that design);
 - ``np.fromstring(sep=",")`` alone (numpy's other C text parser);
-- ``pyarrow.csv.read_csv`` (if importable; not a pincal dependency) with 1 and
+- ``pyarrow.csv.read_csv`` (if importable; the optional ``fast`` extra) with 1 and
   2 threads, including the conversion of its columns to one numpy array.
 
 and checks that each parser gives the same floats as Python's ``float``.
