@@ -51,25 +51,14 @@ def _apply(rot: np.ndarray, vec: np.ndarray) -> np.ndarray:
     return out
 
 
-def _combine(a: np.ndarray, b: np.ndarray, c: np.ndarray, k: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-    """``k[0] a + k[1] b + k[2] c`` of (3, N) arrays (``c`` may be (3, 1)) and a constant (3,)."""
-    if out is None:
-        out = a * k[0]
-    else:
-        np.multiply(a, k[0], out=out)
-    out += b * k[1]
-    out += c * k[2]
-    return out
-
-
 def _cross_into(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
-    """``out = a × b`` column by column, (3, N) each, without temporaries of (3, N)."""
-    np.multiply(a[1], b[2], out=out[0])
-    out[0] -= a[2] * b[1]
-    np.multiply(a[2], b[0], out=out[1])
-    out[1] -= a[0] * b[2]
-    np.multiply(a[0], b[1], out=out[2])
-    out[2] -= a[1] * b[0]
+    """``out = a × b`` column by column, (..., 3, N) each (the components on axis -2)."""
+    np.multiply(a[..., 1, :], b[..., 2, :], out=out[..., 0, :])
+    out[..., 0, :] -= a[..., 2, :] * b[..., 1, :]
+    np.multiply(a[..., 2, :], b[..., 0, :], out=out[..., 1, :])
+    out[..., 1, :] -= a[..., 0, :] * b[..., 2, :]
+    np.multiply(a[..., 0, :], b[..., 1, :], out=out[..., 2, :])
+    out[..., 2, :] -= a[..., 1, :] * b[..., 0, :]
 
 
 @dataclass(frozen=True, eq=False)
@@ -227,53 +216,53 @@ class AxisModel:
         frames = np.concatenate([frames, self.directions[:, :, None]], axis=2)  # (n, 3, 3): B_i
         jac = np.empty((self.n_params, 3, n_rows))
         jac[4 * n:] = 0.0
-        moved, moved_directions = [], []
-        big = frames[0][:, :, None]  # (3, 3, 1): U, V, W of axis 1 (G_{<1} = I)
-        anchor = np.repeat(self.anchors[0][:, None], n_rows, axis=1)
+        moved = np.empty((n, 3, n_rows))  # a_i
+        moved_directions = np.empty((n, 3, n_rows)) if axes else None
+        # turned[k]: U', V', W of the current joint (k = 0, 1, 2), each (3, N); its columns times a
+        # constant 3-vector (or 3 x 3 matrix) is one matrix product on the (3, 3N) view.
+        turned = np.empty((3, 3, n_rows))
+        flat = turned.reshape(3, -1)
+        big = np.repeat(frames[0].T[:, :, None], n_rows, axis=2)  # (3, 3, N): U, V, W of axis 1
+        moved[0] = self.anchors[0][:, None]
         for i in range(n):
-            big_u, big_v, big_w = big[:, 0], big[:, 1], big[:, 2]
+            big_u, big_v = big[0], big[1]
             ci, si = cos[i], sin[i]
-            turned_u = ci * big_u
-            turned_u += si * big_v
-            turned_v = ci * big_v
-            turned_v -= si * big_u
-            np.subtract(big_u, turned_u, out=jac[4 * i + 2])
-            np.subtract(big_v, turned_v, out=jac[4 * i + 3])
-            moved.append(anchor)
+            np.multiply(big_u, ci, out=turned[0])
+            turned[0] += si * big_v
+            np.multiply(big_v, ci, out=turned[1])
+            turned[1] -= si * big_u
+            turned[2] = big[2]
+            np.subtract(big_u, turned[0], out=jac[4 * i + 2])
+            np.subtract(big_v, turned[1], out=jac[4 * i + 3])
             if axes:
-                moved_directions.append(np.repeat(big_w, n_rows, axis=1) if i == 0 else big_w)
+                moved_directions[i] = big[2]
             if i + 1 < n:
-                change = frames[i].T @ frames[i + 1]  # B_iᵀ B_{i+1}
+                change = frames[i].T @ frames[i + 1]  # B_iᵀ B_{i+1}: big[b] = Σ_k change[k, b] turned[k]
                 step = frames[i].T @ (self.anchors[i + 1] - self.anchors[i])
-                big = np.empty((3, 3, n_rows))
-                for b in range(3):
-                    _combine(turned_u, turned_v, big_w, change[:, b], out=big[:, b])
-                anchor = anchor + _combine(turned_u, turned_v, big_w, step)
+                np.matmul(change.T, flat, out=big.reshape(3, -1))
+                np.add(moved[i], (step @ flat).reshape(3, n_rows), out=moved[i + 1])
         last = frames[n - 1]
         arm0 = last.T @ (self.points - self.anchors[n - 1]).T  # (3, T): B_nᵀ (p_t - c_n)
         if self.n_targets == 1:
-            x = anchor + _combine(turned_u, turned_v, big_w, arm0[:, 0])
-            for a in range(3):  # ∂x/∂p = G_{≤n}: its column a is (U', V', W) B_nᵀ e_a
-                _combine(turned_u, turned_v, big_w, last[a], out=jac[4 * n + a])
+            x = moved[n - 1] + (arm0[:, 0] @ flat).reshape(3, n_rows)
+            # ∂x/∂p = G_{≤n}: its column a is (U', V', W) B_nᵀ e_a
+            np.matmul(last, flat, out=jac[4 * n: 4 * n + 3].reshape(3, -1))
         else:
             k = arm0[:, target]  # (3, N)
-            x = anchor + turned_u * k[0]
-            x += turned_v * k[1]
-            x += big_w * k[2]
+            x = moved[n - 1] + turned[0] * k[0]
+            x += turned[1] * k[1]
+            x += turned[2] * k[2]
+            point = (last @ flat).reshape(3, 3, n_rows)
             for t in np.unique(target):
                 mine = target == t
-                cols = self.point_columns(int(t))
-                for a in range(3):
-                    jac[cols.start + a][:, mine] = _combine(turned_u[:, mine], turned_v[:, mine],
-                                                            big_w[:, mine] if big_w.shape[1] > 1 else big_w,
-                                                            last[a])
-        for i, a in enumerate(moved):
-            arm = x - a
-            _cross_into(jac[4 * i + 2], arm, jac[4 * i])
-            _cross_into(jac[4 * i + 3], arm, jac[4 * i + 1])
+                jac[self.point_columns(int(t))][:, :, mine] = point[:, :, mine]
+        arms = x - moved  # (n, 3, N)
+        tilt_u, tilt_v = jac[0:4 * n:4], jac[1:4 * n:4]  # (n, 3, N) views: the tilt columns
+        _cross_into(jac[2:4 * n:4], arms, tilt_u)
+        _cross_into(jac[3:4 * n:4], arms, tilt_v)
         if not axes:
             return x, jac, None, None
-        return x, jac, np.array(moved_directions), np.array(moved)
+        return x, jac, moved_directions, moved
 
     def base_jacobian(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Signed distances (M,) [m] of base ``points`` (M, 3) to the plane, and
