@@ -32,7 +32,23 @@ def parse_fast(data: bytes, start: int, first_line: int, names: tuple[str, ...])
     if data.find(b"\r", start) >= 0:
         data, start = _without_crlf(data, start)
     u = np.frombuffer(data, dtype=np.uint8)
-    newlines, commas = _scan_body(u, start, ascii_known=data.isascii())
+    arrow = _pyarrow() if u.size - start >= _PYARROW_MIN_BYTES else None
+    n = len(names)
+    # pyarrow parses the body (as if it had no comment lines) while numpy checks it.
+    early = None if arrow is None else _Background(_numbers_pyarrow, arrow, data, start, [], n)
+    try:
+        return _parse_checked(data, u, start, first_line, names, arrow, early)
+    finally:
+        if early is not None:
+            early.join()
+
+
+def _parse_checked(data: bytes, u: np.ndarray, start: int, first_line: int, names: tuple[str, ...],
+                   arrow, early: "_Background | None") -> _Parsed:
+    """``parse_fast`` once the parser is chosen: ``early``, pyarrow's numbers of the whole body,
+    is used if the body has no comment line."""
+    # pyarrow refuses a row of the wrong cell count itself: the commas are counted for loadtxt only.
+    newlines, commas = _scan_body(u, start, ascii_known=data.isascii(), count_commas=arrow is None)
     starts, ends = _line_spans(newlines, start, u.size)
     if starts.size == 0 or (ends - starts).max() > MAX_LINE_CHARS:
         raise _Fallback
@@ -46,13 +62,15 @@ def parse_fast(data: bytes, start: int, first_line: int, names: tuple[str, ...])
     base = kind == BASE
     _check_base_cells(u, starts[rows[base]], n)
     comment_spans = list(zip(starts[comment].tolist(), ends[comment].tolist()))
-    commas -= sum(data.count(b",", s, e) for s, e in comment_spans)
-    if commas != (n + 3) * rows.size:
-        raise _Fallback  # with the parser's check that no row is short, every row has n + 4 cells
+    if arrow is None:
+        commas -= sum(data.count(b",", s, e) for s, e in comment_spans)
+        if commas != (n + 3) * rows.size:
+            raise _Fallback  # with the parser's check that no row is short, every row has n + 4 cells
     lines_before = data.count(b"\n", 0, start)
-    arrow = _pyarrow() if u.size - start >= _PYARROW_MIN_BYTES else None
     if arrow is None:
         values = _numbers_loadtxt(_row_lines(data, starts, ends, rows, base, lines_before, n), n)
+    elif early is not None and not comment_spans:
+        values = early.result()
     else:
         values = _numbers_pyarrow(arrow, data, start, comment_spans, n)
     # Base rows' joint cells were checked empty and so read NaN: every other value must be finite.
@@ -62,6 +80,36 @@ def parse_fast(data: bytes, start: int, first_line: int, names: tuple[str, ...])
         raise _Fallback
     comments = tuple(_comment_text(data[s:e].decode("ascii")) for s, e in comment_spans)
     return _Parsed(kind, values[:, :n], values[:, n:], rows + first_line, comments)
+
+
+class _Background:
+    """``fn(*args)`` run in a thread, its result (or exception) kept for ``result()``.
+
+    pyarrow's CSV reader and numpy's loops let go of the GIL, so the parse and
+    the checks of a big file overlap.
+    """
+
+    def __init__(self, fn, *args) -> None:
+        import threading
+
+        self._value, self._error = None, None
+        self._thread = threading.Thread(target=self._run, args=(fn, args), daemon=True)
+        self._thread.start()
+
+    def _run(self, fn, args) -> None:
+        try:
+            self._value = fn(*args)
+        except BaseException as e:  # kept for result(), raised there
+            self._error = e
+
+    def join(self) -> None:
+        self._thread.join()
+
+    def result(self):
+        self.join()
+        if self._error is not None:
+            raise self._error
+        return self._value
 
 
 def _row_lines(data: bytes, starts: np.ndarray, ends: np.ndarray, rows: np.ndarray,
@@ -157,8 +205,8 @@ def _without_crlf(data: bytes, start: int) -> tuple[bytes, int]:
     return data.replace(b"\r\n", b"\n"), start - data.count(b"\r\n", 0, start)
 
 
-def _scan_body(u: np.ndarray, start: int, ascii_known: bool) -> tuple[np.ndarray, int]:
-    """(offsets of the ``\n`` from ``start`` on, number of commas there).
+def _scan_body(u: np.ndarray, start: int, ascii_known: bool, count_commas: bool = True) -> tuple[np.ndarray, int]:
+    """(offsets of the ``\n`` from ``start`` on, number of commas there (0 unless ``count_commas``)).
 
     ``_Fallback`` on a byte that is not ASCII or a control character other
     than ``\n`` (numpy's float parser strips some, such as ``\x1c``, as
@@ -173,7 +221,8 @@ def _scan_body(u: np.ndarray, start: int, ascii_known: bool) -> tuple[np.ndarray
         if not (chunk[found] == ord("\n")).all():
             raise _Fallback
         newlines.append(found + i)
-        commas += int(np.count_nonzero(chunk == ord(",")))
+        if count_commas:
+            commas += int(np.count_nonzero(chunk == ord(",")))
     return (np.concatenate(newlines) if newlines else np.zeros(0, dtype=np.intp)), commas
 
 

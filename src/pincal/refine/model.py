@@ -36,7 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..calibration import Calibration
-from ..geometry import cross_columns, perpendicular_basis, rotation_about, skew, turn_columns
+from ..geometry import perpendicular_basis, rotation_about, turn_columns
 from ..identify import undo_readings
 from ..lines import Line, Plane
 
@@ -45,7 +45,20 @@ __all__ = ["AxisModel", "parameter_names"]
 
 def _apply(rot: np.ndarray, vec: np.ndarray) -> np.ndarray:
     """(3, N) rotations ``rot`` (3, 3, N) applied to the constant vector ``vec`` (3,)."""
-    return rot[:, 0] * vec[0] + rot[:, 1] * vec[1] + rot[:, 2] * vec[2]
+    out = rot[:, 0] * vec[0]
+    out += rot[:, 1] * vec[1]
+    out += rot[:, 2] * vec[2]
+    return out
+
+
+def _cross_into(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
+    """``out = a × b`` column by column, (..., 3, N) each (the components on axis -2)."""
+    np.multiply(a[..., 1, :], b[..., 2, :], out=out[..., 0, :])
+    out[..., 0, :] -= a[..., 2, :] * b[..., 1, :]
+    np.multiply(a[..., 2, :], b[..., 0, :], out=out[..., 1, :])
+    out[..., 1, :] -= a[..., 0, :] * b[..., 2, :]
+    np.multiply(a[..., 0, :], b[..., 1, :], out=out[..., 2, :])
+    out[..., 2, :] -= a[..., 1, :] * b[..., 0, :]
 
 
 @dataclass(frozen=True, eq=False)
@@ -182,59 +195,74 @@ class AxisModel:
         x, jac = self.columns(q, target)[:2]
         return x.T.copy(), np.transpose(jac, (2, 1, 0))
 
-    def columns(self, q: np.ndarray, target: np.ndarray | int = 0):
+    def columns(self, q: np.ndarray, target: np.ndarray | int = 0, axes: bool = True):
         """As ``point_jacobian``, component-major for speed: x (3, N), J (4n + 3T + 3, 3, N),
         and each joint's axis where the joints before it have moved it: directions
-        and anchors, (n, 3, N) each.
+        and anchors, (n, 3, N) each (``None`` with ``axes=False``, which saves their copy).
 
-        Rotations are (3, 3, N) arrays, so that every operation runs on
-        contiguous rows of N numbers.
+        Every operation runs on contiguous rows of N numbers. No rotation is
+        formed but the last: with ``B_i = (u_i, v_i, ω_i)`` axis i's basis and
+        ``U, V, W`` its columns turned by ``G_{<i}``, ``G_{≤i} = (U', V', W) B_iᵀ``
+        (``U' = cos U + sin V``, ``V' = cos V - sin U``), so axis i + 1's
+        turned basis is ``(U', V', W) B_iᵀ B_{i+1}`` (a constant 3 × 3 matrix
+        on the right), its moved anchor ``a_{i+1} = a_i + (U', V', W) B_iᵀ
+        (c_{i+1} - c_i)``, and ``(G_{<i} - G_{≤i}) (u, v) = (U - U', V - V')``.
         """
         q = np.atleast_2d(np.asarray(q, dtype=float))
         target = np.broadcast_to(np.asarray(target), (len(q),))
         n_rows, n = len(q), self.n_joints
         cos, sin = np.cos(q.T), np.sin(q.T)
-        basis = self.bases()
-        jac = np.zeros((self.n_params, 3, n_rows))
-        rot, shift = None, None  # G_{<i} (3, 3, N) and the translation (3, N)
-        moved, moved_directions = [], []
+        frames = np.transpose(self.bases()[:n], (0, 2, 1))  # (n, 2, 3) -> (n, 3, 2): columns u, v
+        frames = np.concatenate([frames, self.directions[:, :, None]], axis=2)  # (n, 3, 3): B_i
+        jac = np.empty((self.n_params, 3, n_rows))
+        jac[4 * n:] = 0.0
+        moved = np.empty((n, 3, n_rows))  # a_i
+        moved_directions = np.empty((n, 3, n_rows)) if axes else None
+        # turned[k]: U', V', W of the current joint (k = 0, 1, 2), each (3, N); its columns times a
+        # constant 3-vector (or 3 x 3 matrix) is one matrix product on the (3, 3N) view.
+        turned = np.empty((3, 3, n_rows))
+        flat = turned.reshape(3, -1)
+        big = np.repeat(frames[0].T[:, :, None], n_rows, axis=2)  # (3, 3, N): U, V, W of axis 1
+        moved[0] = self.anchors[0][:, None]
         for i in range(n):
-            w, c = self.directions[i], self.anchors[i]
-            u, v = basis[i]
+            big_u, big_v = big[0], big[1]
             ci, si = cos[i], sin[i]
-            if rot is None:
-                big_u, big_v, anchor = u[:, None], v[:, None], np.repeat(c[:, None], n_rows, axis=1)
-            else:
-                big_u, big_v, anchor = _apply(rot, u), _apply(rot, v), _apply(rot, c) + shift
-            # (G_{<i} - G_{≤i}) u and v, with R_i u = cos u + sin v, R_i v = cos v - sin u.
-            d_u = (1.0 - ci) * big_u - si * big_v
-            d_v = (1.0 - ci) * big_v + si * big_u
-            jac[4 * i + 2], jac[4 * i + 3] = d_u, d_v
-            moved.append(anchor)
-            moved_directions.append(np.repeat(w[:, None], n_rows, axis=1) if rot is None else _apply(rot, w))
-            # G_{≤i} = G_{<i} R_i, R_i = cos I + (1 - cos) w wᵀ + sin [w]×.
-            skew_w = skew(w)
-            if rot is None:
-                rot = (np.eye(3)[:, :, None] * ci + np.outer(w, w)[:, :, None] * (1.0 - ci)
-                       + skew_w[:, :, None] * si)
-            else:
-                rot_w = _apply(rot, w)
-                rot_k = np.stack([_apply(rot, skew_w[:, b]) for b in range(3)], axis=1)
-                rot = rot * ci + (rot_w * (1.0 - ci))[:, None, :] * w[None, :, None] + rot_k * si
-            shift = anchor - _apply(rot, c)
-        p = self.points[target].T  # (3, N)
-        x = rot[:, 0] * p[0] + rot[:, 1] * p[1] + rot[:, 2] * p[2] + shift
-        for i, anchor in enumerate(moved):
-            arm = x - anchor
-            jac[4 * i], jac[4 * i + 1] = cross_columns(jac[4 * i + 2], arm), cross_columns(jac[4 * i + 3], arm)
-        d_point = np.moveaxis(rot, 1, 0)
+            np.multiply(big_u, ci, out=turned[0])
+            turned[0] += si * big_v
+            np.multiply(big_v, ci, out=turned[1])
+            turned[1] -= si * big_u
+            turned[2] = big[2]
+            np.subtract(big_u, turned[0], out=jac[4 * i + 2])
+            np.subtract(big_v, turned[1], out=jac[4 * i + 3])
+            if axes:
+                moved_directions[i] = big[2]
+            if i + 1 < n:
+                change = frames[i].T @ frames[i + 1]  # B_iᵀ B_{i+1}: big[b] = Σ_k change[k, b] turned[k]
+                step = frames[i].T @ (self.anchors[i + 1] - self.anchors[i])
+                np.matmul(change.T, flat, out=big.reshape(3, -1))
+                np.add(moved[i], (step @ flat).reshape(3, n_rows), out=moved[i + 1])
+        last = frames[n - 1]
+        arm0 = last.T @ (self.points - self.anchors[n - 1]).T  # (3, T): B_nᵀ (p_t - c_n)
         if self.n_targets == 1:
-            jac[4 * n: 4 * n + 3] = d_point
+            x = moved[n - 1] + (arm0[:, 0] @ flat).reshape(3, n_rows)
+            # ∂x/∂p = G_{≤n}: its column a is (U', V', W) B_nᵀ e_a
+            np.matmul(last, flat, out=jac[4 * n: 4 * n + 3].reshape(3, -1))
         else:
+            k = arm0[:, target]  # (3, N)
+            x = moved[n - 1] + turned[0] * k[0]
+            x += turned[1] * k[1]
+            x += turned[2] * k[2]
+            point = (last @ flat).reshape(3, 3, n_rows)
             for t in np.unique(target):
                 mine = target == t
-                jac[self.point_columns(int(t)), :, mine] = d_point[:, :, mine]
-        return x, jac, np.array(moved_directions), np.array(moved)
+                jac[self.point_columns(int(t))][:, :, mine] = point[:, :, mine]
+        arms = x - moved  # (n, 3, N)
+        tilt_u, tilt_v = jac[0:4 * n:4], jac[1:4 * n:4]  # (n, 3, N) views: the tilt columns
+        _cross_into(jac[2:4 * n:4], arms, tilt_u)
+        _cross_into(jac[3:4 * n:4], arms, tilt_v)
+        if not axes:
+            return x, jac, None, None
+        return x, jac, moved_directions, moved
 
     def base_jacobian(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Signed distances (M,) [m] of base ``points`` (M, 3) to the plane, and

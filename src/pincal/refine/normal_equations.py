@@ -30,8 +30,11 @@ from .model import AxisModel
 
 __all__ = ["CHUNK_ROWS", "NormalEquations", "Problem", "SweepStatistics", "group_names"]
 
-#: Rows per chunk when accumulating the normal equations.
+#: Rows per chunk when accumulating the normal equations (and of the solver's warm start).
 CHUNK_ROWS = 65536
+#: Rows evaluated at a time within a chunk: their (p, 3, rows) Jacobian and temporaries stay
+#: near the cache (about 2x faster than whole chunks; the sums are the same to rounding).
+_CACHE_ROWS = 8192
 
 
 def group_names(joint_names: tuple[str, ...]) -> tuple[str, ...]:
@@ -72,7 +75,10 @@ class SweepStatistics:
     def build(cls, joint: int, target: int, rows: np.ndarray, meas: Measurements,
               reference: AxisModel) -> "SweepStatistics":
         q = meas.q[rows, joint]
-        phi = np.column_stack([np.ones_like(q), np.cos(q), np.sin(q)])
+        phi = np.empty((len(q), 3))
+        phi[:, 0] = 1.0
+        np.cos(q, out=phi[:, 1])
+        np.sin(q, out=phi[:, 2])
         virtual = np.tile(meas.q[rows[0]], (3, 1))
         virtual[:, joint] = (0.0, 0.5 * np.pi, np.pi)
         coef = _affine_coefficients(reference.predict(virtual, target))
@@ -131,19 +137,24 @@ class Problem:
         kind = np.asarray(meas.kind)
         n = meas.n_joints
         sweeps, general = [], []
+        one_target = len(meas.targets) <= 1  # then every row but base rows has target 0
         for s in range(meas.n_sweeps):
             rows_s = meas.rows_of_sweep(s)
             j = int(kind[rows_s[0]])
-            for t in np.unique(meas.target[rows_s]):
-                rows = rows_s[meas.target[rows_s] == t]
+            for t in ((0,) if one_target else np.unique(meas.target[rows_s])):
+                rows = rows_s if one_target else rows_s[meas.target[rows_s] == t]
                 if np.isnan(meas.q[rows[0], j]):  # points only
                     general.append(rows)
                     continue
-                others = np.arange(n) != j
-                locked = np.all(meas.q[rows][:, others] == meas.q[rows[0], others], axis=1)
-                if locked.sum() >= 3:
-                    sweeps.append(SweepStatistics.build(j, int(t), rows[locked], meas, reference))
-                    general.append(rows[~locked])
+                q = meas.q[rows]
+                differs = q != q[0]  # NaN differs
+                differs[:, j] = False
+                locked = ~differs.any(axis=1)
+                count = int(np.count_nonzero(locked))
+                if count >= 3:
+                    every = count == len(rows)
+                    sweeps.append(SweepStatistics.build(j, int(t), rows if every else rows[locked], meas, reference))
+                    general.append(rows[:0] if every else rows[~locked])
                 else:
                     general.append(rows)
         general.append(np.flatnonzero(kind == POSE))
@@ -201,19 +212,26 @@ class Problem:
                 grad += np.einsum("apk,ak->p", rows, moved)
                 info[s.group] += np.einsum("ab,apk,bqk->pq", s.moment, rows, rows)
         general = np.empty((len(self.q), 3))
-        for start in range(0, len(self.q), chunk):
-            stop = min(start + chunk, len(self.q))
+        k = p - 3  # the parameters a point row's Jacobian can be non-zero on
+        step = max(1, min(chunk, _CACHE_ROWS))
+        for start in range(0, len(self.q), step):
+            stop = min(start + step, len(self.q))
             x, jac = _point_rows(model, self.q[start:stop], self.target[start:stop], self.unknown[start:stop],
                                  self.points[start:stop])
             res = x - self.points[start:stop].T
             general[start:stop] = res.T
             cost += float(np.sum(res * res))
-            grad += jac.reshape(p, -1) @ res.ravel()
+            jac = jac[:k]  # the base plane's columns are zero on point rows
+            grad[:k] += jac.reshape(k, -1) @ res.ravel()
             groups = self.group[start:stop]
+            if groups[0] == groups[-1] and (groups == groups[0]).all():  # one group (pose rows): no copy
+                block = jac.reshape(k, -1)
+                info[groups[0], :k, :k] += block @ block.T
+                continue
             edges = np.flatnonzero(np.diff(groups)) + 1
             for lo, hi in zip(np.r_[0, edges], np.r_[edges, len(groups)]):
-                block = jac[:, :, lo:hi].reshape(p, -1)
-                info[groups[lo]] += block @ block.T
+                block = jac[:, :, lo:hi].reshape(k, -1)
+                info[groups[lo], :k, :k] += block @ block.T
         if len(self.base):
             res, jac = model.base_jacobian(self.base)
             cost += float(res @ res)
@@ -250,7 +268,7 @@ def _point_rows(model: AxisModel, q: np.ndarray, target: np.ndarray, unknown: np
     """
     rows = np.flatnonzero(unknown >= 0)
     if len(rows) == 0:
-        return model.columns(q, target)[:2]
+        return model.columns(q, target, axes=False)[:2]
     q = q.copy()
     q[rows, unknown[rows]] = 0.0
     sub = q[rows]
@@ -263,7 +281,7 @@ def _point_rows(model: AxisModel, q: np.ndarray, target: np.ndarray, unknown: np
     v -= np.sum(v * omega, axis=0) * omega
     theta = np.arctan2(np.sum(omega * np.cross(u, v, axis=0), axis=0), np.sum(u * v, axis=0))
     q[rows, j] = theta
-    x, jac, directions, anchors = model.columns(q, target)
+    x, jac = model.columns(q, target, axes=False)[:2]
     tangent = np.cross(omega, x[:, rows] - anchor, axis=0)
     unit = tangent / np.maximum(np.linalg.norm(tangent, axis=0), 1e-300)
     along = np.einsum("pcr,cr->pr", jac[:, :, rows], unit)
