@@ -132,7 +132,6 @@ def test_normal_equations_do_not_depend_on_the_chunk():
     assert whole.cost == pytest.approx(small.cost, rel=1e-12)
     # ... and equal the normal equations of the Jacobian formed row by row.
     x, jac = model.point_jacobian(problem.q)
-    res = (x - problem.points).ravel()
-    block = jac.transpose(2, 0, 1).reshape(model.n_params, -1)  # (p, 3N), rows interleaved as res
+    block = jac.transpose(2, 0, 1).reshape(model.n_params, -1)  # (p, 3N)
     general = whole.information[-1]
     assert np.abs(general - block @ block.T).max() < 1e-12 * np.abs(general).max()
