@@ -49,6 +49,7 @@ def urdf_provenance(
     when: datetime | None = None,
     tip: str | None = None,
     notes: tuple[str, ...] = (),
+    digest: str | None = None,
 ) -> str:
     """Text of the provenance comment (without ``<!--`` and ``-->``).
 
@@ -60,6 +61,7 @@ def urdf_provenance(
         tip: What is said of the tip link frame (``tip_frame.tip_note`` or
             ``nominal_tip_note``); default: that it stays nominal.
         notes: More sentences, one paragraph each (what else stayed nominal).
+        digest: The SHA-256 of ``source`` when already known (the reader's); default: hashed here.
 
     Raises:
         MeasurementFileError: ``source`` cannot be read.
@@ -70,7 +72,7 @@ def urdf_provenance(
     if source is None:
         meas = "Measurements: not read from a file (no hash)."
     else:
-        meas = f"Measurements: {Path(source).name}, SHA-256 {file_sha256(source)}."
+        meas = f"Measurements: {Path(source).name}, SHA-256 {digest or file_sha256(source)}."
     last = robot.model.names[robot.joint_ids[-1]]
     frames = ", ".join(frame_links)
     added = (f"Added: the measured point frame{'s' if len(frame_links) > 1 else ''} {frames} "

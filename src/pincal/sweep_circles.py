@@ -180,14 +180,20 @@ def thin_streams(meas: Measurements, bin_width: float = STREAM_BIN) -> tuple[Mea
             if len(mine) < 2 * MIN_CIRCLE_POINTS:
                 continue
             bins = _angle_bins(meas.points[mine], bin_width)
-            order = np.argsort(bins, kind="stable")
-            cuts = np.flatnonzero(np.diff(bins[order])) + 1
-            for group in np.split(mine[order], cuts):
-                if len(group) > 1:
-                    points[group[0]] = meas.points[group].mean(axis=0)
-                    q[group[0]] = meas.q[group].mean(axis=0)
-                    keep[group[1:]] = False
-                    merged += len(group) - 1
+            order = np.argsort(bins, kind="stable")  # file order within a bin: its first row first
+            ordered = mine[order]
+            starts = np.flatnonzero(np.r_[True, np.diff(bins[order]) != 0])
+            if len(starts) == len(ordered):
+                continue  # one point a bin: nothing to thin
+            counts = np.diff(np.r_[starts, len(ordered)])
+            several = counts > 1
+            first = ordered[starts[several]]
+            points[first] = np.add.reduceat(meas.points[ordered], starts)[several] / counts[several, None]
+            q[first] = np.add.reduceat(meas.q[ordered], starts)[several] / counts[several, None]
+            later = np.ones(len(ordered), dtype=bool)
+            later[starts] = False
+            keep[ordered[later]] = False
+            merged += int(later.sum())
         if merged:
             report[s] = (len(rows), len(rows) - merged)
     if not report:

@@ -421,8 +421,9 @@ def write_calibrated_urdf(
         MeasurementFileError: ``source`` cannot be read.
         ValueError: a target name or point is malformed.
     """
+    digest = None
     if source is None and cal.measurements.source != "<memory>" and Path(cal.measurements.source).is_file():
-        source = cal.measurements.source
+        source, digest = cal.measurements.source, cal.measurements.sha256  # hashed when it was read
     if targets is None and cal.measurements.targets:
         targets = dict(zip(cal.measurements.targets, cal.points_in_last))
     points = _targets(cal.point_in_last, targets)
@@ -437,6 +438,6 @@ def write_calibrated_urdf(
     else:
         note = tip_note(tip, tip_urdf_edit(cal.robot, cal.chain.placements[-1], points, tip.tip_in_last))
     comment = urdf_provenance(cal.robot, [_frame_names(t)[0] for t in points], source, when=when, tip=note,
-                              notes=notes)
+                              notes=notes, digest=digest)
     write_chain_urdf(cal.robot, cal.chain, path, point_in_last=cal.point_in_last, targets=targets,
                      tip_in_last=None if tip is None else tip.tip_in_last, comment=comment)

@@ -3,6 +3,9 @@ then units, couplings, sweeps and the checks."""
 
 from __future__ import annotations
 
+import hashlib
+from concurrent.futures import ThreadPoolExecutor
+
 from pathlib import Path
 from typing import Sequence
 
@@ -109,15 +112,18 @@ def _read(path: str | Path, names: tuple[str, ...], lock_tolerance: float = LOCK
           api_couplings: tuple[Coupling, ...] = ()) -> Measurements:
     """Parse ``path`` into rows: syntax, units, couplings and sweeps (no unit or geometry checks)."""
     data = _read_bytes(path)
-    pre = read_preamble(data, names, path)
-    layout = _Layout(names, pre.version, pre.target)
-    parsed = _parse(data, pre, layout, path)
+    with ThreadPoolExecutor(max_workers=1) as pool:  # hashlib releases the GIL: hash while parsing
+        digest = pool.submit(lambda: hashlib.sha256(data).hexdigest())
+        pre = read_preamble(data, names, path)
+        layout = _Layout(names, pre.version, pre.target)
+        parsed = _parse(data, pre, layout, path)
+        sha256 = digest.result()
     if len(parsed.kind) == 0:
         raise MeasurementFileError(path, pre.header_line, "header only: the file has no data rows")
     comments = (*pre.comments, *parsed.comments)
     if pre.version == 1 and not api_couplings:
         return Measurements(names, parsed.kind, parsed.q, parsed.points, parsed.lines,
-                            source=str(path), comments=comments)
+                            source=str(path), comments=comments, sha256=sha256)
     d = pre.directives
     q, points = parsed.q, parsed.points
     length, angle = d.units
@@ -141,7 +147,7 @@ def _read(path: str | Path, names: tuple[str, ...], lock_tolerance: float = LOCK
         names, parsed.kind, q, points, parsed.lines, source=str(path), comments=comments,
         target=target, targets=targets, sweep=sweep, couplings=couplings,
         base_frame="device" if d.base_device else "plane" if base.size else "none",
-        units=d.units, version=pre.version,
+        units=d.units, version=pre.version, sha256=sha256,
     )
 
 

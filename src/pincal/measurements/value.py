@@ -73,6 +73,8 @@ class Measurements:
         units: (length, angle) units the file declared (``("m", "rad")`` by default);
             the arrays are SI whatever they are.
         version: Format version of the file (1 or 2; 1 for values made in memory).
+        sha256: SHA-256 of the file's bytes as read (hexadecimal), or ``None`` for values
+            made in memory or changed since (``subset`` keeps it: the rows came from that file).
     """
 
     joint_names: tuple[str, ...]
@@ -89,6 +91,7 @@ class Measurements:
     base_frame: str | None = None
     units: tuple[str, str] = ("m", "rad")
     version: int = 1
+    sha256: str | None = None
 
     def __post_init__(self) -> None:
         kind = np.asarray(self.kind)
@@ -170,7 +173,7 @@ class Measurements:
             self.joint_names, self.kind[rows], self.q[rows], self.points[rows],
             self.source_lines[rows], self.source, self.comments, self.target[rows], self.targets,
             renumbered, self.couplings, "device" if self.base_frame == "device" else None,  # by the rows kept
-            self.units, self.version,
+            self.units, self.version, self.sha256,
         )
 
     def sweep_name(self, kind: int) -> str:

@@ -8,7 +8,6 @@ result), ``plan`` (the same information, before anyone measures).
 """
 
 from .model import AxisModel, parameter_names
-from .plan import PlanResult, plan_calibration, predict_campaign
 from .refinement import Refinement, refine
 from .solver import FixedParameter, ModelFit, fit_model
 from .uncertainty import ErrorPrediction, SweepImpact, Uncertainty
@@ -28,3 +27,14 @@ __all__ = [
     "predict_campaign",
     "refine",
 ]
+
+#: Loaded on first use (PEP 562): planning draws on the simulation, which ``identify`` does not need.
+_PLAN_NAMES = ("PlanResult", "plan_calibration", "predict_campaign")
+
+
+def __getattr__(name: str):
+    if name in _PLAN_NAMES:
+        from . import plan
+
+        return getattr(plan, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -31,6 +31,7 @@ from ..geometry import perpendicular_basis
 from ..measurements import Measurements
 from ..noise import noise_sigma
 from .model import AxisModel, parameter_names
+from .pivoted_qr import pivoted_qr
 from .normal_equations import CHUNK_ROWS, NormalEquations, Problem, group_names
 from .uncertainty import jacobi_scaled
 
@@ -79,9 +80,7 @@ def unidentified(information: np.ndarray) -> tuple[np.ndarray, list[np.ndarray]]
     values, vectors = np.linalg.eigh(scaled)
     top = max(values[-1], np.finfo(float).tiny)
     root = np.sqrt(np.clip(values, 0.0, None))[:, None] * vectors.T
-    from scipy.linalg import qr  # lazy: scipy.linalg takes ~0.2 s to import
-
-    _, r, piv = qr(root, pivoting=True, mode="economic")
+    r, piv = pivoted_qr(root)  # numpy's: SciPy's would cost 0.2 s of import to every command
     rank = int(np.sum(np.abs(np.diag(r)) > RANK_TOLERANCE * np.sqrt(top)))
     null = []
     for k in range(len(values) - rank):  # eigh sorts ascending

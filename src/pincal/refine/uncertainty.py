@@ -145,7 +145,7 @@ def _derived_jacobians(model: AxisModel, convention: Convention, directions: np.
     if len(q) == 0 or len(directions) == 0:
         return d_dh, np.zeros((len(q), 3, len(directions)))
     _, base = _dh_vector(model, convention)
-    x, jac = model.columns(q)[:2]                          # (3, N), (p, 3, N)
+    x, jac = model.columns(q, axes=False)[:2]              # (3, N), (p, 3, N)
     d_dev = np.einsum("kp,pcn->knc", directions, jac)       # (k, N, 3)
     rel = x.T - base[:3, 3]
     d_x = rel @ d_base[:, :3, :3] + (d_dev - d_base[:, None, :3, 3]) @ base[:3, :3]
