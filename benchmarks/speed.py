@@ -58,7 +58,7 @@ NOISE = 1e-5  # uniform half-width per coordinate [m]
 SEED = 0
 CACHE = Path(tempfile.gettempdir()) / "pincal-speed-benchmark"
 MICRO_POINTS = 36
-#: Targets of the issue "Speed against the honest baseline".
+#: The speed targets: the job against the honest baseline (pyarrow's reader of the same file).
 TARGET_SWEEPS = 3.0      # 10^6 sweep rows: job ≤ 3 × baseline; command ≤ 3 × baseline + small command
 TARGET_POSES = 8.0       # 10^6 pose rows (plus the sweeps): job ≤ 8 × baseline
 TARGET_SMALL = 0.3       # the command on the 6 × 36 file [s]

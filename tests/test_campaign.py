@@ -9,11 +9,13 @@ configurations, from a perturbed robot.
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import csv
 import functools
 import io
 import re
+import shutil
 import tempfile
 from pathlib import Path
 
@@ -38,6 +40,7 @@ FIXTURE_RADIUS = 0.05
 NOISE = 1e-5
 UR5_LOCK = (0.0, -90.0, 0.0, -90.0, 0.0, 0.0)
 _TMP = Path(tempfile.mkdtemp(prefix="pincal-campaign-"))
+atexit.register(shutil.rmtree, _TMP, ignore_errors=True)  # the plans are cached across tests; not left behind
 
 
 def _run(argv):

@@ -170,42 +170,68 @@ def thin_streams(meas: Measurements, bin_width: float = STREAM_BIN) -> tuple[Mea
         thinned bin keeps the file line of its first row.
     """
     keep = np.ones(len(meas), dtype=bool)
-    points, q = np.array(meas.points), np.array(meas.q)
+    firsts, point_means, q_means = [], [], []  # each merged bin: its first row and its means
     report: dict[int, tuple[int, int]] = {}
     for s in range(meas.n_sweeps):
         rows = meas.rows_of_sweep(s)
         merged = 0
-        for t in np.unique(meas.target[rows]):
-            mine = rows[meas.target[rows] == t]
+        for mine in _per_target(meas, rows):
             if len(mine) < 2 * MIN_CIRCLE_POINTS:
                 continue
-            bins = _angle_bins(meas.points[mine], bin_width)
-            order = np.argsort(bins, kind="stable")  # file order within a bin: its first row first
-            ordered = mine[order]
-            starts = np.flatnonzero(np.r_[True, np.diff(bins[order]) != 0])
-            if len(starts) == len(ordered):
+            # One run of rows (as devices write them): slices, no index copies.
+            at = slice(mine[0], mine[-1] + 1) if mine[-1] - mine[0] + 1 == len(mine) else mine
+            points, q = meas.points[at], meas.q[at]
+            bins = _angle_bins(points, bin_width)
+            run_count = 1 + np.count_nonzero(np.diff(bins))
+            if run_count != np.count_nonzero(np.bincount(bins)):  # file order within a bin (stable)
+                order = np.argsort(bins, kind="stable")
+                mine, bins, points, q = mine[order], bins[order], points[order], q[order]
+            starts = np.flatnonzero(np.r_[True, np.diff(bins) != 0])
+            if len(starts) == len(mine):
                 continue  # one point a bin: nothing to thin
-            counts = np.diff(np.r_[starts, len(ordered)])
+            counts = np.diff(np.r_[starts, len(mine)])
             several = counts > 1
-            first = ordered[starts[several]]
-            points[first] = np.add.reduceat(meas.points[ordered], starts)[several] / counts[several, None]
-            q[first] = np.add.reduceat(meas.q[ordered], starts)[several] / counts[several, None]
-            later = np.ones(len(ordered), dtype=bool)
+            firsts.append(mine[starts[several]])
+            point_means.append(np.add.reduceat(points, starts)[several] / counts[several, None])
+            q_means.append(np.add.reduceat(q, starts)[several] / counts[several, None])
+            later = np.ones(len(mine), dtype=bool)
             later[starts] = False
-            keep[ordered[later]] = False
+            keep[mine[later]] = False
             merged += int(later.sum())
         if merged:
             report[s] = (len(rows), len(rows) - merged)
     if not report:
         return meas, report
-    thinned = dataclasses.replace(meas, points=points, q=q)
-    return thinned.subset(keep), report
+    kept = np.flatnonzero(keep)
+    thinned = meas.subset(kept)
+    at = np.searchsorted(kept, np.concatenate(firsts))  # where each bin's first row is among the kept
+    points, q = np.array(thinned.points), np.array(thinned.q)
+    points[at], q[at] = np.concatenate(point_means), np.concatenate(q_means)
+    return dataclasses.replace(thinned, points=points, q=q), report
+
+
+def _per_target(meas: Measurements, rows: np.ndarray) -> list[np.ndarray]:
+    """The rows of one sweep, split by target (one list entry without a target column)."""
+    if not meas.targets:
+        return [rows]
+    target = meas.target[rows]
+    return [rows[target == t] for t in np.unique(target)]
 
 
 def _angle_bins(points: np.ndarray, width: float) -> np.ndarray:
-    """(N,) bin index of each point's angle about the axis of its plane-and-circle fit."""
-    circle = fit_circle(points, None, "algebraic")
-    u, v = perpendicular_basis(circle.normal)
-    d = points - circle.center
-    angle = np.arctan2(d @ v, d @ u)
+    """(N,) bin index of each point's angle about the axis of a quick plane-and-circle fit.
+
+    The bins only need the angles to well within a bin, so the fit is the
+    algebraic one from moments: the plane's normal from the 3 x 3 scatter,
+    the centre from the 3 x 3 normal equations of the in-plane circle (Kasa),
+    a few passes over the points whatever their number.
+    """
+    centroid = points.mean(axis=0)
+    d = points - centroid
+    normal = np.linalg.eigh(d.T @ d)[1][:, 0]
+    u, v = perpendicular_basis(normal)
+    x, y = d @ u, d @ v
+    design = np.column_stack([x, y, np.ones_like(x)])
+    coef = np.linalg.solve(design.T @ design, design.T @ -(x * x + y * y))
+    angle = np.arctan2(y + coef[1] / 2, x + coef[0] / 2)
     return np.floor((angle + np.pi) / width).astype(np.int64)
