@@ -1,16 +1,18 @@
 """The whole calibration in one call, and its output files.
 
-``calibrate``: gross outliers found and excluded (``outliers``), streamed
-sweeps thinned (``sweep_circles``), circle point identification
-(``identify.identify``), ill-conditioning warned about
-(``conditioning``), then the joint refinement of the whole model
+``calibrate``: streamed sweeps thinned (``sweep_circles``), gross outliers
+found and excluded (``outliers``; pose rows by the refined model's
+residuals), circle point identification (``identify.identify``),
+ill-conditioning and implausible models warned about (``conditioning``,
+``model_check``), then the joint refinement of the whole model
 (``refine.refine``). Data flow one way: file -> measurements -> identify ->
-refine -> Calibration -> urdf, report, viewer. ``write_outputs`` writes ``dh.csv``, ``report.json``,
-``calibrated.urdf`` and optionally the figures.
+refine -> Calibration -> urdf, report, viewer. ``write_outputs`` writes
+every output file.
 """
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -58,22 +60,44 @@ def calibrate(
     meas, thinned = thin_streams(meas)
     rejected = find_outliers(meas) if reject_outliers else np.zeros(0, dtype=int)
     cal = _identify_without(meas, rejected, robot, method, heading_point, thinned)
+    if not joint_refinement:
+        if reject_outliers:  # pose rows against the circle point model
+            pose_rows = np.flatnonzero(meas.kind == POSE)
+            pose_rows = pose_rows[~np.isin(pose_rows, rejected)]
+            used = meas.subset(pose_rows)
+            poses = find_pose_outliers(used, cal.predict_device(np.nan_to_num(used.q), used.target))
+            if len(poses):
+                rejected = np.union1d(rejected, pose_rows[poses])
+                cal = _identify_without(meas, rejected, robot, method, heading_point, thinned)
+        _check(cal)
+        return cal
+    from .refine import refine  # lazy: the refinement's imports are not needed without it
+
+    with warnings.catch_warnings(record=True) as caught:  # shown once, by the refinement kept
+        warnings.simplefilter("always")
+        refined = refine(cal, noise=noise, noise_kind=noise_kind)
     if reject_outliers:
-        # Only the kept pose rows are tested: predict those alone, not every row.
-        pose_rows = np.flatnonzero(meas.kind == POSE)
-        pose_rows = pose_rows[~np.isin(pose_rows, rejected)]
-        used = meas.subset(pose_rows)
-        poses = find_pose_outliers(used, cal.predict_device(np.nan_to_num(used.q), used.target))
+        # Pose rows against the refined model, from the residuals it has anyway (no extra pass over
+        # them; and a joint the circles could not give is right there, not at its nominal guess).
+        used = refined.measurements
+        poses = find_pose_outliers(used, used.points - refined.refinement.fit.residuals)
         if len(poses):
-            rejected = np.union1d(rejected, pose_rows[poses])
+            kept = np.setdiff1d(np.arange(len(meas)), rejected)  # the rows of ``used`` in ``meas``
+            rejected = np.union1d(rejected, kept[poses])
             cal = _identify_without(meas, rejected, robot, method, heading_point, thinned)
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                refined = refine(cal, noise=noise, noise_kind=noise_kind)
+    _check(cal)
+    for w in caught:
+        warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    return refined
+
+
+def _check(cal: Calibration) -> None:
+    """Warn of ill-conditioned data and of a model too far from nominal (circle point result)."""
     check_conditioning(cal)
     check_model(cal)
-    if joint_refinement:
-        from .refine import refine  # lazy: the refinement's imports are not needed without it
-
-        cal = refine(cal, noise=noise, noise_kind=noise_kind)
-    return cal
 
 
 def _identify_without(meas: Measurements, rejected: np.ndarray, robot: Robot, method: str,
