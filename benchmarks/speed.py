@@ -332,7 +332,8 @@ def _report(sweeps: list[dict], poses: dict, small: dict, micro_result: dict, im
         "otherwise at its defaults, into a Table;",
         "(b) read_measurements (parse and validate); (c) the whole job in process: pincal.cli.main(['identify', "
         "FILE, '--robot', 'kr5', '--out', DIR]) = load robot, read, calibrate, write dh.csv, report.json, "
-        "calibrated.urdf; command: the same as a process, start-up included.",
+        "calibrated.urdf; command: the same as a process, start-up included (pincal's bytecode compiled "
+        "first, as any run after the first has it).",
         "peak: RSS high-water mark over (c) in the worker (imports and robot included) and of the command. "
         f"BLAS threads: OPENBLAS_NUM_THREADS={_worker_env()['OPENBLAS_NUM_THREADS']} in the workers, as the "
         "command sets it unless the environment does.",
@@ -427,6 +428,13 @@ def main(argv: list[str] | None = None) -> int:
         print("speed.py: the baseline is pyarrow's CSV reader: pip install -e '.[fast]'", file=sys.stderr)
         return 2
 
+    # The package's bytecode, as any run after the first has it: this machine sets
+    # PYTHONDONTWRITEBYTECODE, so an editable install would otherwise compile pincal at every start.
+    import compileall
+
+    import pincal
+
+    compileall.compile_dir(str(Path(pincal.__file__).parent), quiet=1)
     start, load = time.perf_counter(), os.getloadavg()[0]
     sweeps = []
     for rows in (int(float(s)) for s in args.sizes.split(",")):
