@@ -18,8 +18,8 @@ class PincalWarning(UserWarning):
     """A result is usable but ill-conditioned; the message gives the number."""
 
 
-class MeasurementFileError(PincalError):
-    """A measurement file breaks the spec.
+class FileLineError(PincalError):
+    """A file pincal reads is wrong at a line (or as a whole).
 
     Attributes:
         path: The file.
@@ -34,6 +34,10 @@ class MeasurementFileError(PincalError):
         self.reason = reason
         where = f"{self.path}:{line}" if line is not None else self.path
         super().__init__(f"{where}: {reason}")
+
+
+class MeasurementFileError(FileLineError):
+    """A measurement file breaks the spec (attributes as ``FileLineError``)."""
 
 
 class MeasurementUnitsError(MeasurementFileError):
@@ -112,22 +116,9 @@ class DHTableError(RobotModelError):
         self.source = self.path
 
 
-class FixtureFileError(PincalError):
-    """A fixture file (``pincal.tip_frame``) breaks its format or does not fit the measurements.
-
-    Attributes:
-        path: The file.
-        line: 1-based line number in the file, or ``None`` if the problem is
-            not tied to one line (e.g. too few targets).
-        reason: What is wrong, in words.
-    """
-
-    def __init__(self, path: str | Path, line: int | None, reason: str):
-        self.path = str(path)
-        self.line = line
-        self.reason = reason
-        where = f"{self.path}:{line}" if line is not None else self.path
-        super().__init__(f"{where}: {reason}")
+class FixtureFileError(FileLineError):
+    """A fixture file (``pincal.tip_frame``) breaks its format or does not fit the measurements
+    (attributes as ``FileLineError``; ``line`` None when not tied to one line, e.g. too few targets)."""
 
 
 class IdentificationError(PincalError):

@@ -179,7 +179,14 @@ def _numbers_pyarrow(pa, data: bytes, start: int, comment_spans: list[tuple[int,
         buffer = pa.py_buffer(b"".join(view[a:b] for a, b in zip(cuts[::2], cuts[1::2])))
     else:
         buffer = pa.py_buffer(data).slice(start)
-    columns = [f"c{k}" for k in range(n + 4)]
+    return float_columns(pa, buffer, n + 4, 1)
+
+
+def float_columns(pa, buffer, cells: int, skip: int) -> np.ndarray:
+    """(R, cells - skip) the numbers of a comma-separated ``buffer`` of ``cells`` cells a row, the
+    first ``skip`` left out, by pyarrow's CSV reader (NaN where empty); ``_Fallback`` on any refusal."""
+    columns = [f"c{k}" for k in range(cells)]
+    numeric = columns[skip:]
     try:
         table = pa.csv.read_csv(
             buffer,
@@ -187,11 +194,11 @@ def _numbers_pyarrow(pa, data: bytes, start: int, comment_spans: list[tuple[int,
             parse_options=pa.csv.ParseOptions(delimiter=",", quote_char=False, double_quote=False,
                                               escape_char=False, newlines_in_values=False),
             convert_options=pa.csv.ConvertOptions(
-                column_types={c: pa.float64() for c in columns[1:]}, include_columns=columns[1:],
+                column_types={c: pa.float64() for c in numeric}, include_columns=numeric,
                 null_values=[""], strings_can_be_null=False, check_utf8=False),
         )
-        values = np.empty((table.num_rows, n + 3))
-        for k in range(n + 3):
+        values = np.empty((table.num_rows, len(numeric)))
+        for k in range(len(numeric)):
             values[:, k] = table.column(k).to_numpy()
     except Exception as e:  # any refusal: the slow path says why
         raise _Fallback from e

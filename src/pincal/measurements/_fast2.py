@@ -17,7 +17,7 @@ import itertools
 import numpy as np
 
 from . import _fast
-from ._fast import _Background, _label_codes, _line_spans, _scan_body, _without_crlf
+from ._fast import _Background, _label_codes, _line_spans, _scan_body, _without_crlf, float_columns
 from .syntax import MAX_LINE_CHARS, _Fallback, _Layout, _Parsed, _comment_text
 from .value import BASE, POSE
 
@@ -128,24 +128,7 @@ def _numbers_loadtxt(body: bytes, n: int, t: int) -> np.ndarray:
 
 def _numbers_pyarrow(pa, body: bytes, n: int, t: int) -> np.ndarray:
     """(R, n + 3) joint values (NaN where empty) and x, y, z of the data lines ``body``, by pyarrow."""
-    columns = [f"c{k}" for k in range(n + 4 + t)]
-    numeric = columns[1 + t:]
-    try:
-        table = pa.csv.read_csv(
-            pa.py_buffer(body),
-            read_options=pa.csv.ReadOptions(column_names=columns, use_threads=True),
-            parse_options=pa.csv.ParseOptions(delimiter=",", quote_char=False, double_quote=False,
-                                              escape_char=False, newlines_in_values=False),
-            convert_options=pa.csv.ConvertOptions(
-                column_types={c: pa.float64() for c in numeric}, include_columns=numeric,
-                null_values=[""], strings_can_be_null=False, check_utf8=False),
-        )
-        values = np.empty((table.num_rows, n + 3))
-        for k in range(n + 3):
-            values[:, k] = table.column(k).to_numpy()
-    except Exception as e:  # any refusal: the slow path says why
-        raise _Fallback from e
-    return values
+    return float_columns(pa, pa.py_buffer(body), n + 4 + t, 1 + t)
 
 
 def _check_empty_cells(nan: np.ndarray, kind: np.ndarray, n: int) -> None:
