@@ -17,6 +17,7 @@ from conftest import robot
 
 from pincal.measurements import BASE, Measurements
 from pincal.pipeline import calibrate
+from pincal.report import dh_csv
 from pincal.simulation import CampaignPlan, perturb_robot, random_configurations, simulate, truth_points
 from pincal.sweep_circles import STREAM_BIN, thin_streams
 
@@ -69,6 +70,7 @@ def test_device_registered_to_the_base(case):
     assert np.linalg.norm(cal.predict_device(held) - truth_in_device, axis=1).max() < EXACT
     fixed = {f.name for f in cal.refinement.fit.fixed if f.kind == "convention"}
     assert "base frame: the device frame" in fixed
+    assert dh_csv(cal).splitlines()[1].startswith("base,device,")
 
 
 def test_no_base_information_keeps_the_nominal_height_and_heading(case):
@@ -88,6 +90,7 @@ def test_no_base_information_keeps_the_nominal_height_and_heading(case):
     fixed = {f.name for f in cal.refinement.fit.fixed if f.kind == "convention"}
     assert {"base plane: tilt u", "base plane: tilt v", "base plane: offset"} <= fixed
     assert np.isfinite(cal.refinement.predicted_position_error().rms)
+    assert dh_csv(cal).splitlines()[1].startswith("base,nominal,")  # dh.csv says how the base was fixed
 
 
 @pytest.mark.parametrize("joint", [1, 3])

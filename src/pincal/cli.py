@@ -2,6 +2,10 @@
 
 Exit status: 0 on success; 2 on bad input (measurement file, URDF, options,
 existing output), with one line on stderr and no output left behind.
+
+(One module, past 400 lines: the options shared by the subcommands (robot,
+plan, campaign variants) and every handler read best beside each other, as
+one page of the user's interface; the work itself is in the library.)
 """
 
 from __future__ import annotations

@@ -72,7 +72,11 @@ def dh_csv(cal: Calibration) -> str:
     names = cal.robot.joint_names
     offsets = cal.reading_offsets  # to add to the controller's own readings
     nominal_rows = list(_rows(cal.nominal.params, names))
+    # The base row's kind says how the base was fixed: measured plane ("tilt"), the device frame, or
+    # nominal values (no base information: tilt, frame 1's height on axis 1 and heading).
+    base_kind = {"plane": "tilt", "device": "device", "none": "nominal"}[cal.measurements.base_frame]
     for k, (name, kind, values) in enumerate(_rows(cal.identified.params, names)):
+        kind = base_kind if k == 0 else kind
         nominal = nominal_rows[k][2]
         row = [name, kind]
         for p in _PARAMS:
