@@ -76,6 +76,24 @@ def pinocchio_points(robot: Robot, q: np.ndarray, point_in_last: np.ndarray) -> 
     return np.array(out)
 
 
+def urdf_measured_points(path, joint_names, q: np.ndarray) -> np.ndarray:
+    """(N, 3) the frame ``measured_point`` of a written URDF at readings ``q`` (N, n) of
+    ``joint_names``, by Pinocchio's own URDF parser and forward kinematics (the oracle)."""
+    from pincal.urdf import MEASURED_POINT
+
+    model = pin.buildModelFromUrdf(str(path))
+    data = model.createData()
+    fid = model.getFrameId(MEASURED_POINT)
+    idx = [model.joints[model.getJointId(n)].idx_q for n in joint_names]
+    out = []
+    for qi in q:
+        full = pin.neutral(model)
+        full[idx] = qi
+        pin.framesForwardKinematics(model, data, full)
+        out.append(data.oMf[fid].translation.copy())
+    return np.array(out)
+
+
 def pinocchio_axes(robot: Robot, q: np.ndarray | None = None):
     """Joint axes (directions (n, 3), points (n, 3)) from Pinocchio's joint Jacobian (world frame)."""
     model = robot.model

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
-from conftest import robot
+from conftest import robot, urdf_measured_points
 
 from pincal.cli import main
 from pincal.dh_table import (
@@ -31,7 +31,6 @@ from pincal.simulation import (
     simulate,
     truth_points,
 )
-from pincal.urdf import MEASURED_POINT
 
 DATA = Path(__file__).parent / "data" / "dh"
 
@@ -138,20 +137,6 @@ def test_noise_free_round_trip(tmp_path, table, convention):
     assert err.max() < 1e-9
 
 
-def _urdf_points(path, joint_names, q):
-    model = pin.buildModelFromUrdf(str(path))
-    data = model.createData()
-    fid = model.getFrameId(MEASURED_POINT)
-    idx = [model.joints[model.getJointId(n)].idx_q for n in joint_names]
-    out = []
-    for qi in q:
-        full = pin.neutral(model)
-        full[idx] = qi
-        pin.framesForwardKinematics(model, data, full)
-        out.append(data.oMf[fid].translation.copy())
-    return np.array(out)
-
-
 @pytest.mark.parametrize("table, convention", [("kr5_classic_mm_deg.csv", "classic"), ("kr5_modified.csv", "modified")])
 def test_cli_simulate_identify_reaches_the_predicted_accuracy(tmp_path, table, convention):
     """``simulate --dh`` then ``identify --dh``: the calibrated URDF's measured point at
@@ -173,7 +158,7 @@ def test_cli_simulate_identify_reaches_the_predicted_accuracy(tmp_path, table, c
     cal = calibrate(meas_data, nominal, noise=1e-5)
     q = random_configurations(nominal, 300, np.random.default_rng(8))
     truth_pts = truth_points(truth, point, cal, q)
-    rms = np.sqrt(np.mean(np.sum((_urdf_points(out / "calibrated.urdf", nominal.joint_names, q) - truth_pts) ** 2, 1)))
+    rms = np.sqrt(np.mean(np.sum((urdf_measured_points(out / "calibrated.urdf", nominal.joint_names, q) - truth_pts) ** 2, 1)))
     nominal_rms = np.sqrt(np.mean(np.sum((nominal.chain().points(q, point) - truth_pts) ** 2, 1)))
     print(f"{table}: RMS {rms * 1e3:.5f} mm, predicted {predicted * 1e3:.5f} mm, nominal {nominal_rms * 1e3:.3f} mm")
     assert 0.5 < rms / predicted < 2.0

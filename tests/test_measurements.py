@@ -556,7 +556,14 @@ def scratch():
           suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(edits=st.lists(_EDITS, min_size=1, max_size=3))
 def test_corrupted_file_is_refused_or_read_validly(scratch, backend, edits):
-    data = GOOD_BYTES
+    fast = both_paths_agree(scratch, backend, GOOD_BYTES, edits)
+    if isinstance(fast, Measurements):
+        assert_valid(fast)
+
+
+def both_paths_agree(scratch: Path, backend: str, data: bytes, edits) -> object:
+    """``data`` with ``edits`` made, read by the fast path (with ``backend``) and the slow one:
+    the same rows, or the same refusal (a PincalError); returns the fast path's outcome."""
     for edit in edits:
         data = _corrupt(data, edit)
     scratch.write_bytes(data)
@@ -565,12 +572,12 @@ def test_corrupted_file_is_refused_or_read_validly(scratch, backend, edits):
     with slow_path_only():
         slow = outcome(scratch)
     if isinstance(fast, Measurements):
-        assert_valid(fast)
         assert isinstance(slow, Measurements)
         assert_same_rows(fast, slow)
     else:
         assert fast == slow
         assert issubclass(fast[0], PincalError)
+    return fast
 
 
 RICH_BYTES = (DATA / "good" / "kr5_v2_rich.csv").read_bytes()
@@ -582,17 +589,8 @@ RICH_BYTES = (DATA / "good" / "kr5_v2_rich.csv").read_bytes()
 @given(edits=st.lists(_EDITS, min_size=1, max_size=3))
 def test_corrupted_v2_file_is_refused_or_read_validly(scratch, backend, edits):
     """Version 2 (targets, empty swept cells, directives): both paths agree, on every edit."""
-    data = RICH_BYTES
-    for edit in edits:
-        data = _corrupt(data, edit)
-    scratch.write_bytes(data)
-    with numbers_by(backend), mock.patch.object(_slow, "_BLOCK_LINES", 7):
-        fast = outcome(scratch)
-    with slow_path_only():
-        slow = outcome(scratch)
+    fast = both_paths_agree(scratch, backend, RICH_BYTES, edits)
     if isinstance(fast, Measurements):
-        assert isinstance(slow, Measurements)
-        assert_same_rows(fast, slow)
         assert np.isfinite(fast.points).all()
         nan = np.isnan(fast.q)
         allowed = np.zeros_like(nan)
@@ -600,6 +598,3 @@ def test_corrupted_v2_file_is_refused_or_read_validly(scratch, backend, edits):
         sweep = np.flatnonzero(fast.kind >= 0)
         allowed[sweep, fast.kind[sweep]] = True
         assert not (nan & ~allowed).any()
-    else:
-        assert fast == slow
-        assert issubclass(fast[0], PincalError)

@@ -11,7 +11,7 @@ from types import SimpleNamespace
 import numpy as np
 import pinocchio as pin
 import pytest
-from conftest import pinocchio_points, robot
+from conftest import pinocchio_points, robot, urdf_measured_points
 from lxml import etree
 
 import pincal
@@ -39,21 +39,6 @@ def _calibrate(name, noise, seed, lock=None):
     return nominal, truth, campaign, calibrate(campaign.measurements, nominal)
 
 
-def _urdf_points(path, nominal, q):
-    """(N, 3) measured_point of the written URDF, by Pinocchio's parser and FK."""
-    model = pin.buildModelFromUrdf(str(path))
-    data = model.createData()
-    fid = model.getFrameId(MEASURED_POINT)
-    idx = [model.joints[model.getJointId(n)].idx_q for n in nominal.joint_names]
-    out = []
-    for qi in q:
-        full = pin.neutral(model)
-        full[idx] = qi
-        pin.framesForwardKinematics(model, data, full)
-        out.append(data.oMf[fid].translation.copy())
-    return np.array(out)
-
-
 def _truth_in_base(truth, campaign, cal, q):
     base = truth_chain(truth, campaign.point_in_last, cal).base
     inv = np.linalg.inv(base)
@@ -69,7 +54,7 @@ def test_round_trip_noise_free(tmp_path, name, locks):
     path = tmp_path / "calibrated.urdf"
     write_calibrated_urdf(cal, path)
     q = random_configurations(nominal, 1000, np.random.default_rng(12))
-    err = np.linalg.norm(_urdf_points(path, nominal, q) - _truth_in_base(truth, campaign, cal, q), axis=1)
+    err = np.linalg.norm(urdf_measured_points(path, nominal.joint_names, q) - _truth_in_base(truth, campaign, cal, q), axis=1)
     assert err.max() < 1e-9
 
 
@@ -80,7 +65,7 @@ def test_round_trip_noisy_far_better_than_nominal(tmp_path, name):
     write_calibrated_urdf(cal, path)
     q = random_configurations(nominal, 1000, np.random.default_rng(22))
     truth_pts = _truth_in_base(truth, campaign, cal, q)
-    calibrated = np.linalg.norm(_urdf_points(path, nominal, q) - truth_pts, axis=1)
+    calibrated = np.linalg.norm(urdf_measured_points(path, nominal.joint_names, q) - truth_pts, axis=1)
     nominal_err = np.linalg.norm(nominal.chain().points(q, cal.point_in_last) - truth_pts, axis=1)
     rms = lambda e: np.sqrt(np.mean(e**2))  # noqa: E731
     print(f"{name}: nominal RMS {rms(nominal_err) * 1e3:.3f} mm, calibrated RMS {rms(calibrated) * 1e3:.4f} mm")
@@ -182,7 +167,6 @@ def test_identified_dh_of_kr5_are_the_papers():
 # --------------------------------------------------------------------------- minimal diff
 
 
-
 WHEN = datetime(2026, 3, 4, 5, 6, 7, tzinfo=timezone.utc)
 _VALUES = re.compile(r"""\b(xyz|rpy)(\s*=\s*)(["'])[^"']*\3""")
 
@@ -254,7 +238,7 @@ def test_written_urdf_is_a_minimal_diff(tmp_path, name):
     assert block_lines[-1] == f"{top_indent.group()}</joint>"
     # Pinocchio reads it, and its kinematics are the calibration's.
     q = random_configurations(nominal, 200, np.random.default_rng(62))
-    np.testing.assert_allclose(_urdf_points(path, nominal, q), cal.predict(q), atol=1e-10, rtol=0)
+    np.testing.assert_allclose(urdf_measured_points(path, nominal.joint_names, q), cal.predict(q), atol=1e-10, rtol=0)
 
 
 def test_default_source_is_the_measurement_file(tmp_path):

@@ -48,15 +48,7 @@ def _parse_checked(data: bytes, u: np.ndarray, start: int, first_line: int, name
     """``parse_fast`` once the parser is chosen: ``early``, pyarrow's numbers of the whole body,
     is used if the body has no comment line."""
     # pyarrow refuses a row of the wrong cell count itself: the commas are counted for loadtxt only.
-    newlines, commas = _scan_body(u, start, ascii_known=data.isascii(), count_commas=arrow is None)
-    starts, ends = _line_spans(newlines, start, u.size)
-    if starts.size == 0 or (ends - starts).max() > MAX_LINE_CHARS:
-        raise _Fallback
-    blank = ends == starts
-    comment = ~blank & (u[np.minimum(starts, u.size - 1)] == ord("#"))
-    rows = np.flatnonzero(~blank & ~comment)  # body line index of each data row
-    if rows.size == 0:
-        raise _Fallback
+    starts, ends, comment, rows, commas = body_lines(data, u, start, count_commas=arrow is None)
     n = len(names)
     kind = _label_codes(data, starts[rows], names)
     base = kind == BASE
@@ -80,6 +72,22 @@ def _parse_checked(data: bytes, u: np.ndarray, start: int, first_line: int, name
         raise _Fallback
     comments = tuple(_comment_text(data[s:e].decode("ascii")) for s, e in comment_spans)
     return _Parsed(kind, values[:, :n], values[:, n:], rows + first_line, comments)
+
+
+def body_lines(data: bytes, u: np.ndarray, start: int, count_commas: bool):
+    """The lines of the body ``data[start:]`` (``u`` its bytes as uint8): (starts (L,), ends (L,),
+    comment (L,) bool, rows (R,) the data lines' indices, commas counted or 0); ``_Fallback``
+    if a line is too long or no line holds data."""
+    newlines, commas = _scan_body(u, start, ascii_known=data.isascii(), count_commas=count_commas)
+    starts, ends = _line_spans(newlines, start, u.size)
+    if starts.size == 0 or (ends - starts).max() > MAX_LINE_CHARS:
+        raise _Fallback
+    blank = ends == starts
+    comment = ~blank & (u[np.minimum(starts, u.size - 1)] == ord("#"))
+    rows = np.flatnonzero(~blank & ~comment)  # body line index of each data row
+    if rows.size == 0:
+        raise _Fallback
+    return starts, ends, comment, rows, commas
 
 
 class _Background:

@@ -17,8 +17,8 @@ import itertools
 import numpy as np
 
 from . import _fast
-from ._fast import _Background, _label_codes, _line_spans, _scan_body, _without_crlf, float_columns
-from .syntax import MAX_LINE_CHARS, _Fallback, _Layout, _Parsed, _comment_text
+from ._fast import _Background, _label_codes, _without_crlf, body_lines, float_columns
+from .syntax import _Fallback, _Layout, _Parsed, _comment_text
 from .value import BASE, POSE
 
 #: Longest target name the vectorised path reads (longer ones go to the slow path) [bytes].
@@ -51,15 +51,7 @@ def _parse_checked(data: bytes, u: np.ndarray, start: int, first_line: int, layo
     """``parse_fast_v2`` once the parser may be pyarrow: ``early``, pyarrow's numbers of the whole
     body, is used if the body has no comment line."""
     names, n, t = layout.names, len(layout.names), int(layout.target)
-    newlines, commas = _scan_body(u, start, ascii_known=data.isascii(), count_commas=may_arrow is None)
-    starts, ends = _line_spans(newlines, start, u.size)
-    if starts.size == 0 or (ends - starts).max() > MAX_LINE_CHARS:
-        raise _Fallback
-    blank = ends == starts
-    comment = ~blank & (u[np.minimum(starts, u.size - 1)] == ord("#"))
-    rows = np.flatnonzero(~blank & ~comment)
-    if rows.size == 0:
-        raise _Fallback
+    starts, ends, comment, rows, commas = body_lines(data, u, start, count_commas=may_arrow is None)
     kind = _label_codes(data, starts[rows], names)
     comment_spans = list(zip(starts[comment].tolist(), ends[comment].tolist()))
     if may_arrow is None:
