@@ -4,11 +4,14 @@ from __future__ import annotations
 
 import functools
 import warnings
+from contextlib import contextmanager
+from unittest import mock
 
 import numpy as np
 import pinocchio as pin
 import pytest
 
+from pincal.measurements import _fast, _fast2, syntax
 from pincal.robots import Robot, load_robot
 
 warnings.filterwarnings("ignore", category=DeprecationWarning, module="zmq")
@@ -110,3 +113,27 @@ def pinocchio_axes(robot: Robot, q: np.ndarray | None = None):
         dirs.append(w / np.linalg.norm(w))
         points.append(np.cross(w, v) / (w @ w))
     return np.array(dirs), np.array(points)
+
+
+# --------------------------------------------------------------------------- the reader's fast paths
+
+#: The fast paths: the byte scan with numpy's loadtxt always; if pyarrow is installed, the byte
+#: scan with pyarrow's numbers ("pyarrow") and the Arrow-first parser of big files ("arrow").
+BACKENDS = ["loadtxt", *(["pyarrow", "arrow"] if _fast._pyarrow() is not None else [])]
+
+
+@contextmanager
+def numbers_by(backend: str):
+    """Make the fast path be ``backend`` (``BACKENDS``) whatever the file size; with "arrow", the
+    Arrow-first parser is tried first and the byte scan with pyarrow's numbers is its fallback."""
+    if backend == "loadtxt":
+        with mock.patch.object(_fast, "_pyarrow", return_value=None):
+            yield
+    elif backend == "pyarrow":
+        with mock.patch.object(_fast, "_PYARROW_MIN_BYTES", 0), \
+                mock.patch.object(_fast, "parse_arrow", side_effect=syntax._Fallback), \
+                mock.patch.object(_fast2, "parse_arrow", side_effect=syntax._Fallback):
+            yield
+    else:
+        with mock.patch.object(_fast, "_PYARROW_MIN_BYTES", 0):
+            yield

@@ -19,7 +19,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from pincal.measurements import _fast, _fast2, _slow, syntax
+from pincal.measurements import _arrow, _fast, _fast2, _slow, syntax
+from conftest import BACKENDS, numbers_by
 from pincal.measurements import read as reader
 from pincal.errors import MeasurementFileError, MeasurementUnitsError, PincalError
 from pincal.measurements import (
@@ -34,6 +35,7 @@ from pincal.measurements import (
 
 DATA = Path(__file__).parent / "data"
 GOOD = DATA / "good" / "kr5_sweeps.csv"
+GOOD_BYTES = GOOD.read_bytes()
 NAMES = tuple(f"joint_a{i}" for i in range(1, 7))
 #: KUKA KR5 sixx R650 joint limits [rad].
 LOWER = np.radians([-155.0, -180.0, -15.0, -350.0, -130.0, -350.0])
@@ -116,21 +118,6 @@ def read(path: Path, **kwargs) -> Measurements:
     chain = {"joint_names": NAMES, "lower": LOWER, "upper": UPPER, "reach": None, **kwargs}
     options = {k: chain.pop(k) for k in ("lock_tolerance", "limit_tolerance", "couplings") if k in chain}
     return read_measurements(path, SimpleNamespace(**chain), **options)
-
-
-#: The C parsers of the fast path: numpy's loadtxt always, pyarrow's CSV reader if installed.
-BACKENDS = ["loadtxt", *(["pyarrow"] if _fast._pyarrow() is not None else [])]
-
-
-@contextmanager
-def numbers_by(backend: str):
-    """Make the fast path parse numbers with ``backend`` whatever the file size."""
-    if backend == "loadtxt":
-        with mock.patch.object(_fast, "_pyarrow", return_value=None):
-            yield
-    else:
-        with mock.patch.object(_fast, "_PYARROW_MIN_BYTES", 0):
-            yield
 
 
 @contextmanager
@@ -299,6 +286,80 @@ def test_fast_path_reads_every_good_file_as_the_slow_path_does(name, backend):
     with slow_path_only():
         slow = read(DATA / "good" / name)
     assert_same_rows(fast, slow)
+
+
+@contextmanager
+def arrow_must_read():
+    """Fail the test if the Arrow-first parser gives up (it must read the file itself)."""
+    real = _arrow.parse_arrow
+
+    def must(*args):
+        try:
+            return real(*args)
+        except syntax._Fallback as e:
+            raise AssertionError(f"the Arrow parser gave up: {e.__cause__!r}") from e
+
+    with mock.patch.object(_fast, "_PYARROW_MIN_BYTES", 0), mock.patch.object(_fast, "parse_arrow", must), \
+            mock.patch.object(_fast2, "parse_arrow", must), fast_path_only():
+        yield
+
+
+@pytest.mark.skipif(_fast._pyarrow() is None, reason="pyarrow not installed")
+@pytest.mark.parametrize("name", sorted(p.name for p in (DATA / "good").glob("*.csv")
+                                        if "comments" not in p.name))
+def test_arrow_parser_reads_good_files_itself(name):
+    """Every good file without a comment or blank line among its rows (CRLF, a byte-order mark,
+    no final newline, targets, empty swept cells, units included) is read by pyarrow's table."""
+    with arrow_must_read():
+        fast = read(DATA / "good" / name)
+    with slow_path_only():
+        assert_same_rows(fast, read(DATA / "good" / name))
+
+
+@pytest.mark.skipif(_fast._pyarrow() is None, reason="pyarrow not installed")
+def _with_cell(row: bytes, k: int, text: bytes) -> bytes:
+    cells = row.split(b",")
+    cells[k] = text
+    return b",".join(cells)
+
+
+# Rows 0-3 of GOOD_BYTES are the preamble and header, 4-9 base rows, 10-17 joint_a1's sweep.
+@pytest.mark.parametrize("edit, word", [
+    # One long number pyarrow would read: the line breaks the spec's length limit.
+    (lambda rows: [*rows[:10], _with_cell(rows[10], 2, b"-1." + b"0" * 12_000), *rows[11:]], "longer than"),
+    # A lone CR between two whole rows: two rows for pyarrow, one line of 19 cells for the spec.
+    (lambda rows: [*rows[:10], rows[10] + b"\r" + rows[11], *rows[12:]], "19 cells"),
+    # A literal nan, an overflow: pyarrow reads them as floats.
+    (lambda rows: [*rows[:10], _with_cell(rows[10], 2, b"nan"), *rows[11:]], "non-finite"),
+    (lambda rows: [*rows[:10], _with_cell(rows[10], 8, b"1e999"), *rows[11:]], "non-finite"),
+    # A blank line among the rows (pyarrow: a row of one empty label) and a comment line.
+    (lambda rows: [*rows[:12], b"", *rows[12:]], None),
+    (lambda rows: [*rows[:12], b"# " + b",".join([b"x"] * 10), *rows[12:]], None),
+])
+def test_arrow_parser_gives_up_where_the_spec_differs_from_pyarrow(tmp_path, edit, word):
+    """What pyarrow would read but the spec refuses or reads otherwise: the Arrow parser gives
+    up, and the file reads (or is refused) as the slow path says."""
+    rows = GOOD_BYTES.split(b"\n")
+    path = tmp_path / "edited.csv"
+    path.write_bytes(b"\n".join(edit(rows)))
+    real, gave_up = _arrow.parse_arrow, []
+
+    def watched(*args):
+        try:
+            return real(*args)
+        except syntax._Fallback:
+            gave_up.append(True)
+            raise
+
+    with numbers_by("arrow"), mock.patch.object(_fast, "parse_arrow", watched):
+        fast = outcome(path)
+    with slow_path_only():
+        slow = outcome(path)
+    assert gave_up
+    if word is None:
+        assert_same_rows(fast, slow)
+    else:
+        assert fast == slow and word in fast[2]
 
 
 def test_fast_path_scans_across_chunk_boundaries(tmp_path):
@@ -496,7 +557,6 @@ def test_check_degenerate_in_memory_names_no_line():
 
 # ----------------------------------------------------------------------------- corrupted files
 
-GOOD_BYTES = GOOD.read_bytes()
 GOOD_LINES = GOOD_BYTES.split(b"\n")[:-1]
 
 

@@ -26,6 +26,7 @@ from pincal.measurements import (
     write_measurements,
 )
 from pincal.measurements import _fast, _fast2, _slow
+from conftest import BACKENDS, numbers_by
 
 DATA = Path(__file__).parent / "data"
 GOOD = DATA / "good"
@@ -124,14 +125,10 @@ def test_rich_file_against_the_generator():
         assert not getattr(meas, name).flags.writeable
 
 
-@pytest.mark.parametrize("backend", ["loadtxt", "pyarrow"])
+@pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize("name", ["kr5_v2_rich.csv", "kr5_v2_mm_deg.csv", "kr5_v2_si.csv"])
 def test_v2_fast_path_equals_slow_path(name, backend):
-    if backend == "pyarrow" and _fast._pyarrow() is None:
-        pytest.skip("pyarrow not installed")
-    patch = (mock.patch.object(_fast, "_pyarrow", return_value=None) if backend == "loadtxt"
-             else mock.patch.object(_fast, "_PYARROW_MIN_BYTES", 0))
-    with patch, mock.patch.object(_slow, "_parse_slow", side_effect=AssertionError("slow path ran")):
+    with numbers_by(backend), mock.patch.object(_slow, "_parse_slow", side_effect=AssertionError("slow path ran")):
         fast = read(GOOD / name)
     with mock.patch("pincal.measurements.read.parse_fast_v2", side_effect=_fast2._Fallback), \
             mock.patch.object(_slow, "parse_fast_v2", side_effect=_fast2._Fallback):

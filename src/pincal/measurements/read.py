@@ -12,6 +12,7 @@ from typing import Sequence
 import numpy as np
 
 from ..errors import MeasurementFileError
+from ._arrow import Targets
 from ._fast import parse_fast
 from ._fast2 import parse_fast_v2
 from ._slow import parse_blocks
@@ -183,10 +184,13 @@ def _apply_couplings(q: np.ndarray, kind: np.ndarray, lines: np.ndarray, couplin
     return out
 
 
-def _target_indices(names_by_row: np.ndarray | None) -> tuple[np.ndarray | None, tuple[str, ...]]:
-    """(N,) target index of each row (-1 on base rows) and the names in order of first appearance."""
+def _target_indices(names_by_row: np.ndarray | Targets | None) -> tuple[np.ndarray | None, tuple[str, ...]]:
+    """(N,) target index of each row (-1 on base rows) and the names in order of first appearance,
+    from the name of each row (the byte-scanning and slow parsers), or as the Arrow parser indexed them."""
     if names_by_row is None:
         return None, ()
+    if isinstance(names_by_row, Targets):
+        return names_by_row.codes, names_by_row.names
     values, first, inverse = np.unique(names_by_row, return_index=True, return_inverse=True)
     named = values != b""
     order = np.argsort(np.where(named, first, -1), kind="stable")  # b'' (base rows) first

@@ -49,7 +49,9 @@ class _Parsed(NamedTuple):
     points: np.ndarray  # (N, 3) [m]
     lines: np.ndarray  # (N,) 1-based line numbers
     comments: tuple[str, ...]  # comment lines after the header
-    targets: np.ndarray | None = None  # (N,) target name of each row ('' on base rows), if a target column
+    # If a target column: (N,) target name of each row (b'' on base rows), or the Arrow parser's
+    # ``_arrow.Targets`` (the rows already indexed by name).
+    targets: object = None
 
 
 class _Layout(NamedTuple):

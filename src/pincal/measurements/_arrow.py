@@ -1,0 +1,188 @@
+"""The Arrow-first parser of big files: pyarrow's CSV reader parses every column (labels and
+targets dictionary-encoded, never Python strings), then a few vectorised checks of the parsed
+columns; gives up (``_Fallback``) at any doubt, as the byte-scanning fast paths do.
+
+What lets the parsed table stand for the file line for line: no lone ``\\r``
+(pyarrow would split a line there), and every other odd line is refused by
+pyarrow or by the checks. A blank or comment line in the body is a row whose
+label is ``''`` or starts with ``#`` (a label no chain has) or with the wrong
+cell count, so row ``i`` is line ``first_line + i``. A line too long for the
+spec is ruled out by finding a newline in every aligned block of half the
+limit (no two newlines can then be farther apart than the limit). pyarrow's
+float parser refuses control characters and non-ASCII bytes, accepts the
+spaces and tabs the slow path strips, and reads an empty cell as null: the
+nulls must be exactly the empty cells the spec allows, and every value not
+null finite (a literal ``nan`` or ``inf`` makes it give up).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from .syntax import MAX_LINE_CHARS, TARGET_NAME, _Fallback, _Layout, _Parsed
+from .value import BASE, POSE
+
+#: Bytes between the newlines that must be found: no line can then exceed the spec's limit.
+_NEWLINE_BLOCK = MAX_LINE_CHARS // 2
+
+
+class Targets(NamedTuple):
+    """The target column of a file, already indexed."""
+
+    codes: np.ndarray  # (N,) int64 index into ``names``, -1 on base rows
+    names: tuple[str, ...]  # in order of first appearance
+
+
+def names_by_row(targets: "Targets | np.ndarray") -> np.ndarray:
+    """(N,) target name of each row as bytes (b'' on base rows), from either form of ``_Parsed.targets``."""
+    if not isinstance(targets, Targets):
+        return targets
+    return np.array([b"", *(s.encode("ascii") for s in targets.names)])[targets.codes + 1]
+
+
+def parse_arrow(pa, data: bytes, start: int, first_line: int, layout: _Layout) -> _Parsed:
+    """The data rows of ``data[start:]`` by pyarrow (``pa``, its ``csv`` module loaded); raise
+    ``_Fallback`` at any doubt. ``first_line``: the 1-based number of the line at ``start``."""
+    stop = _body_end(data, start)
+    if stop <= start:
+        raise _Fallback
+    _check_line_breaks(data, start, stop)
+    names, n, t = layout.names, len(layout.names), int(layout.target)
+    table = _read_table(pa, data, start, stop, layout)
+    kind = _codes(pa, table.column(0), {"base": BASE, "pose": POSE, **{s: i for i, s in enumerate(names)}})
+    targets = _targets(pa, table.column(1), kind) if t else None
+    q, points, nulls = _floats(table, 1 + t, n)
+    _check_nulls(q, points, nulls, kind, layout.version)
+    lines = np.arange(first_line, first_line + len(kind), dtype=np.int64)
+    return _Parsed(kind, q, points, lines, (), targets)
+
+
+def _body_end(data: bytes, start: int) -> int:
+    """Offset just past the body's last byte that is not a line break (trailing blank lines off:
+    the slow path skips them; pyarrow would read them as rows)."""
+    stop = len(data)
+    while stop > start and data[stop - 1] in b"\r\n":
+        stop -= 1
+    return stop
+
+
+def _check_line_breaks(data: bytes, start: int, stop: int) -> None:
+    """``_Fallback`` on a lone ``\\r`` or a stretch of ``_NEWLINE_BLOCK`` bytes without a newline."""
+    if data.find(b"\r", start, stop) >= 0 and data.count(b"\r", start, stop) != data.count(b"\r\n", start, stop):
+        raise _Fallback
+    find = data.find
+    for at in range(start, stop - _NEWLINE_BLOCK, _NEWLINE_BLOCK):
+        if find(b"\n", at, at + _NEWLINE_BLOCK) < 0:
+            raise _Fallback
+
+
+def _read_table(pa, data: bytes, start: int, stop: int, layout: _Layout):
+    """The body as a pyarrow Table: the label (and target) dictionary-encoded, the rest float64
+    (null where empty); ``_Fallback`` on any refusal (a wrong cell count, a cell not a number)."""
+    columns = [f"c{k}" for k in range(layout.n_cells)]
+    words = 1 + int(layout.target)
+    types = {c: (pa.dictionary(pa.int32(), pa.binary()) if k < words else pa.float64())
+             for k, c in enumerate(columns)}
+    try:
+        return pa.csv.read_csv(
+            pa.py_buffer(data).slice(start, stop - start),
+            read_options=pa.csv.ReadOptions(column_names=columns, use_threads=True),
+            parse_options=pa.csv.ParseOptions(delimiter=",", quote_char=False, double_quote=False,
+                                              escape_char=False, newlines_in_values=False,
+                                              ignore_empty_lines=False),
+            convert_options=pa.csv.ConvertOptions(column_types=types, null_values=[""],
+                                                  strings_can_be_null=False, check_utf8=False),
+        )
+    except Exception as e:  # any refusal: the byte-scanning path, then the slow one, say why
+        raise _Fallback from e
+
+
+def _codes(pa, column, lookup: dict[str, int]) -> np.ndarray:
+    """(N,) ``lookup`` of each cell of a dictionary-encoded column; ``_Fallback`` on a word not in it."""
+    known = {k.encode("utf-8"): v for k, v in lookup.items()}
+    out = np.empty(len(column), dtype=np.int64)
+    at = 0
+    for chunk in column.chunks:
+        words = chunk.dictionary.to_pylist()
+        if any(w not in known for w in words):
+            raise _Fallback
+        table = np.array([known[w] for w in words], dtype=np.int64)
+        out[at:at + len(chunk)] = table[chunk.indices.to_numpy()]
+        at += len(chunk)
+    return out
+
+
+def _targets(pa, column, kind: np.ndarray) -> Targets:
+    """The target column indexed by name in order of first appearance; ``_Fallback`` on a
+    malformed name, a missing one, or one on a base row."""
+    order: dict[bytes, int] = {b"": -1}
+    codes = np.empty(len(column), dtype=np.int64)
+    at = 0
+    for chunk in column.chunks:
+        words = chunk.dictionary.to_pylist()
+        indices = chunk.indices.to_numpy()
+        new = [k for k, w in enumerate(words) if w not in order]
+        for k in sorted(new, key=lambda k: int(np.argmax(indices == k))):  # first appearance
+            word = words[k]
+            if not (word.isascii() and TARGET_NAME.fullmatch(word.decode("ascii"))):
+                raise _Fallback
+            order[word] = len(order) - 1
+        table = np.array([order[w] for w in words], dtype=np.int64)
+        codes[at:at + len(chunk)] = table[indices]
+        at += len(chunk)
+    if ((codes == -1) != (kind == BASE)).any():
+        raise _Fallback
+    return Targets(codes, tuple(w.decode("ascii") for w in order if w))
+
+
+def _floats(table, first: int, n: int) -> tuple[np.ndarray, np.ndarray, int]:
+    """((N, n) joint values and (N, 3) x, y, z: the float columns from ``first`` on, NaN where
+    null; their number of nulls).
+
+    Filled a block of rows at a time (the CSV reader's chunks, alike in every
+    column) from the columns' data buffers, so that each block of the
+    row-major arrays is written while in cache.
+    """
+    q, points = np.empty((table.num_rows, n)), np.empty((table.num_rows, 3))
+    columns = [table.column(first + k).chunks for k in range(n + 3)]
+    nulls, at = 0, 0
+    for block in zip(*columns):
+        rows = len(block[0])
+        for k, chunk in enumerate(block):
+            if len(chunk) != rows:
+                raise _Fallback  # not the reader's layout: nothing is assumed
+            column = np.frombuffer(chunk.buffers()[1], dtype=np.float64, count=rows, offset=8 * chunk.offset)
+            if chunk.null_count:
+                nulls += chunk.null_count
+                valid = np.unpackbits(np.frombuffer(chunk.buffers()[0], dtype=np.uint8), bitorder="little")
+                column = np.where(valid[chunk.offset:chunk.offset + rows].astype(bool), column, np.nan)
+            if k < n:
+                q[at:at + rows, k] = column
+            else:
+                points[at:at + rows, k - n] = column
+        at += rows
+    if at != table.num_rows:
+        raise _Fallback
+    return q, points, nulls
+
+
+def _check_nulls(q: np.ndarray, points: np.ndarray, nulls: int, kind: np.ndarray, version: int) -> None:
+    """Empty cells (the only NaN: a literal ``nan`` is refused) only where the spec allows them:
+    every joint cell of a base row, and in version 2 the swept joint's cell of a sweep row; every
+    other value finite."""
+    nan = np.isnan(q)
+    n_nan = np.count_nonzero(nan)
+    if (n_nan != nulls or np.count_nonzero(np.isfinite(q)) != q.size - n_nan
+            or np.count_nonzero(np.isfinite(points)) != points.size):
+        raise _Fallback
+    base = kind == BASE
+    if not nan[base].all():
+        raise _Fallback
+    expected = q.shape[1] * np.count_nonzero(base)
+    if version >= 2:
+        sweep = np.flatnonzero(kind >= 0)
+        expected += int(np.count_nonzero(nan[sweep, kind[sweep]]))
+    if n_nan != expected:
+        raise _Fallback
