@@ -145,3 +145,11 @@ def test_stream_thinning_merges_dwells_only(case):
     assert report == {0: (len(rows) + 200, len(rows))}
     assert len(thinned) == len(meas)
     assert np.deg2rad(0.05) == STREAM_BIN
+    # Recorded as points only, the bins come from the points' angle about a quick fit: the same.
+    j = meas.sweep_joint(0)
+    q = np.array(streamed.q)
+    q[streamed.sweep == 0, j] = np.nan
+    points_only = dataclasses.replace(streamed, q=q, version=2)
+    thinned_too, report = thin_streams(points_only)
+    assert report == {0: (len(rows) + 200, len(rows))}
+    np.testing.assert_array_equal(thinned_too.points, thinned.points)

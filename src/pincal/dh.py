@@ -33,12 +33,13 @@ robot. Frame 1 = B · Rx(γ) Ry(δ): the tilt of axis 1 on the base plane.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from .errors import IdentificationError
-from .geometry import cross3, rot_x, rot_y, rot_z, translation
+from .geometry import cross3, norm3, rot_x, rot_y
 from .lines import Line, Plane, common_normal
 
 __all__ = [
@@ -57,10 +58,25 @@ _TINY = 1e-12
 
 
 def link_transform(kind: str, b: float, theta: float, a: float, alpha: float, beta: float) -> np.ndarray:
-    """(4, 4) frame i+1 in frame i for one parameter row (``kind`` "dh" or "hayati")."""
+    """(4, 4) frame i+1 in frame i for one parameter row (``kind`` "dh" or "hayati"):
+    ``Rz(θ) Tz(b) Tx(a) Rx(α)``, or ``Rz(θ) Tx(a) Rx(α) Ry(β)``, multiplied out."""
+    ct, st = math.cos(theta), math.sin(theta)
+    ca, sa = math.cos(alpha), math.sin(alpha)
     if kind == "hayati":
-        return rot_z(theta) @ translation(a, 0, 0) @ rot_x(alpha) @ rot_y(beta)
-    return rot_z(theta) @ translation(0, 0, b) @ translation(a, 0, 0) @ rot_x(alpha)
+        cb, sb = math.cos(beta), math.sin(beta)
+        r0, r1, r2 = (cb, 0.0, sb), (sa * sb, ca, -sa * cb), (-ca * sb, sa, ca * cb)  # Rx(α) Ry(β)
+        return np.array([
+            [ct * r0[0] - st * r1[0], -st * r1[1], ct * r0[2] - st * r1[2], a * ct],
+            [st * r0[0] + ct * r1[0], ct * r1[1], st * r0[2] + ct * r1[2], a * st],
+            [r2[0], r2[1], r2[2], 0.0],
+            [0.0, 0.0, 0.0, 1.0],
+        ])
+    return np.array([
+        [ct, -st * ca, st * sa, a * ct],
+        [st, ct * ca, -ct * sa, a * st],
+        [0.0, sa, ca, b],
+        [0.0, 0.0, 0.0, 1.0],
+    ])
 
 
 @dataclass(frozen=True, eq=False)
@@ -131,7 +147,7 @@ def pair_kinds(axes: list[Line], threshold: float = PARALLEL_THRESHOLD) -> list[
     """``"hayati"`` for each consecutive pair closer than ``threshold`` to parallel, else ``"dh"``."""
     kinds = []
     for u, v in zip(axes[:-1], axes[1:]):
-        sin = np.linalg.norm(cross3(u.direction, v.direction))
+        sin = norm3(cross3(u.direction, v.direction))
         kinds.append("hayati" if sin < np.sin(threshold) else "dh")
     return kinds
 
@@ -144,11 +160,11 @@ def _frame(origin, x, z) -> np.ndarray:
 
 
 def _signed_angle(u, v, axis) -> float:
-    return float(np.arctan2(cross3(u, v) @ axis, u @ v))
+    return math.atan2(float(cross3(u, v) @ axis), float(u @ v))
 
 
 def _unit(v) -> np.ndarray:
-    return v / np.linalg.norm(v)
+    return v / norm3(v)
 
 
 def _next_frame(frame: np.ndarray, axis: Line, kind: str) -> tuple[np.ndarray, tuple]:
@@ -158,7 +174,7 @@ def _next_frame(frame: np.ndarray, axis: Line, kind: str) -> tuple[np.ndarray, t
     if kind == "hayati":
         o_next = axis.meet_plane(Plane(z_i, float(z_i @ origin)))
         gap = o_next - origin
-        a = float(np.linalg.norm(gap))
+        a = norm3(gap)
         x_next = gap / a if a > _TINY else x_i
         theta = _signed_angle(x_i, x_next, z_i)
         y_next = cross3(z_i, x_next)
@@ -235,7 +251,7 @@ def extract_chain(
     last = frames[-1]
     o_n, x_n, z_n = last[:3, 3], last[:3, 0], last[:3, 2]
     foot = axes[-1].project(point)
-    radius = float(np.linalg.norm(point - foot))
+    radius = norm3(point - foot)
     if radius < 1e-9:
         raise IdentificationError("the measured point lies on the last joint axis")
     x_p = (point - foot) / radius

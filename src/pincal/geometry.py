@@ -8,12 +8,15 @@ numbers.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 __all__ = [
     "cross3",
     "cross_columns",
     "kabsch",
+    "norm3",
     "perpendicular_basis",
     "rot_x",
     "rot_y",
@@ -48,6 +51,11 @@ def rotation_about(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
 def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """``a × b`` of two (3,) vectors; ``np.cross`` costs ten times more on one pair."""
     return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+def norm3(v: np.ndarray) -> float:
+    """Length of a (3,) vector; ``np.linalg.norm`` costs five times more on one."""
+    return math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
 
 
 def cross_columns(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -88,9 +96,9 @@ def perpendicular_basis(direction: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     aligned with ``direction``: the same basis for the same direction, always.
     """
     d = np.asarray(direction, dtype=float)
-    helper = np.eye(3)[np.argmin(np.abs(d))]
+    helper = _EYE3[np.argmin(np.abs(d))]
     u = cross3(helper, d)
-    u /= np.linalg.norm(u)
+    u /= norm3(u)
     return u, cross3(d, u)
 
 
@@ -100,17 +108,23 @@ def wrap_angle(angle):
     return float(out) if np.ndim(out) == 0 else out
 
 
+_EYE3 = np.eye(3)
+_EYE3.flags.writeable = False
+_EYE4 = np.eye(4)
+_EYE4.flags.writeable = False
+
+
 def translation(x: float, y: float, z: float) -> np.ndarray:
     """(4, 4) pure translation [m]."""
-    out = np.eye(4)
+    out = _EYE4.copy()
     out[:3, 3] = (x, y, z)
     return out
 
 
 def _rotation4(axis: int, angle: float) -> np.ndarray:
-    c, s = np.cos(angle), np.sin(angle)
+    c, s = math.cos(angle), math.sin(angle)
     b, d = (axis + 1) % 3, (axis + 2) % 3
-    out = np.eye(4)
+    out = _EYE4.copy()
     out[b, b], out[b, d], out[d, b], out[d, d] = c, -s, s, c
     return out
 

@@ -14,12 +14,13 @@ give the angle θ and distance d between two lines and their common normal.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from enum import Enum
 
 import numpy as np
 
-from .geometry import cross3, kabsch, rotation_about
+from .geometry import cross3, kabsch, norm3, rotation_about
 
 __all__ = [
     "Line",
@@ -62,7 +63,7 @@ class Line:
     def through(cls, point: np.ndarray, direction: np.ndarray) -> "Line":
         """The line through ``point`` (3,) [m] along ``direction`` (3,), normalised."""
         a = np.asarray(direction, dtype=float)
-        a = a / np.linalg.norm(a)
+        a = a / norm3(a)
         return cls(a, cross3(np.asarray(point, dtype=float), a))
 
     @property
@@ -144,9 +145,9 @@ def relation(
     u: Line, v: Line, angle_tol: float = ANGLE_TOLERANCE, distance_tol: float = DISTANCE_TOLERANCE
 ) -> Relation:
     """Classify two lines, with the angle [rad] and distance [m] tolerances given."""
-    sin_angle = np.linalg.norm(cross3(u.direction, v.direction))
+    sin_angle = norm3(cross3(u.direction, v.direction))
     if sin_angle < np.sin(angle_tol):
-        gap = np.linalg.norm(cross3(v.point - u.point, u.direction))
+        gap = norm3(cross3(v.point - u.point, u.direction))
         return Relation.COINCIDENT if gap < distance_tol else Relation.PARALLEL
     distance = abs(dual_dot(u, v)[1]) / sin_angle
     return Relation.INTERSECTING if distance < distance_tol else Relation.SKEW
@@ -164,14 +165,14 @@ def common_normal(u: Line, v: Line) -> tuple[np.ndarray, np.ndarray, float, floa
     """
     a, b = u.direction, v.direction
     cross = cross3(a, b)
-    s = float(np.linalg.norm(cross))
+    s = norm3(cross)
     if s < 1e-12:
         raise ValueError("parallel lines have no unique common normal")
     n = cross / s
     # Closest points pu + t a and pv + t' b differ by (distance) n.
     w = v.point - u.point
-    t = float(np.dot(cross3(w, b), n)) / s
-    return u.point + t * a, n, float(np.dot(w, n)), float(np.arctan2(s, np.dot(a, b)))
+    t = float(cross3(w, b) @ n) / s
+    return u.point + t * a, n, float(w @ n), math.atan2(s, float(a @ b))
 
 
 def fit_rigid(source: list[Line], target: list[Line]) -> tuple[np.ndarray, np.ndarray, float, float]:

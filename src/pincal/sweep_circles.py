@@ -164,50 +164,76 @@ def orient_points_only(sweeps: tuple[SweepFit, ...], nominal: list[Line]) -> tup
 def thin_streams(meas: Measurements, bin_width: float = STREAM_BIN) -> tuple[Measurements, dict[int, tuple[int, int]]]:
     """``meas`` with each sweep's repeated points (dwells, overshoots) averaged per angle bin.
 
+    The angle is the swept joint's model angle where the sweep has readings
+    (the angle on the circle up to a constant), else the angle about the
+    axis of a quick fit (``_angle_bins``). One pass over the rows a sweep.
+
     Returns:
         (the thinned rows, {sweep index: (rows before, rows after)} for each
         sweep that was thinned). Base and pose rows are kept as they are; a
         thinned bin keeps the file line of its first row.
     """
-    keep = np.ones(len(meas), dtype=bool)
+    drop = np.zeros(len(meas), dtype=bool)
     firsts, point_means, q_means = [], [], []  # each merged bin: its first row and its means
     report: dict[int, tuple[int, int]] = {}
-    for s in range(meas.n_sweeps):
-        rows = meas.rows_of_sweep(s)
+    for s, rows in enumerate(_sweep_rows(meas)):
         merged = 0
+        j = int(meas.kind[rows[0]]) if len(rows) else 0
         for mine in _per_target(meas, rows):
             if len(mine) < 2 * MIN_CIRCLE_POINTS:
                 continue
             # One run of rows (as devices write them): slices, no index copies.
             at = slice(mine[0], mine[-1] + 1) if mine[-1] - mine[0] + 1 == len(mine) else mine
             points, q = meas.points[at], meas.q[at]
-            bins = _angle_bins(points, bin_width)
-            run_count = 1 + np.count_nonzero(np.diff(bins))
-            if run_count != np.count_nonzero(np.bincount(bins)):  # file order within a bin (stable)
+            angle = q[:, j]
+            if np.isnan(angle[0]):  # points only
+                bins = _angle_bins(points, bin_width)
+            else:
+                bins = np.floor((angle - angle.min()) / bin_width).astype(np.int64)
+            step = bins[1:] != bins[:-1]
+            runs = 1 + np.count_nonzero(step)
+            if runs == len(mine):
+                continue  # one point a bin: nothing to thin
+            if runs != np.count_nonzero(np.bincount(bins)):  # a bin visited twice: file order within it
                 order = np.argsort(bins, kind="stable")
                 mine, bins, points, q = mine[order], bins[order], points[order], q[order]
-            starts = np.flatnonzero(np.r_[True, np.diff(bins) != 0])
+                step = bins[1:] != bins[:-1]
+            starts = np.flatnonzero(np.concatenate(([True], step)))
             if len(starts) == len(mine):
-                continue  # one point a bin: nothing to thin
-            counts = np.diff(np.r_[starts, len(mine)])
+                continue
+            counts = np.diff(np.append(starts, len(mine)))
             several = counts > 1
             firsts.append(mine[starts[several]])
             point_means.append(np.add.reduceat(points, starts)[several] / counts[several, None])
             q_means.append(np.add.reduceat(q, starts)[several] / counts[several, None])
-            later = np.ones(len(mine), dtype=bool)
-            later[starts] = False
-            keep[mine[later]] = False
-            merged += int(later.sum())
+            drop[mine] = True
+            drop[mine[starts]] = False
+            merged += len(mine) - len(starts)
         if merged:
             report[s] = (len(rows), len(rows) - merged)
     if not report:
         return meas, report
-    kept = np.flatnonzero(keep)
+    kept = np.flatnonzero(~drop)
     thinned = meas.subset(kept)
     at = np.searchsorted(kept, np.concatenate(firsts))  # where each bin's first row is among the kept
     points, q = np.array(thinned.points), np.array(thinned.q)
     points[at], q[at] = np.concatenate(point_means), np.concatenate(q_means)
     return dataclasses.replace(thinned, points=points, q=q), report
+
+
+def _sweep_rows(meas: Measurements) -> list[np.ndarray]:
+    """The rows of each sweep (index arrays, ascending), from one pass over ``meas.sweep``."""
+    sweep = np.asarray(meas.sweep)
+    cuts = np.flatnonzero(sweep[1:] != sweep[:-1]) + 1
+    bounds = np.concatenate(([0], cuts, [len(sweep)]))
+    heads = sweep[bounds[:-1]]
+    runs = heads[heads >= 0]
+    if np.unique(runs).size != runs.size:  # a sweep in several runs: by value
+        return [meas.rows_of_sweep(s) for s in range(meas.n_sweeps)]
+    out: list[np.ndarray] = [np.zeros(0, dtype=np.intp)] * meas.n_sweeps
+    for k in np.flatnonzero(heads >= 0):
+        out[int(heads[k])] = np.arange(bounds[k], bounds[k + 1])
+    return out
 
 
 def _per_target(meas: Measurements, rows: np.ndarray) -> list[np.ndarray]:

@@ -31,12 +31,13 @@ them against finite differences.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..calibration import Calibration
-from ..geometry import perpendicular_basis, rotation_about, turn_columns
+from ..geometry import cross3, norm3, perpendicular_basis, turn_columns
 from ..identify import undo_readings
 from ..lines import Line, Plane
 
@@ -153,19 +154,14 @@ class AxisModel:
         for i in range(n):
             tu, tv, su, sv = delta[4 * i: 4 * i + 4]
             u, v = basis[i]
-            w = tu * u + tv * v
-            angle = np.linalg.norm(w)
-            if angle > 0:
-                directions[i] = rotation_about(w / angle, angle) @ directions[i]
-            directions[i] /= np.linalg.norm(directions[i])
+            direction = _turned(directions[i], tu * u + tv * v)
+            directions[i] = direction / norm3(direction)
             anchors[i] = anchors[i] + su * u + sv * v
         points = self.points + delta[4 * n: 4 * n + 3 * self.n_targets].reshape(-1, 3)
         tu, tv, offset = delta[-3:]
         u, v = basis[n]
-        w = tu * u + tv * v
-        angle = np.linalg.norm(w)
-        normal = rotation_about(w / angle, angle) @ self.plane_normal if angle > 0 else self.plane_normal.copy()
-        normal /= np.linalg.norm(normal)
+        normal = _turned(self.plane_normal, tu * u + tv * v)
+        normal /= norm3(normal)
         return AxisModel(directions, anchors, points, normal, self.plane_anchor + offset * self.plane_normal)
 
     def predict(self, q: np.ndarray, target: np.ndarray | int = 0) -> np.ndarray:
@@ -285,3 +281,13 @@ def parameter_names(joint_names: tuple[str, ...], target_names: tuple[str, ...] 
         names += [f"{point}: x", f"{point}: y", f"{point}: z"]
     names += ["base plane: tilt u", "base plane: tilt v", "base plane: offset"]
     return tuple(names)
+
+
+def _turned(v: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """(3,) ``v`` turned about ``w`` (3,) by ``|w|`` [rad] (Rodrigues), a new array."""
+    angle = norm3(w)
+    if angle == 0:
+        return np.array(v, dtype=float)
+    k = w / angle
+    c, s = math.cos(angle), math.sin(angle)
+    return v * c + cross3(k, v) * s + k * (float(k @ v) * (1.0 - c))
