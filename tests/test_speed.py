@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from conftest import robot
 
+from pincal.arrays import distinct, median
 from pincal.identify import identify
 from pincal.refine import AxisModel
 from pincal.refine.normal_equations import Problem
@@ -52,6 +53,35 @@ def test_the_cli_imports_only_what_a_command_needs():
         " if m in sys.modules))\n"
     )
     assert out == "[]"
+
+
+def test_identify_on_a_small_file_imports_no_more_than_it_needs(tmp_path):
+    """No SciPy, plotting, viewer, pyarrow (small file) or numpy.ma (its import is 17 ms)."""
+    meas = simulate(perturb_robot(robot("kr5"), seed=1)[0], CampaignPlan(points=12), seed=2).measurements
+    from pincal.measurements import write_measurements
+
+    write_measurements(meas, tmp_path / "m.csv")
+    out = _python(
+        "import sys\n"
+        "from pincal.cli import main\n"
+        f"status = main(['identify', {str(tmp_path / 'm.csv')!r}, '--robot', 'kr5', '--out', {str(tmp_path / 'out')!r}])\n"
+        "print(status, sorted(m for m in ('scipy', 'matplotlib', 'meshcat', 'pyarrow', 'numpy.ma', 'concurrent.futures')"
+        " if m in sys.modules))\n"
+    )
+    assert out.splitlines()[-1] == "0 []"
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_distinct_and_median_are_numpys(seed):
+    rng = np.random.default_rng(seed)
+    for n in (0, 1, 2, 3, 10, 11, 1000):
+        values = rng.normal(size=n)
+        if n:
+            assert median(values) == np.median(values)
+            assert np.isnan(median(np.append(values, np.nan)))
+        labels = rng.integers(-2, 6, (n, 2))
+        np.testing.assert_array_equal(distinct(labels), np.unique(labels))
+    assert np.isnan(median([]))
 
 
 def _information(rank: int, p: int, seed: int) -> np.ndarray:

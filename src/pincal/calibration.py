@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .arrays import distinct
 from .dh import PARALLEL_THRESHOLD, DHChain, extract_chain, pair_kinds
 from .geometry import wrap_angle
 from .kinematics import SerialChain
@@ -153,7 +154,7 @@ class Calibration:
         q = np.atleast_2d(q)
         target = np.broadcast_to(np.asarray(target), (len(q),))
         out = np.empty((len(q), 3))
-        for t in np.unique(target):
+        for t in distinct(target):
             out[target == t] = self.predict(q[target == t], int(t))
         pose = self.base_in_device
         return out @ pose[:3, :3].T + pose[:3, 3]

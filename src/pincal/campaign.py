@@ -33,6 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .arrays import distinct
 from .collision import CollisionChecker, UnsafeConfigurationError
 from .errors import DegenerateSweepError
 from .measurements import POSE
@@ -299,7 +300,7 @@ def plan_campaign(
                 a, b = lock.copy(), lock.copy()
                 a[j], b[j] = p, r
                 shifted.append(ShiftedConfiguration(name, a, b))
-        readings = np.unique(readings)  # ascending; readings shifted onto one another count once
+        readings = distinct(readings)  # ascending; readings shifted onto one another count once
         up = _sweep_side(checker, lock, j, readings[readings >= lock[j]], name, step, dropped)
         down = _sweep_side(checker, lock, j, readings[readings < lock[j]][::-1], name, step, dropped)
         values = np.array(down[::-1] + up)

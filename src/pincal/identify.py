@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .arrays import distinct
 from .calibration import Calibration, calibration_from_axes
 from .circle import fit_plane
 from .dh import PARALLEL_THRESHOLD
@@ -154,7 +155,7 @@ def _points_at_zero(meas: Measurements, robot: Robot, axes: list[Line], sweeps: 
             continue
         rows = np.flatnonzero(known & (meas.target == t))
         if len(rows):
-            rows = rows[np.unique(np.linspace(0, len(rows) - 1, min(len(rows), _POINT_ROWS)).astype(int))]
+            rows = rows[distinct(np.linspace(0, len(rows) - 1, min(len(rows), _POINT_ROWS)).astype(int))]
             moved = [undo_readings(axes, meas.q[r]) for r in rows]
             out[t] = np.mean([rot @ meas.points[r] + tr for (rot, tr), r in zip(moved, rows)], axis=0)
             continue

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .arrays import distinct, median
 from .circle import fit_circle_algebraic
 from .measurements import POSE, Measurements
 
@@ -156,7 +157,7 @@ def find_outliers(meas: Measurements, threshold: float = THRESHOLD) -> np.ndarra
     for s in range(meas.n_sweeps):
         rows_s = meas.rows_of_sweep(s)
         j = int(meas.kind[rows_s[0]])
-        for t in np.unique(meas.target[rows_s]):
+        for t in distinct(meas.target[rows_s]):
             rows = rows_s[meas.target[rows_s] == t]
             if len(rows) > 4:
                 groups.append((rows, None if np.isnan(meas.q[rows[0], j]) else j))
@@ -166,7 +167,7 @@ def find_outliers(meas: Measurements, threshold: float = THRESHOLD) -> np.ndarra
         fits = [_SweepFit(*_sweep_data(meas, j, rows)) if j is not None else None for rows, j in groups]
         residuals = [fit.residuals() if fit is not None else _circle_residuals(meas.points[rows])
                      for fit, (rows, _) in zip(fits, groups)]
-        sigma = max(np.median(np.concatenate(residuals)) / _CHI3_MEDIAN, _FLOOR)
+        sigma = max(median(np.concatenate(residuals)) / _CHI3_MEDIAN, _FLOOR)
         for (rows, _), fit, res in zip(groups, fits, residuals):
             if fit is not None:
                 removed += _prune_sweep(fit, rows, res, sigma, threshold, minimum=4)
@@ -175,7 +176,7 @@ def find_outliers(meas: Measurements, threshold: float = THRESHOLD) -> np.ndarra
                                   minimum=4, first=res)
     if len(base) > 4:
         first = _plane_residuals(meas.points[base])
-        sigma = max(1.4826 * np.median(first), _FLOOR)
+        sigma = max(1.4826 * median(first), _FLOOR)
         removed += _prune(lambda k: _plane_residuals(meas.points[k]), base, sigma, threshold, minimum=3,
                           first=first)
     return np.array(sorted(removed), dtype=int)
@@ -194,6 +195,6 @@ def find_pose_outliers(meas: Measurements, predicted: np.ndarray, threshold: flo
     if len(rows) < 5:
         return np.zeros(0, dtype=int)
     r = np.linalg.norm(predicted[rows] - meas.points[rows], axis=1)
-    sigma = max(np.median(r) / _CHI3_MEDIAN, _FLOOR)
+    sigma = max(median(r) / _CHI3_MEDIAN, _FLOOR)
     return rows[r > threshold * sigma]
 

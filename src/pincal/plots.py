@@ -16,6 +16,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from .arrays import distinct
 from . import colors
 from .colors import hex_color
 
@@ -173,7 +174,7 @@ def pose_errors(cal: "Calibration", meas: "Measurements | None" = None) -> tuple
     q, measured, target = meas.q[rows], meas.points[rows], meas.target[rows]
     pose = cal.base_in_device
     nominal = np.empty((len(rows), 3))
-    for t in np.unique(target):  # each target's point as identified, on the nominal chain
+    for t in distinct(target):  # each target's point as identified, on the nominal chain
         nominal[target == t] = cal.robot.chain().points(q[target == t], cal.points_in_last[t])
     nominal = nominal @ pose[:3, :3].T + pose[:3, 3]
     calibrated = cal.predict_device(q, target)

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .arrays import distinct
 from .circle import CircleFit, fit_circle, joint_scale
 from .errors import DegenerateSweepError
 from .geometry import perpendicular_basis
@@ -95,7 +96,7 @@ def fit_sweeps(meas: Measurements, method: str) -> tuple[SweepFit, ...]:
         lock[j] = 0.0
         points_only = bool(np.isnan(meas.q[rows[0], j]))
         targets, circles = [], []
-        for t in np.unique(meas.target[rows]):
+        for t in distinct(meas.target[rows]):
             mine = rows[meas.target[rows] == t]
             if len(mine) < MIN_CIRCLE_POINTS:
                 continue
@@ -228,7 +229,7 @@ def _sweep_rows(meas: Measurements) -> list[np.ndarray]:
     bounds = np.concatenate(([0], cuts, [len(sweep)]))
     heads = sweep[bounds[:-1]]
     runs = heads[heads >= 0]
-    if np.unique(runs).size != runs.size:  # a sweep in several runs: by value
+    if distinct(runs).size != runs.size:  # a sweep in several runs: by value
         return [meas.rows_of_sweep(s) for s in range(meas.n_sweeps)]
     out: list[np.ndarray] = [np.zeros(0, dtype=np.intp)] * meas.n_sweeps
     for k in np.flatnonzero(heads >= 0):
@@ -241,7 +242,7 @@ def _per_target(meas: Measurements, rows: np.ndarray) -> list[np.ndarray]:
     if not meas.targets:
         return [rows]
     target = meas.target[rows]
-    return [rows[target == t] for t in np.unique(target)]
+    return [rows[target == t] for t in distinct(target)]
 
 
 def _angle_bins(points: np.ndarray, width: float) -> np.ndarray:

@@ -6,6 +6,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..arrays import distinct
 from ..errors import MeasurementFileError, MeasurementUnitsError
 from .sweeps import MIN_POINTS, coupling_hint, coupling_message
 from .value import BASE, Measurements
@@ -62,13 +63,13 @@ def _groups(meas: Measurements) -> dict[int, _Group]:
         return out
     cuts = np.flatnonzero(kind[1:] != kind[:-1]) + 1
     heads = kind[np.concatenate(([0], cuts))]
-    if np.unique(heads).size == heads.size:
+    if distinct(heads).size == heads.size:
         bounds = np.concatenate(([0], cuts, [kind.size])).tolist()
         spans = {int(k): slice(a, b) for k, a, b in zip(heads.tolist(), bounds[:-1], bounds[1:])}
     else:
         order = np.argsort(kind.astype(np.int16 if kind.max() < 2**15 else np.int64), kind="stable")
         sorted_kind = kind[order]
-        values = np.unique(heads)
+        values = distinct(heads)
         lo = np.searchsorted(sorted_kind, values, "left")
         hi = np.searchsorted(sorted_kind, values, "right")
         spans = {int(k): order[a:b] for k, a, b in zip(values.tolist(), lo, hi)}
@@ -311,7 +312,7 @@ def _check_degenerate_v2(meas: Measurements, groups: dict[int, _Group], tol: flo
         _check_sweep(meas, group, tol, what, points_only=bool(np.isnan(meas.q[rows[0], j])))
         targets = meas.target[rows]
         spread = 0
-        for t in np.unique(targets):
+        for t in distinct(targets):
             sub = rows[targets == t]
             if sub.size >= MIN_POINTS:
                 name = f" target {meas.targets[t]!r}" if meas.targets else ""

@@ -4,8 +4,6 @@ then units, couplings, sweeps and the checks."""
 from __future__ import annotations
 
 import hashlib
-from concurrent.futures import ThreadPoolExecutor
-
 from pathlib import Path
 from typing import Sequence
 
@@ -13,7 +11,7 @@ import numpy as np
 
 from ..errors import MeasurementFileError
 from ._arrow import Targets
-from ._fast import parse_fast
+from ._fast import _Background, parse_fast
 from ._fast2 import parse_fast_v2
 from ._slow import parse_blocks
 from .checks import (LIMIT_TOLERANCE, LOCK_TOLERANCE, _check_degenerate, _check_limit_tolerance,
@@ -113,12 +111,14 @@ def _read(path: str | Path, names: tuple[str, ...], lock_tolerance: float = LOCK
           api_couplings: tuple[Coupling, ...] = ()) -> Measurements:
     """Parse ``path`` into rows: syntax, units, couplings and sweeps (no unit or geometry checks)."""
     data = _read_bytes(path)
-    with ThreadPoolExecutor(max_workers=1) as pool:  # hashlib releases the GIL: hash while parsing
-        digest = pool.submit(lambda: hashlib.sha256(data).hexdigest())
+    digest = _Background(lambda: hashlib.sha256(data).hexdigest())  # hashlib lets go of the GIL
+    try:
         pre = read_preamble(data, names, path)
         layout = _Layout(names, pre.version, pre.target)
         parsed = _parse(data, pre, layout, path)
-        sha256 = digest.result()
+    finally:
+        digest.join()
+    sha256 = digest.result()
     if len(parsed.kind) == 0:
         raise MeasurementFileError(path, pre.header_line, "header only: the file has no data rows")
     comments = (*pre.comments, *parsed.comments)

@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..arrays import distinct
 from ..units import ANGLE_UNITS, LENGTH_UNITS
 
 __all__ = ["BASE", "POSE", "Coupling", "Measurements", "number_sweeps_by_joint"]
@@ -219,7 +220,7 @@ class Measurements:
             return True
         s = self.sweep[self.sweep >= 0]
         joints = self.kind[self.sweep >= 0]
-        one_each = np.unique(s).size == np.unique(joints).size == self.n_joints
+        one_each = distinct(s).size == distinct(joints).size == self.n_joints
         if not one_each or not (number_sweeps_by_joint(self.kind) == self.sweep).all():
             return True
         return any(self.points_only(k) for k in range(self.n_sweeps))

@@ -36,6 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..arrays import distinct
 from ..calibration import Calibration
 from ..geometry import cross3, norm3, perpendicular_basis, turn_columns
 from ..identify import undo_readings
@@ -249,7 +250,7 @@ class AxisModel:
             x += turned[1] * k[1]
             x += turned[2] * k[2]
             point = (last @ flat).reshape(3, 3, n_rows)
-            for t in np.unique(target):
+            for t in distinct(target):
                 mine = target == t
                 jac[self.point_columns(int(t))][:, :, mine] = point[:, :, mine]
         arms = x - moved  # (n, 3, N)

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..arrays import distinct
 from ..measurements import BASE, POSE, Measurements
 from .model import AxisModel
 
@@ -141,7 +142,7 @@ class Problem:
         for s in range(meas.n_sweeps):
             rows_s = meas.rows_of_sweep(s)
             j = int(kind[rows_s[0]])
-            for t in ((0,) if one_target else np.unique(meas.target[rows_s])):
+            for t in ((0,) if one_target else distinct(meas.target[rows_s])):
                 rows = rows_s if one_target else rows_s[meas.target[rows_s] == t]
                 if np.isnan(meas.q[rows[0], j]):  # points only
                     general.append(rows)
@@ -169,7 +170,7 @@ class Problem:
 
     def subsample(self, count: int) -> "Problem":
         """The same problem with ``count`` of the general point rows, evenly spread (a warm start)."""
-        keep = np.unique(np.linspace(0, len(self.q) - 1, count).astype(int))
+        keep = distinct(np.linspace(0, len(self.q) - 1, count).astype(int))
         return dataclasses.replace(
             self, q=self.q[keep], points=self.points[keep], group=self.group[keep], rows=self.rows[keep],
             target=self.target[keep], unknown=self.unknown[keep],

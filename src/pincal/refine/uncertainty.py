@@ -251,7 +251,14 @@ class Uncertainty:
         return out
 
     def predict_error(self, q: np.ndarray | None = None) -> ErrorPrediction:
+        if q is None:
+            return self._default_prediction
         _, _, x_free, x_null = self.derivatives(q)
+        return _error_from(x_free, x_null, self.covariance)
+
+    @functools.cached_property
+    def _default_prediction(self) -> ErrorPrediction:
+        _, _, x_free, x_null = self._default_derivatives
         return _error_from(x_free, x_null, self.covariance)
 
     def impacts(self, q: np.ndarray | None = None) -> tuple[SweepImpact, ...]:
@@ -282,12 +289,14 @@ def _error_from(d_free, d_null, covariance, draws: int = _MAX_DRAWS) -> ErrorPre
         return ErrorPrediction(np.inf, np.inf, np.full(n_conf, np.inf))
     values, vectors = np.linalg.eigh(0.5 * (covariance + covariance.T))
     root = vectors * np.sqrt(np.clip(values, 0.0, None))  # root @ root.T = covariance
-    mapped = d_free @ root                                 # (N, 3, p_free)
-    per_pose = np.sqrt(np.sum(mapped**2, axis=(1, 2)))
+    # As (3N, p) matrices: one matrix product, not N small ones.
+    mapped = d_free.reshape(-1, d_free.shape[-1]) @ root   # (3N, p_free)
+    per_pose = np.sqrt(np.einsum("ij,ij->i", mapped, mapped).reshape(n_conf, 3).sum(axis=1))
     rms = float(np.sqrt(np.mean(per_pose**2)))
     expected_max = float(per_pose.max())
     if draws:
         z = np.random.default_rng(0).standard_normal((root.shape[1], draws))
-        errors = np.linalg.norm(mapped @ z, axis=1)        # (N, draws)
+        drawn = mapped @ z                                 # (3N, draws)
+        errors = np.sqrt((drawn * drawn).reshape(n_conf, 3, draws).sum(axis=1))  # (N, draws)
         expected_max = float(errors.max(axis=0).mean())
     return ErrorPrediction(rms, expected_max, per_pose)
