@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from unittest import mock
 
 import numpy as np
 import pytest
@@ -69,6 +70,40 @@ def test_identify_on_a_small_file_imports_no_more_than_it_needs(tmp_path):
         " if m in sys.modules))\n"
     )
     assert out.splitlines()[-1] == "0 []"
+
+
+def test_normal_equations_are_the_same_to_the_bit_on_one_thread_or_several():
+    from pincal import parallel
+
+    model, meas = _model_and_rows(targets=1, rows=20_000)
+    problem = Problem.build(meas, model)
+    with mock.patch.object(parallel, "worker_count", return_value=1):
+        one = problem.normal_equations(model, chunk=1000)
+    with mock.patch.object(parallel, "worker_count", return_value=3):
+        three = problem.normal_equations(model, chunk=1000)
+    assert np.array_equal(one.information, three.information) and np.array_equal(one.gradient, three.gradient)
+    assert one.cost == three.cost and np.array_equal(one.general_residuals, three.general_residuals)
+    # And they are the sums of the rows' own Jacobians (the model's, row by row).
+    x, jac = model.point_jacobian(problem.q, problem.target)
+    flat = jac.reshape(-1, jac.shape[-1])
+    poses = problem.group == meas.n_joints + 1
+    assert np.allclose(three.information[-1], flat[np.repeat(poses, 3)].T @ flat[np.repeat(poses, 3)],
+                       rtol=1e-9, atol=1e-12)
+    assert np.allclose(three.general_residuals, x - problem.points, rtol=0, atol=1e-15)
+
+
+def test_map_blocks_raises_the_first_error_and_keeps_the_order():
+    from pincal.parallel import map_blocks
+
+    assert map_blocks(lambda b: b * b, 50, workers=4) == [b * b for b in range(50)]
+
+    def fails(b):
+        if b == 7:
+            raise ValueError("block 7")
+        return b
+
+    with pytest.raises(ValueError, match="block 7"):
+        map_blocks(fails, 20, workers=3)
 
 
 @pytest.mark.parametrize("seed", range(4))

@@ -27,6 +27,7 @@ import numpy as np
 
 from ..arrays import distinct
 from ..measurements import BASE, POSE, Measurements
+from ..parallel import map_blocks
 from .model import AxisModel
 
 __all__ = ["CHUNK_ROWS", "NormalEquations", "Problem", "SweepStatistics", "group_names"]
@@ -160,12 +161,17 @@ class Problem:
                     general.append(rows)
         general.append(np.flatnonzero(kind == POSE))
         rows = np.concatenate(general).astype(int)
-        group = np.where(kind[rows] == POSE, n + 1, kind[rows] + 1)
-        q = meas.q[rows]
-        missing = np.isnan(q)
-        unknown = np.where(missing.any(axis=1), np.argmax(missing, axis=1), -1)
+        # One run of rows (the pose rows of a file, typically): views, not copies of 10^6 rows.
+        at = slice(int(rows[0]), int(rows[-1]) + 1) if len(rows) and rows[-1] - rows[0] + 1 == len(rows) else rows
+        group = np.where(kind[at] == POSE, n + 1, kind[at] + 1)
+        q = meas.q[at]
+        unknown = np.full(len(rows), -1)
+        if len(rows):
+            # Rows with a NaN reading (points only): found by one matrix-vector product, NaN spreading.
+            nan = np.flatnonzero(np.isnan(q @ np.ones(n)))
+            unknown[nan] = np.argmax(np.isnan(q[nan]), axis=1)
         base_rows = np.flatnonzero(kind == BASE)
-        return cls(n, len(meas), tuple(sweeps), q, meas.points[rows], group, meas.target[rows], unknown, rows,
+        return cls(n, len(meas), tuple(sweeps), q, meas.points[at], group, meas.target[at], unknown, rows,
                    meas.points[base_rows], base_rows)
 
     def subsample(self, count: int) -> "Problem":
@@ -215,24 +221,33 @@ class Problem:
         general = np.empty((len(self.q), 3))
         k = p - 3  # the parameters a point row's Jacobian can be non-zero on
         step = max(1, min(chunk, _CACHE_ROWS))
-        for start in range(0, len(self.q), step):
-            stop = min(start + step, len(self.q))
+
+        def block(b: int) -> tuple[float, np.ndarray, list[tuple[int, np.ndarray]]]:
+            """Block ``b`` of the point rows: (Σr², Jᵀr (k,), [(group, JᵀJ (k, k)), ...])."""
+            start, stop = b * step, min((b + 1) * step, len(self.q))
             x, jac = _point_rows(model, self.q[start:stop], self.target[start:stop], self.unknown[start:stop],
                                  self.points[start:stop])
             res = x - self.points[start:stop].T
             general[start:stop] = res.T
-            cost += float(np.sum(res * res))
             jac = jac[:k]  # the base plane's columns are zero on point rows
-            grad[:k] += jac.reshape(k, -1) @ res.ravel()
+            gradient = jac.reshape(k, -1) @ res.ravel()
             groups = self.group[start:stop]
             if groups[0] == groups[-1] and (groups == groups[0]).all():  # one group (pose rows): no copy
-                block = jac.reshape(k, -1)
-                info[groups[0], :k, :k] += block @ block.T
-                continue
+                flat = jac.reshape(k, -1)
+                return float(np.sum(res * res)), gradient, [(int(groups[0]), flat @ flat.T)]
             edges = np.flatnonzero(np.diff(groups)) + 1
+            parts = []
             for lo, hi in zip(np.r_[0, edges], np.r_[edges, len(groups)]):
-                block = jac[:, :, lo:hi].reshape(k, -1)
-                info[groups[lo], :k, :k] += block @ block.T
+                flat = jac[:, :, lo:hi].reshape(k, -1)
+                parts.append((int(groups[lo]), flat @ flat.T))
+            return float(np.sum(res * res)), gradient, parts
+
+        # Blocks on every core, summed in block order (the same sums whatever the thread count).
+        for block_cost, gradient, parts in map_blocks(block, -(-len(self.q) // step)):
+            cost += block_cost
+            grad[:k] += gradient
+            for g, part in parts:
+                info[g, :k, :k] += part
         if len(self.base):
             res, jac = model.base_jacobian(self.base)
             cost += float(res @ res)
