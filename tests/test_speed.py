@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+import time
 from unittest import mock
 
 import numpy as np
@@ -98,8 +99,10 @@ def test_map_blocks_raises_the_first_error_and_keeps_the_order():
     assert map_blocks(lambda b: b * b, 50, workers=4) == [b * b for b in range(50)]
 
     def fails(b):
-        if b == 7:
-            raise ValueError("block 7")
+        if b in (7, 9):
+            if b == 7:
+                time.sleep(0.05)  # block 9 raises first in time; 7 is the one a loop would raise
+            raise ValueError(f"block {b}")
         return b
 
     with pytest.raises(ValueError, match="block 7"):

@@ -11,7 +11,7 @@ import os
 import threading
 from typing import Callable, TypeVar
 
-__all__ = ["map_blocks", "worker_count"]
+__all__ = ["Background", "map_blocks", "worker_count"]
 
 T = TypeVar("T")
 
@@ -26,22 +26,26 @@ def worker_count() -> int:
 
 def map_blocks(fn: Callable[[int], T], count: int, workers: int | None = None) -> list[T]:
     """``[fn(0), ..., fn(count - 1)]``, computed by up to ``workers`` threads (default: one a
-    core; one thread, the caller's, for a single block). The first exception raised is raised here."""
+    core; one thread, the caller's, for a single block).
+
+    An exception is raised as the sequential loop would raise it: that of the
+    first block that raises (every block before it is run; blocks after it may not be).
+    """
     workers = min(worker_count() if workers is None else workers, count)
     if workers <= 1:
         return [fn(b) for b in range(count)]
     results: list = [None] * count
-    errors: list[BaseException] = []
-    blocks = iter(range(count))  # shared: each next() is atomic under the GIL
+    errors: dict[int, BaseException] = {}
+    blocks = iter(range(count))  # shared, handed out in order: each next() is atomic under the GIL
 
     def work() -> None:
-        try:
-            for b in blocks:
-                if errors:
-                    return
+        for b in blocks:
+            if errors and b > min(errors):
+                return
+            try:
                 results[b] = fn(b)
-        except BaseException as e:  # raised in the caller
-            errors.append(e)
+            except BaseException as e:  # raised in the caller, if no earlier block raises
+                errors[b] = e
 
     threads = [threading.Thread(target=work, daemon=True) for _ in range(workers - 1)]
     for t in threads:
@@ -50,5 +54,33 @@ def map_blocks(fn: Callable[[int], T], count: int, workers: int | None = None) -
     for t in threads:
         t.join()
     if errors:
-        raise errors[0]
+        raise errors[min(errors)]
     return results
+
+
+class Background:
+    """``fn(*args)`` run in a thread, its result (or exception) kept for ``result()``.
+
+    pyarrow's CSV reader and numpy's loops let go of the GIL, so the parse and
+    the checks of a big file overlap.
+    """
+
+    def __init__(self, fn, *args) -> None:
+        self._value, self._error = None, None
+        self._thread = threading.Thread(target=self._run, args=(fn, args), daemon=True)
+        self._thread.start()
+
+    def _run(self, fn, args) -> None:
+        try:
+            self._value = fn(*args)
+        except BaseException as e:  # kept for result(), raised there
+            self._error = e
+
+    def join(self) -> None:
+        self._thread.join()
+
+    def result(self):
+        self.join()
+        if self._error is not None:
+            raise self._error
+        return self._value

@@ -33,6 +33,7 @@ from .errors import DegenerateSweepError
 from .geometry import perpendicular_basis
 from .lines import Line, fit_rigid
 from .measurements import Measurements
+from .parallel import map_blocks
 
 __all__ = ["STREAM_BIN", "SweepFit", "fit_sweeps", "orient_points_only", "thin_streams"]
 
@@ -175,10 +176,11 @@ def thin_streams(meas: Measurements, bin_width: float = STREAM_BIN) -> tuple[Mea
         thinned bin keeps the file line of its first row.
     """
     drop = np.zeros(len(meas), dtype=bool)
-    firsts, point_means, q_means = [], [], []  # each merged bin: its first row and its means
-    report: dict[int, tuple[int, int]] = {}
-    for s, rows in enumerate(_sweep_rows(meas)):
-        merged = 0
+
+    def sweep(s: int) -> tuple[int, list[np.ndarray], list[np.ndarray], list[np.ndarray]]:
+        """Sweep ``s`` thinned: (rows merged away, and of each merged bin its first row and means)."""
+        rows = meas.rows_of_sweep(s)
+        merged, firsts, point_means, q_means = 0, [], [], []
         j = int(meas.kind[rows[0]]) if len(rows) else 0
         for mine in _per_target(meas, rows):
             if len(mine) < 2 * MIN_CIRCLE_POINTS:
@@ -207,11 +209,20 @@ def thin_streams(meas: Measurements, bin_width: float = STREAM_BIN) -> tuple[Mea
             firsts.append(mine[starts[several]])
             point_means.append(np.add.reduceat(points, starts)[several] / counts[several, None])
             q_means.append(np.add.reduceat(q, starts)[several] / counts[several, None])
-            drop[mine] = True
+            drop[mine] = True  # the sweeps' rows are disjoint: each thread writes its own
             drop[mine[starts]] = False
             merged += len(mine) - len(starts)
+        return merged, firsts, point_means, q_means
+
+    firsts, point_means, q_means = [], [], []  # each merged bin: its first row and its means
+    report: dict[int, tuple[int, int]] = {}
+    for s, (merged, f, p, q) in enumerate(map_blocks(sweep, meas.n_sweeps)):  # sweeps on every core
+        firsts += f
+        point_means += p
+        q_means += q
         if merged:
-            report[s] = (len(rows), len(rows) - merged)
+            rows = len(meas.rows_of_sweep(s))
+            report[s] = (rows, rows - merged)
     if not report:
         return meas, report
     kept = np.flatnonzero(~drop)
@@ -220,21 +231,6 @@ def thin_streams(meas: Measurements, bin_width: float = STREAM_BIN) -> tuple[Mea
     points, q = np.array(thinned.points), np.array(thinned.q)
     points[at], q[at] = np.concatenate(point_means), np.concatenate(q_means)
     return dataclasses.replace(thinned, points=points, q=q), report
-
-
-def _sweep_rows(meas: Measurements) -> list[np.ndarray]:
-    """The rows of each sweep (index arrays, ascending), from one pass over ``meas.sweep``."""
-    sweep = np.asarray(meas.sweep)
-    cuts = np.flatnonzero(sweep[1:] != sweep[:-1]) + 1
-    bounds = np.concatenate(([0], cuts, [len(sweep)]))
-    heads = sweep[bounds[:-1]]
-    runs = heads[heads >= 0]
-    if distinct(runs).size != runs.size:  # a sweep in several runs: by value
-        return [meas.rows_of_sweep(s) for s in range(meas.n_sweeps)]
-    out: list[np.ndarray] = [np.zeros(0, dtype=np.intp)] * meas.n_sweeps
-    for k in np.flatnonzero(heads >= 0):
-        out[int(heads[k])] = np.arange(bounds[k], bounds[k + 1])
-    return out
 
 
 def _per_target(meas: Measurements, rows: np.ndarray) -> list[np.ndarray]:

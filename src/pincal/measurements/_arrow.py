@@ -21,6 +21,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..parallel import Background, map_blocks
 from .syntax import MAX_LINE_CHARS, TARGET_NAME, _Fallback, _Layout, _Parsed
 from .value import BASE, POSE
 
@@ -48,13 +49,17 @@ def parse_arrow(pa, data: bytes, start: int, first_line: int, layout: _Layout) -
     stop = _body_end(data, start)
     if stop <= start:
         raise _Fallback
-    _check_line_breaks(data, start, stop)
+    breaks = Background(_check_line_breaks, data, start, stop)  # while pyarrow parses
+    try:
+        table = _read_table(pa, data, start, stop, layout)
+    finally:
+        breaks.join()
+    breaks.result()
     names, n, t = layout.names, len(layout.names), int(layout.target)
-    table = _read_table(pa, data, start, stop, layout)
     kind = _codes(pa, table.column(0), {"base": BASE, "pose": POSE, **{s: i for i, s in enumerate(names)}})
     targets = _targets(pa, table.column(1), kind) if t else None
-    q, points, nulls = _floats(table, 1 + t, n)
-    _check_nulls(q, points, nulls, kind, layout.version)
+    q, points, nulls, nan = _floats(table, 1 + t, n)
+    _check_nulls(q, nulls, nan, kind, layout.version)
     lines = np.arange(first_line, first_line + len(kind), dtype=np.int64)
     return _Parsed(kind, q, points, lines, (), targets)
 
@@ -137,52 +142,68 @@ def _targets(pa, column, kind: np.ndarray) -> Targets:
     return Targets(codes, tuple(w.decode("ascii") for w in order if w))
 
 
-def _floats(table, first: int, n: int) -> tuple[np.ndarray, np.ndarray, int]:
-    """((N, n) joint values and (N, 3) x, y, z: the float columns from ``first`` on, NaN where
-    null; their number of nulls).
+#: The CSV reader's chunks (of about 10^4 rows) copied out per block of rows (``_floats``).
+_CHUNKS_PER_BLOCK = 8
 
-    Filled a block of rows at a time (the CSV reader's chunks, alike in every
-    column) from the columns' data buffers, so that each block of the
-    row-major arrays is written while in cache.
+
+def _floats(table, first: int, n: int) -> tuple[np.ndarray, np.ndarray, int, int]:
+    """((N, n) joint values and (N, 3) x, y, z: the float columns from ``first`` on, NaN where
+    null; their number of nulls, and of NaN in the joint values); ``_Fallback`` on a value not
+    finite where it is not null (a literal ``inf``, an overflow) or a NaN among x, y, z.
+
+    Filled a block of rows at a time on every core (``parallel.map_blocks``)
+    from the columns' data buffers (the reader's chunks, alike in every
+    column), so that each block of the row-major arrays is written, and
+    checked, while in cache.
     """
     q, points = np.empty((table.num_rows, n)), np.empty((table.num_rows, 3))
     columns = [table.column(first + k).chunks for k in range(n + 3)]
-    nulls, at = 0, 0
-    for block in zip(*columns):
-        rows = len(block[0])
-        for k, chunk in enumerate(block):
-            if len(chunk) != rows:
-                raise _Fallback  # not the reader's layout: nothing is assumed
-            column = np.frombuffer(chunk.buffers()[1], dtype=np.float64, count=rows, offset=8 * chunk.offset)
-            if chunk.null_count:
-                nulls += chunk.null_count
-                valid = np.unpackbits(np.frombuffer(chunk.buffers()[0], dtype=np.uint8), bitorder="little")
-                column = np.where(valid[chunk.offset:chunk.offset + rows].astype(bool), column, np.nan)
-            if k < n:
-                q[at:at + rows, k] = column
-            else:
-                points[at:at + rows, k - n] = column
-        at += rows
-    if at != table.num_rows:
+    sizes = [len(chunk) for chunk in columns[0]]
+    if any([len(chunk) for chunk in column] != sizes for column in columns) or sum(sizes) != table.num_rows:
+        raise _Fallback  # not the reader's layout: nothing is assumed
+    starts = np.concatenate(([0], np.cumsum(sizes)))
+
+    def block(b: int) -> tuple[int, int, bool]:
+        """Chunks of block ``b``: (nulls, NaN in q, every value finite but the NaN in q)."""
+        nulls, nan, finite = 0, 0, True
+        for c in range(b * _CHUNKS_PER_BLOCK, min((b + 1) * _CHUNKS_PER_BLOCK, len(sizes))):
+            at, rows = int(starts[c]), sizes[c]
+            for k in range(n + 3):
+                chunk = columns[k][c]
+                column = np.frombuffer(chunk.buffers()[1], dtype=np.float64, count=rows, offset=8 * chunk.offset)
+                if chunk.null_count:
+                    nulls += chunk.null_count
+                    valid = np.unpackbits(np.frombuffer(chunk.buffers()[0], dtype=np.uint8), bitorder="little")
+                    column = np.where(valid[chunk.offset:chunk.offset + rows].astype(bool), column, np.nan)
+                if k < n:
+                    q[at:at + rows, k] = column
+                else:
+                    points[at:at + rows, k - n] = column
+            mine_q, mine_p = q[at:at + rows], points[at:at + rows]
+            nan_here = int(np.count_nonzero(np.isnan(mine_q)))
+            nan += nan_here
+            finite = (finite and np.count_nonzero(np.isfinite(mine_q)) == mine_q.size - nan_here
+                      and bool(np.isfinite(mine_p).all()))
+        return nulls, nan, finite
+
+    results = map_blocks(block, -(-len(sizes) // _CHUNKS_PER_BLOCK))
+    if not all(finite for _, _, finite in results):
         raise _Fallback
-    return q, points, nulls
+    return q, points, sum(r[0] for r in results), sum(r[1] for r in results)
 
 
-def _check_nulls(q: np.ndarray, points: np.ndarray, nulls: int, kind: np.ndarray, version: int) -> None:
+def _check_nulls(q: np.ndarray, nulls: int, n_nan: int, kind: np.ndarray, version: int) -> None:
     """Empty cells (the only NaN: a literal ``nan`` is refused) only where the spec allows them:
-    every joint cell of a base row, and in version 2 the swept joint's cell of a sweep row; every
-    other value finite."""
-    nan = np.isnan(q)
-    n_nan = np.count_nonzero(nan)
-    if (n_nan != nulls or np.count_nonzero(np.isfinite(q)) != q.size - n_nan
-            or np.count_nonzero(np.isfinite(points)) != points.size):
+    every joint cell of a base row, and in version 2 the swept joint's cell of a sweep row.
+    ``n_nan``: the NaN in ``q``, all of them (``_floats`` found the rest finite)."""
+    if n_nan != nulls:
         raise _Fallback
     base = kind == BASE
-    if not nan[base].all():
+    if not np.isnan(q[base]).all():
         raise _Fallback
     expected = q.shape[1] * np.count_nonzero(base)
-    if version >= 2:
+    if version >= 2 and n_nan > expected:
         sweep = np.flatnonzero(kind >= 0)
-        expected += int(np.count_nonzero(nan[sweep, kind[sweep]]))
+        expected += int(np.count_nonzero(np.isnan(q[sweep, kind[sweep]])))
     if n_nan != expected:
         raise _Fallback

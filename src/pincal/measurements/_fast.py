@@ -10,6 +10,7 @@ from typing import Iterator
 
 import numpy as np
 
+from ..parallel import Background
 from ._arrow import parse_arrow
 from .syntax import MAX_LINE_CHARS, _Fallback, _Layout, _Parsed, _comment_text
 from .value import BASE, POSE
@@ -40,7 +41,7 @@ def parse_fast(data: bytes, start: int, first_line: int, names: tuple[str, ...])
     u = np.frombuffer(data, dtype=np.uint8)
     n = len(names)
     # pyarrow parses the body (as if it had no comment lines) while numpy checks it.
-    early = None if arrow is None else _Background(_numbers_pyarrow, arrow, data, start, [], n)
+    early = None if arrow is None else Background(_numbers_pyarrow, arrow, data, start, [], n)
     try:
         return _parse_checked(data, u, start, first_line, names, arrow, early)
     finally:
@@ -49,7 +50,7 @@ def parse_fast(data: bytes, start: int, first_line: int, names: tuple[str, ...])
 
 
 def _parse_checked(data: bytes, u: np.ndarray, start: int, first_line: int, names: tuple[str, ...],
-                   arrow, early: "_Background | None") -> _Parsed:
+                   arrow, early: "Background | None") -> _Parsed:
     """``parse_fast`` once the parser is chosen: ``early``, pyarrow's numbers of the whole body,
     is used if the body has no comment line."""
     # pyarrow refuses a row of the wrong cell count itself: the commas are counted for loadtxt only.
@@ -93,36 +94,6 @@ def body_lines(data: bytes, u: np.ndarray, start: int, count_commas: bool):
     if rows.size == 0:
         raise _Fallback
     return starts, ends, comment, rows, commas
-
-
-class _Background:
-    """``fn(*args)`` run in a thread, its result (or exception) kept for ``result()``.
-
-    pyarrow's CSV reader and numpy's loops let go of the GIL, so the parse and
-    the checks of a big file overlap.
-    """
-
-    def __init__(self, fn, *args) -> None:
-        import threading
-
-        self._value, self._error = None, None
-        self._thread = threading.Thread(target=self._run, args=(fn, args), daemon=True)
-        self._thread.start()
-
-    def _run(self, fn, args) -> None:
-        try:
-            self._value = fn(*args)
-        except BaseException as e:  # kept for result(), raised there
-            self._error = e
-
-    def join(self) -> None:
-        self._thread.join()
-
-    def result(self):
-        self.join()
-        if self._error is not None:
-            raise self._error
-        return self._value
 
 
 def _row_lines(data: bytes, starts: np.ndarray, ends: np.ndarray, rows: np.ndarray,

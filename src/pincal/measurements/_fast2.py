@@ -19,7 +19,8 @@ import numpy as np
 
 from . import _fast
 from ._arrow import parse_arrow
-from ._fast import _Background, _label_codes, _without_crlf, body_lines, float_columns
+from ..parallel import Background
+from ._fast import _label_codes, _without_crlf, body_lines, float_columns
 from .syntax import _Fallback, _Layout, _Parsed, _comment_text
 from .value import BASE, POSE
 
@@ -43,7 +44,7 @@ def parse_fast_v2(data: bytes, start: int, first_line: int, layout: _Layout) -> 
     # pyarrow (for a body this big) refuses a row of the wrong cell count itself: the commas are
     # counted for loadtxt only.
     # pyarrow parses the body (as if it had no comment lines) while numpy checks it.
-    early = None if may_arrow is None else _Background(_numbers_pyarrow, may_arrow, memoryview(data)[start:], n, t)
+    early = None if may_arrow is None else Background(_numbers_pyarrow, may_arrow, memoryview(data)[start:], n, t)
     try:
         return _parse_checked(data, u, start, first_line, layout, may_arrow, early)
     finally:
@@ -52,7 +53,7 @@ def parse_fast_v2(data: bytes, start: int, first_line: int, layout: _Layout) -> 
 
 
 def _parse_checked(data: bytes, u: np.ndarray, start: int, first_line: int, layout: _Layout, may_arrow,
-                   early: "_Background | None") -> _Parsed:
+                   early: "Background | None") -> _Parsed:
     """``parse_fast_v2`` once the parser may be pyarrow: ``early``, pyarrow's numbers of the whole
     body, is used if the body has no comment line."""
     names, n, t = layout.names, len(layout.names), int(layout.target)

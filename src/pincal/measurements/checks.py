@@ -8,6 +8,7 @@ import numpy as np
 
 from ..arrays import distinct
 from ..errors import MeasurementFileError, MeasurementUnitsError
+from ..parallel import map_blocks
 from .sweeps import MIN_POINTS, coupling_hint, coupling_message
 from .value import BASE, Measurements
 
@@ -73,12 +74,18 @@ def _groups(meas: Measurements) -> dict[int, _Group]:
         lo = np.searchsorted(sorted_kind, values, "left")
         hi = np.searchsorted(sorted_kind, values, "right")
         spans = {int(k): order[a:b] for k, a, b in zip(values.tolist(), lo, hi)}
-    for k, rows in spans.items():
+    items = list(spans.items())
+
+    def group(g: int) -> _Group:
+        k, rows = items[g]
         nan = np.full(meas.n_joints, np.nan)
         q_min, q_max = (nan, nan) if k == BASE else column_extremes(meas.q[rows])
         p_min, p_max = column_extremes(meas.points[rows])
         first = rows.start if isinstance(rows, slice) else int(rows[0])
-        out[k] = _Group(k, rows, first, q_min, q_max, p_min, p_max)
+        return _Group(k, rows, first, q_min, q_max, p_min, p_max)
+
+    for g in map_blocks(group, len(items)):  # groups on every core
+        out[g.kind] = g
     return out
 
 
@@ -274,9 +281,12 @@ def _check_degenerate(meas: Measurements, groups: dict[int, _Group], lock_tolera
             raise MeasurementFileError(
                 meas.source, None, f"joint {name!r} has no sweep: every chain joint needs one"
             )
-    for j in range(meas.n_joints):
+
+    def sweep(j: int) -> None:
         _check_sweep(meas, groups[j], lock_tolerance, f"sweep {meas.joint_names[j]!r}")
         _check_spread(meas, groups[j], f"the points of sweep {meas.joint_names[j]!r}")
+
+    map_blocks(sweep, meas.n_joints)  # on every core; the first sweep at fault raises
     _check_base(meas, groups.get(BASE))
 
 
@@ -300,12 +310,10 @@ def _group_of(meas: Measurements, kind: int, rows: np.ndarray) -> _Group:
 
 
 def _check_degenerate_v2(meas: Measurements, groups: dict[int, _Group], tol: float) -> None:
-    order = np.argsort(meas.sweep, kind="stable")
-    bounds = np.searchsorted(meas.sweep[order], np.arange(meas.n_sweeps + 1))
-    for s in range(meas.n_sweeps):
-        rows = order[bounds[s]:bounds[s + 1]]
+    def sweep(s: int) -> None:
+        rows = meas.rows_of_sweep(s)
         if rows.size == 0:
-            continue
+            return
         j = int(meas.kind[rows[0]])
         group = _group_of(meas, j, rows)
         what = f"sweep {meas.joint_names[j]!r} (from line {_line(meas, group.first)})"
@@ -322,6 +330,8 @@ def _check_degenerate_v2(meas: Measurements, groups: dict[int, _Group], tol: flo
             raise MeasurementFileError(
                 meas.source, _line(meas, group.first),
                 f"{what}: no target has {MIN_POINTS} points in it (a circle per target needs them)")
+
+    map_blocks(sweep, meas.n_sweeps)  # on every core; the first sweep at fault raises
     if BASE in groups:
         _check_base(meas, groups[BASE])
 

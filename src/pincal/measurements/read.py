@@ -11,7 +11,8 @@ import numpy as np
 
 from ..errors import MeasurementFileError
 from ._arrow import Targets
-from ._fast import _Background, parse_fast
+from ..parallel import Background
+from ._fast import parse_fast
 from ._fast2 import parse_fast_v2
 from ._slow import parse_blocks
 from .checks import (LIMIT_TOLERANCE, LOCK_TOLERANCE, _check_degenerate, _check_limit_tolerance,
@@ -111,7 +112,7 @@ def _read(path: str | Path, names: tuple[str, ...], lock_tolerance: float = LOCK
           api_couplings: tuple[Coupling, ...] = ()) -> Measurements:
     """Parse ``path`` into rows: syntax, units, couplings and sweeps (no unit or geometry checks)."""
     data = _read_bytes(path)
-    digest = _Background(lambda: hashlib.sha256(data).hexdigest())  # hashlib lets go of the GIL
+    digest = Background(lambda: hashlib.sha256(data).hexdigest())  # hashlib lets go of the GIL
     try:
         pre = read_preamble(data, names, path)
         layout = _Layout(names, pre.version, pre.target)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -141,7 +142,28 @@ class Measurements:
 
     def rows_of_sweep(self, s: int) -> np.ndarray:
         """Row indices of sweep ``s``, in file order."""
-        return np.flatnonzero(self.sweep == s)
+        return self.rows_by_sweep[s] if 0 <= s < self.n_sweeps else np.zeros(0, dtype=np.intp)
+
+    @functools.cached_property
+    def rows_by_sweep(self) -> tuple[np.ndarray, ...]:
+        """(S,) row indices of each sweep, in file order (read-only), from one pass over ``sweep``
+        when each sweep is one run of rows (as files hold them), else from one stable sort."""
+        sweep = np.asarray(self.sweep)
+        cuts = np.flatnonzero(sweep[1:] != sweep[:-1]) + 1
+        bounds = np.concatenate(([0], cuts, [len(sweep)]))
+        heads = sweep[bounds[:-1]]
+        runs = heads[heads >= 0]
+        out = [np.zeros(0, dtype=np.intp)] * self.n_sweeps
+        if distinct(runs).size == runs.size:
+            for k in np.flatnonzero(heads >= 0):
+                out[int(heads[k])] = np.arange(bounds[k], bounds[k + 1])
+        else:
+            order = np.argsort(sweep, kind="stable")
+            edges = np.searchsorted(sweep[order], np.arange(self.n_sweeps + 1))
+            out = [order[edges[s]:edges[s + 1]] for s in range(self.n_sweeps)]
+        for rows in out:
+            rows.flags.writeable = False
+        return tuple(out)
 
     def sweep_joint(self, s: int) -> int:
         """Chain index of the joint swept in sweep ``s``."""
