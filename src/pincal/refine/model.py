@@ -150,19 +150,21 @@ class AxisModel:
         """The model moved by the local parameters ``delta`` (4n + 3T + 3,) [rad, m]."""
         delta = np.asarray(delta, dtype=float)
         n = self.n_joints
-        basis = self.bases()
         directions, anchors = self.directions.copy(), self.anchors.copy()
-        for i in range(n):
+        for i in np.flatnonzero(delta[:4 * n].reshape(n, 4).any(axis=1)):  # the axes that move
             tu, tv, su, sv = delta[4 * i: 4 * i + 4]
-            u, v = basis[i]
+            u, v = perpendicular_basis(directions[i])
             direction = _turned(directions[i], tu * u + tv * v)
             directions[i] = direction / norm3(direction)
             anchors[i] = anchors[i] + su * u + sv * v
         points = self.points + delta[4 * n: 4 * n + 3 * self.n_targets].reshape(-1, 3)
         tu, tv, offset = delta[-3:]
-        u, v = basis[n]
-        normal = _turned(self.plane_normal, tu * u + tv * v)
-        normal /= norm3(normal)
+        if tu or tv:
+            u, v = perpendicular_basis(self.plane_normal)
+            normal = _turned(self.plane_normal, tu * u + tv * v)
+            normal /= norm3(normal)
+        else:
+            normal = self.plane_normal.copy()
         return AxisModel(directions, anchors, points, normal, self.plane_anchor + offset * self.plane_normal)
 
     def predict(self, q: np.ndarray, target: np.ndarray | int = 0) -> np.ndarray:
