@@ -242,14 +242,16 @@ def _run_worker(args: list[str]) -> dict:
     return json.loads(done.stdout.splitlines()[-1])
 
 
-#: ``pincal`` as its console script runs it, then its own peak RSS on the last stderr line.
+#: ``pincal`` as its console script runs it (``pincal.cli.run``), its own peak RSS written on the
+#: last stderr line by an exit handler (``run`` runs them before it exits).
 _LAUNCH = (
-    "import sys\n"
-    "from pincal.cli import main\n"
-    "status = main(sys.argv[1:])\n"
-    "hwm = [l for l in open('/proc/self/status') if l.startswith('VmHWM:')]\n"
-    "sys.stderr.write('\\nVmHWM ' + (hwm[0].split()[1] if hwm else '0') + '\\n')\n"
-    "sys.exit(status)\n"
+    "import atexit, sys\n"
+    "from pincal.cli import run\n"
+    "def hwm():\n"
+    "    lines = [l for l in open('/proc/self/status') if l.startswith('VmHWM:')]\n"
+    "    sys.stderr.write('\\nVmHWM ' + (lines[0].split()[1] if lines else '0') + '\\n')\n"
+    "atexit.register(hwm)\n"
+    "run()\n"
 )
 
 

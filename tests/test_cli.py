@@ -140,3 +140,20 @@ def test_lock_tolerance_option(tmp_path, capsys):
     assert "lock tolerance 0.0002 rad" in capsys.readouterr().err
     assert main(["identify", str(bad), "--robot", "kr5", "--out", str(tmp_path / "b"), "--no-refine",
                  "--lock-tolerance", "0.02"]) == 0
+
+
+def test_the_console_script_exits_with_the_status_and_every_line_written(kr5_files, tmp_path):
+    """``run`` skips the interpreter's teardown: the piped output must still all be there,
+    and the exit status be main's (0, or 2 with one line on stderr)."""
+    import subprocess
+    import sys
+
+    meas, _ = kr5_files
+    command = [sys.executable, "-m", "pincal.cli", "identify", str(meas), "--robot", "kr5"]
+    done = subprocess.run([*command, "--out", str(tmp_path / "out")], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.rstrip().splitlines()[-1].startswith(f"wrote {tmp_path / 'out'}")
+    assert (tmp_path / "out" / "report.json").is_file()
+    again = subprocess.run([*command, "--out", str(tmp_path / "out")], capture_output=True, text=True)
+    assert again.returncode == 2 and again.stdout == ""
+    assert len(again.stderr.strip().splitlines()) == 1 and "error" in again.stderr

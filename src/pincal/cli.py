@@ -561,5 +561,25 @@ def _show_warning(message, category, filename, lineno, file=None, line=None) -> 
     print(f"pincal: warning: {message}", file=sys.stderr)
 
 
+def run() -> None:
+    """The ``pincal`` console script: ``main()``, then exit without the interpreter's teardown.
+
+    Tearing down numpy, Pinocchio and the command's objects takes about 40 ms
+    (an eighth of a small command) and does nothing a finished command needs:
+    every output was written and closed. The exit handlers still run and the
+    standard streams are flushed (a failed flush exits 120, as Python's does).
+    """
+    import atexit
+
+    status = main()
+    atexit._run_exitfuncs()
+    try:
+        sys.stdout.flush()
+        sys.stderr.flush()
+    except (OSError, ValueError):
+        os._exit(120)
+    os._exit(status)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    run()
