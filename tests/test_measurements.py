@@ -658,3 +658,13 @@ def test_corrupted_v2_file_is_refused_or_read_validly(scratch, backend, edits):
         sweep = np.flatnonzero(fast.kind >= 0)
         allowed[sweep, fast.kind[sweep]] = True
         assert not (nan & ~allowed).any()
+
+
+@pytest.mark.parametrize("later", [False, True])
+def test_sha256_is_the_files_whether_hashed_at_once_or_beside_the_calibration(later):
+    import hashlib
+
+    with mock.patch.object(reader, "_HASH_LATER_BYTES", 0 if later else 1 << 40):
+        meas = read(GOOD)
+    assert meas.sha256 == hashlib.sha256(GOOD_BYTES).hexdigest()
+    assert meas.subset(np.arange(5)).sha256 == meas.sha256

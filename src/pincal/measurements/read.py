@@ -25,6 +25,9 @@ from .value import ANGLE_UNITS, BASE, LENGTH_UNITS, Coupling, Measurements
 
 __all__ = ["read_measurements"]
 
+#: Files at least this big are hashed in a thread beside what follows the parse [bytes].
+_HASH_LATER_BYTES = 1 << 20
+
 
 def read_measurements(path: str | Path, robot, *, lock_tolerance: float = LOCK_TOLERANCE,
                       limit_tolerance: float = LIMIT_TOLERANCE,
@@ -112,20 +115,19 @@ def _read(path: str | Path, names: tuple[str, ...], lock_tolerance: float = LOCK
           api_couplings: tuple[Coupling, ...] = ()) -> Measurements:
     """Parse ``path`` into rows: syntax, units, couplings and sweeps (no unit or geometry checks)."""
     data = _read_bytes(path)
-    digest = Background(lambda: hashlib.sha256(data).hexdigest())  # hashlib lets go of the GIL
-    try:
-        pre = read_preamble(data, names, path)
-        layout = _Layout(names, pre.version, pre.target)
-        parsed = _parse(data, pre, layout, path)
-    finally:
-        digest.join()
-    sha256 = digest.result()
+    pre = read_preamble(data, names, path)
+    layout = _Layout(names, pre.version, pre.target)
+    parsed = _parse(data, pre, layout, path)
+    # The hash of a big file is left to a thread (hashlib lets go of the GIL) once the parse, which
+    # keeps every core busy, is done: the checks and the calibration leave a core free beside it.
+    sha256 = (Background(lambda: hashlib.sha256(data).hexdigest()) if len(data) >= _HASH_LATER_BYTES
+              else hashlib.sha256(data).hexdigest())
     if len(parsed.kind) == 0:
         raise MeasurementFileError(path, pre.header_line, "header only: the file has no data rows")
     comments = (*pre.comments, *parsed.comments)
     if pre.version == 1 and not api_couplings:
         return Measurements(names, parsed.kind, parsed.q, parsed.points, parsed.lines,
-                            source=str(path), comments=comments, sha256=sha256)
+                            source=str(path), comments=comments, digest=sha256)
     d = pre.directives
     q, points = parsed.q, parsed.points
     length, angle = d.units
@@ -149,7 +151,7 @@ def _read(path: str | Path, names: tuple[str, ...], lock_tolerance: float = LOCK
         names, parsed.kind, q, points, parsed.lines, source=str(path), comments=comments,
         target=target, targets=targets, sweep=sweep, couplings=couplings,
         base_frame="device" if d.base_device else "plane" if base.size else "none",
-        units=d.units, version=pre.version, sha256=sha256,
+        units=d.units, version=pre.version, digest=sha256,
     )
 
 

@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..arrays import distinct
+from ..parallel import Background
 from ..units import ANGLE_UNITS, LENGTH_UNITS
 
 __all__ = ["BASE", "POSE", "Coupling", "Measurements", "number_sweeps_by_joint"]
@@ -75,8 +76,10 @@ class Measurements:
         units: (length, angle) units the file declared (``("m", "rad")`` by default);
             the arrays are SI whatever they are.
         version: Format version of the file (1 or 2; 1 for values made in memory).
-        sha256: SHA-256 of the file's bytes as read (hexadecimal), or ``None`` for values
-            made in memory or changed since (``subset`` keeps it: the rows came from that file).
+        digest: SHA-256 of the file's bytes as read (hexadecimal), or ``None`` for values
+            made in memory or changed since (``subset`` keeps it: the rows came from that file);
+            or a ``parallel.Background`` still computing it (the reader hashes a big file
+            beside the calibration). Read it as ``sha256``.
     """
 
     joint_names: tuple[str, ...]
@@ -93,7 +96,7 @@ class Measurements:
     base_frame: str | None = None
     units: tuple[str, str] = ("m", "rad")
     version: int = 1
-    sha256: str | None = None
+    digest: "str | Background | None" = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         kind = np.asarray(self.kind)
@@ -118,6 +121,12 @@ class Measurements:
                 array = array.view()
                 array.flags.writeable = False
             object.__setattr__(self, name, array)
+
+    @property
+    def sha256(self) -> str | None:
+        """SHA-256 of the file's bytes as read (hexadecimal), or ``None`` (``digest``); waits for
+        the reader's hash if it is still being computed."""
+        return self.digest.result() if isinstance(self.digest, Background) else self.digest
 
     @property
     def n_joints(self) -> int:
@@ -196,7 +205,7 @@ class Measurements:
             self.joint_names, self.kind[rows], self.q[rows], self.points[rows],
             self.source_lines[rows], self.source, self.comments, self.target[rows], self.targets,
             renumbered, self.couplings, "device" if self.base_frame == "device" else None,  # by the rows kept
-            self.units, self.version, self.sha256,
+            self.units, self.version, self.digest,
         )
 
     def sweep_name(self, kind: int) -> str:
