@@ -3,19 +3,26 @@
 Modules: ``value`` (the rows, ``Coupling``), ``write``, ``read`` (preamble,
 then a parser, then units, couplings, sweeps, checks), ``preamble`` (version
 line, header), ``directives`` (version 2's ``# units:``, ``# base:``,
-``# coupling:``), ``_fast`` and ``_slow`` (the two parsers), ``_fast2`` (the
+``# coupling:``), ``_arrow``, ``_fast`` and ``_slow`` (the parsers), ``_fast2`` (the
 vectorised parser of version 2 files), ``syntax`` (what they share),
 ``sweeps`` (version 2 sweeps, undeclared couplings), ``checks`` (units and geometry).
 
-Reading has two parsers that must agree (the tests hold them to it):
+Reading has fast parsers and a slow one that must agree (the tests hold them to it):
 
-- a fast path for well-formed files: the file is read once as bytes; line
-  starts, sweep labels, the empty joint cells of base rows and the cell count
-  are checked with numpy; the numbers are parsed by one call of a C parser,
-  numpy's ``loadtxt`` (or pyarrow's CSV reader for big files, if pyarrow is
-  installed: it is not a dependency). No Python code runs per row. At the
-  slightest doubt (a byte it does not expect, a label it does not know, a
-  cell count that does not add up, a value that is not finite) it gives up;
+- for a big file (8 MiB of rows or more) with pyarrow installed (it is not a
+  dependency), the Arrow-first parser (``_arrow``): pyarrow's CSV reader
+  parses every column, labels and targets dictionary-encoded (never Python
+  strings), and a few vectorised passes over the parsed columns check what
+  pyarrow does not (labels, empty cells only where allowed, finite values,
+  no lone CR, no line past the length limit). A comment or blank line among
+  the rows makes it give up to:
+- the byte-scanning fast path for well-formed files: the file is read once
+  as bytes; line starts, sweep labels, the empty joint cells of base rows
+  and the cell count are checked with numpy; the numbers are parsed by one
+  call of a C parser, numpy's ``loadtxt`` (or pyarrow's, for big files). No
+  Python code runs per row. At the slightest doubt (a byte it does not
+  expect, a label it does not know, a cell count that does not add up, a
+  value that is not finite) it gives up;
 - a slow path, one line at a time, whose purpose is to name the first bad
   line and its cause. On a file the fast path merely found unusual (a stray
   whitespace-only line, a non-ASCII comment after the header) it returns
