@@ -334,8 +334,9 @@ def _report(sweeps: list[dict], poses: dict, small: dict, micro_result: dict, im
         "otherwise at its defaults, into a Table;",
         "(b) read_measurements (parse and validate); (c) the whole job in process: pincal.cli.main(['identify', "
         "FILE, '--robot', 'kr5', '--out', DIR]) = load robot, read, calibrate, write dh.csv, report.json, "
-        "calibrated.urdf; command: the same as a process, start-up included (pincal's bytecode compiled "
-        "first, as any run after the first has it).",
+        "calibrated.urdf and the exports; command: the same as a process run as the console script runs it "
+        "(pincal.cli.run), start-up and exit included (pincal's bytecode compiled first, as any run after "
+        "the first has it).",
         "peak: RSS high-water mark over (c) in the worker (imports and robot included) and of the command. "
         f"BLAS threads: OPENBLAS_NUM_THREADS={_worker_env()['OPENBLAS_NUM_THREADS']} in the workers, as the "
         "command sets it unless the environment does.",
