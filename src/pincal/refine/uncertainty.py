@@ -289,14 +289,23 @@ def _error_from(d_free, d_null, covariance, draws: int = _MAX_DRAWS) -> ErrorPre
         return ErrorPrediction(np.inf, np.inf, np.full(n_conf, np.inf))
     values, vectors = np.linalg.eigh(0.5 * (covariance + covariance.T))
     root = vectors * np.sqrt(np.clip(values, 0.0, None))  # root @ root.T = covariance
-    # As (3N, p) matrices: one matrix product, not N small ones.
-    mapped = d_free.reshape(-1, d_free.shape[-1]) @ root   # (3N, p_free)
-    per_pose = np.sqrt(np.einsum("ij,ij->i", mapped, mapped).reshape(n_conf, 3).sum(axis=1))
+    # Component-major (3, N, p) as one (3N, p) matrix: one matrix product, not N small ones, and
+    # the squared norms are three contiguous squares added.
+    by_component = np.ascontiguousarray(np.moveaxis(d_free, 1, 0)).reshape(-1, d_free.shape[-1])
+    mapped = (by_component @ root).reshape(3, n_conf, -1)  # (3, N, p_free)
+    per_pose = np.sqrt(_squared_norms(mapped).sum(axis=1))
     rms = float(np.sqrt(np.mean(per_pose**2)))
     expected_max = float(per_pose.max())
     if draws:
         z = np.random.default_rng(0).standard_normal((root.shape[1], draws))
-        drawn = mapped @ z                                 # (3N, draws)
-        errors = np.sqrt((drawn * drawn).reshape(n_conf, 3, draws).sum(axis=1))  # (N, draws)
-        expected_max = float(errors.max(axis=0).mean())
+        drawn = (mapped.reshape(3 * n_conf, -1) @ z).reshape(3, n_conf, draws)
+        expected_max = float(np.sqrt(_squared_norms(drawn).max(axis=0)).mean())  # max over poses, per draw
     return ErrorPrediction(rms, expected_max, per_pose)
+
+
+def _squared_norms(v: np.ndarray) -> np.ndarray:
+    """(N, ...) squared length of component-major vectors ``v`` (3, N, ...)."""
+    out = v[0] * v[0]
+    out += v[1] * v[1]
+    out += v[2] * v[2]
+    return out
