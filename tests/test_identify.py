@@ -127,3 +127,43 @@ def test_heading_point_sets_base_heading():
     # The default heading differs from this one.
     default = identify(campaign.measurements, nominal)
     assert np.linalg.norm(default.identified.base[:3, 0] - base[:3, 0]) > 1e-3
+
+
+@pytest.mark.parametrize("base_frame", ["plane", "device", "none"])
+def test_many_chains_extracted_together_are_each_extracted_alone(base_frame):
+    """``dh_frames_of`` on K models (the uncertainty's finite differences) gives what ``dh_frames``
+    gives on each, for every base convention, and the DH frames rebuild the points (Pinocchio's)."""
+    from pincal.calibration import dh_frames, dh_frames_of
+    from pincal.lines import Line, Plane
+
+    nominal = robot("kr5")
+    truth, _ = perturb_robot(nominal, seed=8)
+    campaign = simulate(truth, CampaignPlan(noise=0.0), seed=9)
+    cal = identify(campaign.measurements, nominal)
+    rng = np.random.default_rng(10)
+    kinds = list(cal.identified.params.kind[:-1])
+    models = []
+    for _ in range(5):  # axes, plane and point moved a little, as a finite difference does
+        dirs = np.array([a.direction for a in cal.axes]) + rng.normal(0, 1e-3, (6, 3))
+        dirs /= np.linalg.norm(dirs, axis=1)[:, None]
+        anchors = np.array([a.point for a in cal.axes]) + rng.normal(0, 1e-3, (6, 3))
+        normal = cal.base_plane.normal + rng.normal(0, 1e-3, 3)
+        normal /= np.linalg.norm(normal)
+        models.append(([Line.through(c, d) for c, d in zip(anchors, dirs)], Plane(normal, cal.base_plane.offset),
+                       cal.identified.frames[-1][:3, 3] + rng.normal(0, 1e-3, 3)))
+    heading = None if base_frame != "plane" else cal.identified.frames[1][:3, 3] + 0.3 * cal.identified.frames[1][:3, 0]
+    batch, roots = dh_frames_of(
+        np.array([[a.direction for a in m[0]] for m in models]), np.array([[a.moment for a in m[0]] for m in models]),
+        np.array([m[1].normal for m in models]), np.array([m[1].offset for m in models]),
+        np.array([m[2] for m in models]), kinds, base_frame, cal.nominal, heading)
+    for k, (axes, plane, point) in enumerate(models):
+        alone, root = dh_frames(axes, plane, point, kinds, base_frame, cal.nominal, heading)
+        together = batch.chain(k, kinds)
+        np.testing.assert_allclose(together.frames, alone.frames, rtol=0, atol=1e-14)
+        np.testing.assert_allclose(roots[k], root, rtol=0, atol=1e-14)
+        for field in ("b", "theta", "a", "alpha", "beta"):
+            np.testing.assert_allclose(getattr(together.params, field), getattr(alone.params, field), rtol=0, atol=1e-13)
+    # The identified chain's frames, walked by its own parameters, give Pinocchio's points.
+    q = np.random.default_rng(11).uniform(nominal.lower, nominal.upper, (50, 6))
+    err = np.linalg.norm(cal.predict(q) - _truth_base_points(truth, campaign, cal, q), axis=1)
+    assert err.max() < 1e-9

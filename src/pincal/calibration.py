@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .arrays import distinct
-from .dh import PARALLEL_THRESHOLD, DHChain, extract_chain, pair_kinds
+from .dh import PARALLEL_THRESHOLD, ChainBatch, DHChain, extract_chain, extract_chains, pair_kinds
 from .geometry import wrap_angle
 from .kinematics import SerialChain
 from .lines import Line, Plane
@@ -253,7 +253,7 @@ def dh_frames(axes: list[Line], plane: Plane, point: np.ndarray, kinds: list[str
     """The DH frames of zero-reading axes under the base frame convention, and the root frame.
 
     The one place the convention is applied (the calibration and its
-    uncertainty both call it):
+    uncertainty both call it; ``dh_frames_of`` on many models at once):
 
     - ``"plane"``: the measured base plane; heading x_B towards
       ``heading_point`` (a measured point, device frame) or as the nominal robot's;
@@ -266,12 +266,35 @@ def dh_frames(axes: list[Line], plane: Plane, point: np.ndarray, kinds: list[str
     Returns:
         (the DH chain, with ``base_plane`` the plane used; the root frame (4, 4) in the device frame).
     """
+    batch, roots = dh_frames_of(
+        np.array([[a.direction for a in axes]], dtype=float), np.array([[a.moment for a in axes]], dtype=float),
+        np.array([plane.normal], dtype=float), np.array([plane.offset], dtype=float),
+        np.array([point], dtype=float), kinds, base_frame, nominal, heading_point)
+    return batch.chain(0, kinds), roots[0]
+
+
+def dh_frames_of(directions: np.ndarray, moments: np.ndarray, normals: np.ndarray, offsets: np.ndarray,
+                 points: np.ndarray, kinds: list[str], base_frame: str, nominal: DHChain,
+                 heading_point: np.ndarray | None = None) -> tuple[ChainBatch, np.ndarray]:
+    """``dh_frames`` of K models at once: axes (K, n, 3) directions and moments, planes (K, 3)
+    normals and (K,) offsets, (K, 3) points; returns their chains and (K, 4, 4) root frames."""
+    k = len(points)
     if base_frame == "device":
-        chain = extract_chain(axes, Plane(np.array([0.0, 0.0, 1.0]), 0.0), point, kinds, x_base=np.array([1.0, 0.0, 0.0]))
-        return chain, np.eye(4)
+        chains = extract_chains(directions, moments, np.tile([0.0, 0.0, 1.0], (k, 1)), np.zeros(k), points,
+                                kinds, x_base=np.tile([1.0, 0.0, 0.0], (k, 1)))
+        return chains, np.tile(np.eye(4), (k, 1, 1))
     if heading_point is not None:
-        chain = extract_chain(axes, plane, point, kinds, x_base=heading_point - axes[0].meet_plane(plane))
-        return chain, chain.base
+        origins = np.array([Line(d[0], m[0]).meet_plane(Plane(nv, float(o)))
+                            for d, m, nv, o in zip(directions, moments, normals, offsets)])
+        chains = extract_chains(directions, moments, normals, offsets, points, kinds,
+                                x_base=np.asarray(heading_point, dtype=float) - origins)
+        return chains, chains.base
+    chains = extract_chains(directions, moments, normals, offsets, points, kinds, heading_angle=nominal.heading_angle)
+    if base_frame == "none":
+        cosine = np.einsum("ki,ki->k", directions[:, 0], normals)
+        moved = offsets + (chains.params[:, 0, 0] - nominal.params.b[0]) * cosine
+        chains = extract_chains(directions, moments, normals, moved, points, kinds, heading_angle=nominal.heading_angle)
+    return chains, chains.base
     chain = extract_chain(axes, plane, point, kinds, heading_angle=nominal.heading_angle)
     if base_frame == "none":
         cosine = float(axes[0].direction @ plane.normal)

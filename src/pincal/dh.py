@@ -35,18 +35,21 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 from .errors import IdentificationError
-from .geometry import cross3, norm3, rot_x, rot_y
-from .lines import Line, Plane, common_normal
+from .geometry import cross3, cross_columns, norm3, rot_x, rot_y
+from .lines import Line, Plane
 
 __all__ = [
+    "ChainBatch",
     "DHChain",
     "DHParameters",
     "PARALLEL_THRESHOLD",
     "extract_chain",
+    "extract_chains",
     "link_transform",
     "pair_kinds",
 ]
@@ -57,26 +60,38 @@ PARALLEL_THRESHOLD = np.deg2rad(5.0)
 _TINY = 1e-12
 
 
-def link_transform(kind: str, b: float, theta: float, a: float, alpha: float, beta: float) -> np.ndarray:
-    """(4, 4) frame i+1 in frame i for one parameter row (``kind`` "dh" or "hayati"):
-    ``Rz(θ) Tz(b) Tx(a) Rx(α)``, or ``Rz(θ) Tx(a) Rx(α) Ry(β)``, multiplied out."""
-    ct, st = math.cos(theta), math.sin(theta)
-    ca, sa = math.cos(alpha), math.sin(alpha)
+def link_transform(kind: str, b, theta, a, alpha, beta) -> np.ndarray:
+    """Frame i+1 in frame i for one parameter row (``kind`` "dh" or "hayati"):
+    ``Rz(θ) Tz(b) Tx(a) Rx(α)``, or ``Rz(θ) Tx(a) Rx(α) Ry(β)``, multiplied out.
+
+    Floats give a (4, 4) matrix; (K,) arrays give (K, 4, 4), one per row.
+    """
+    if np.ndim(theta) == 0:
+        trig = math.cos, math.sin
+        b, theta, a, alpha, beta = float(b), float(theta), float(a), float(alpha), float(beta)
+    else:
+        trig = np.cos, np.sin
+    ct, st = trig[0](theta), trig[1](theta)
+    ca, sa = trig[0](alpha), trig[1](alpha)
+    zero, one = 0.0 * ct, 0.0 * ct + 1.0
     if kind == "hayati":
-        cb, sb = math.cos(beta), math.sin(beta)
-        r0, r1, r2 = (cb, 0.0, sb), (sa * sb, ca, -sa * cb), (-ca * sb, sa, ca * cb)  # Rx(α) Ry(β)
-        return np.array([
+        cb, sb = trig[0](beta), trig[1](beta)
+        r0, r1, r2 = (cb, zero, sb), (sa * sb, ca, -sa * cb), (-ca * sb, sa, ca * cb)  # Rx(α) Ry(β)
+        rows = [
             [ct * r0[0] - st * r1[0], -st * r1[1], ct * r0[2] - st * r1[2], a * ct],
             [st * r0[0] + ct * r1[0], ct * r1[1], st * r0[2] + ct * r1[2], a * st],
-            [r2[0], r2[1], r2[2], 0.0],
-            [0.0, 0.0, 0.0, 1.0],
-        ])
-    return np.array([
-        [ct, -st * ca, st * sa, a * ct],
-        [st, ct * ca, -ct * sa, a * st],
-        [0.0, sa, ca, b],
-        [0.0, 0.0, 0.0, 1.0],
-    ])
+            [r2[0], r2[1], r2[2], zero],
+            [zero, zero, zero, one],
+        ]
+    else:
+        rows = [
+            [ct, -st * ca, st * sa, a * ct],
+            [st, ct * ca, -ct * sa, a * st],
+            [zero, sa, ca, b + zero],
+            [zero, zero, zero, one],
+        ]
+    out = np.array(rows)
+    return out if out.ndim == 2 else np.moveaxis(out, (0, 1), (-2, -1))
 
 
 @dataclass(frozen=True, eq=False)
@@ -152,42 +167,162 @@ def pair_kinds(axes: list[Line], threshold: float = PARALLEL_THRESHOLD) -> list[
     return kinds
 
 
-def _frame(origin, x, z) -> np.ndarray:
-    out = np.eye(4)
-    out[:3, 0], out[:3, 1], out[:3, 2] = x, cross3(z, x), z
-    out[:3, 3] = origin
+# --------------------------------------------------------------------------- the extraction
+# On K chains at once (the uncertainty's finite differences ask for dozens): vectors are (K, 3),
+# frames (K, 4, 4); extract_chain is the case K = 1.
+
+
+def _dot(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    return (u * v).sum(axis=1)
+
+
+def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Row by row ``u × v`` of (K, 3) arrays (``np.cross`` costs four times more on a few rows)."""
+    return cross_columns(u.T, v.T).T
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.sqrt(_dot(v, v))[:, None]
+
+
+def _frame(origin: np.ndarray, x: np.ndarray, z: np.ndarray) -> np.ndarray:
+    out = np.zeros((len(origin), 4, 4))
+    out[:, :3, 0], out[:, :3, 1], out[:, :3, 2], out[:, :3, 3] = x, _cross(z, x), z, origin
+    out[:, 3, 3] = 1.0
     return out
 
 
-def _signed_angle(u, v, axis) -> float:
-    return math.atan2(float(cross3(u, v) @ axis), float(u @ v))
+def _signed_angle(u: np.ndarray, v: np.ndarray, axis: np.ndarray) -> np.ndarray:
+    return np.arctan2(_dot(_cross(u, v), axis), _dot(u, v))
 
 
-def _unit(v) -> np.ndarray:
-    return v / norm3(v)
+def _meet_plane(direction: np.ndarray, moment: np.ndarray, normal: np.ndarray, offset: np.ndarray) -> np.ndarray:
+    """(K, 3) where the lines meet the planes ``n · x = d`` (``Line.meet_plane``); ValueError if
+    one is parallel to its plane."""
+    denom = _dot(direction, normal)
+    if np.any(np.abs(denom) < 1e-12):
+        raise ValueError("line parallel to plane")
+    return (_cross(normal, moment) + offset[:, None] * direction) / denom[:, None]
 
 
-def _next_frame(frame: np.ndarray, axis: Line, kind: str) -> tuple[np.ndarray, tuple]:
-    """Frame on ``axis`` after ``frame``, and the parameters (b, θ, a, α, β)."""
-    origin, x_i, z_i = frame[:3, 3], frame[:3, 0], frame[:3, 2]
-    z_next = axis.direction
+def _project(direction: np.ndarray, point: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """(K, 3) feet of the perpendiculars from ``x`` on the lines through ``point`` (``Line.project``)."""
+    return point + _dot(x - point, direction)[:, None] * direction
+
+
+def _next_frame(frame: np.ndarray, direction: np.ndarray, moment: np.ndarray, kind: str,
+                axis_point: np.ndarray):
+    """(K, 4, 4) frames on the axes after ``frame``, and (5, K) their parameters (b, θ, a, α, β);
+    ``axis_point``: (K, 3) each axis's point nearest the origin, ``direction × moment``."""
+    origin, x_i, z_i = frame[:, :3, 3], frame[:, :3, 0], frame[:, :3, 2]
+    zero = np.zeros(len(frame))
     if kind == "hayati":
-        o_next = axis.meet_plane(Plane(z_i, float(z_i @ origin)))
+        o_next = _meet_plane(direction, moment, z_i, _dot(z_i, origin))
         gap = o_next - origin
-        a = norm3(gap)
-        x_next = gap / a if a > _TINY else x_i
+        a = np.sqrt(_dot(gap, gap))
+        far = a > _TINY
+        x_next = np.where(far[:, None], gap / np.where(far, a, 1.0)[:, None], x_i)
         theta = _signed_angle(x_i, x_next, z_i)
-        y_next = cross3(z_i, x_next)
-        zx, zy, zz = z_next @ x_next, z_next @ y_next, z_next @ z_i
-        beta = float(np.arcsin(np.clip(zx, -1, 1)))
-        alpha = float(np.arctan2(-zy, zz))
-        new = frame @ link_transform("hayati", 0.0, theta, a, alpha, beta)
-        return new, (0.0, theta, a, alpha, beta)
-    foot, normal, dist, alpha = common_normal(Line.through(origin, z_i), axis)
-    b = float((foot - origin) @ z_i)
-    theta = _signed_angle(x_i, normal, z_i)
-    new = frame @ link_transform("dh", b, theta, dist, alpha, 0.0)
-    return new, (b, theta, dist, alpha, 0.0)
+        y_next = _cross(z_i, x_next)
+        zx, zy, zz = _dot(direction, x_next), _dot(direction, y_next), _dot(direction, z_i)
+        beta = np.arcsin(np.clip(zx, -1, 1))
+        alpha = np.arctan2(-zy, zz)
+        row = (zero, theta, a, alpha, beta)
+    else:
+        # The common normal of the line through the origin along z_i and the axis (``lines.common_normal``).
+        u_dir = _unit(z_i)
+        u_point = origin - _dot(origin, u_dir)[:, None] * u_dir  # u × (origin × u), u a unit vector
+        cross = _cross(u_dir, direction)
+        sin = np.sqrt(_dot(cross, cross))
+        if np.any(sin < 1e-12):
+            raise ValueError("parallel lines have no unique common normal")
+        normal = cross / sin[:, None]
+        w = axis_point - u_point
+        foot = u_point + (_dot(_cross(w, direction), normal) / sin)[:, None] * u_dir
+        b = _dot(foot - origin, z_i)
+        row = (b, _signed_angle(x_i, normal, z_i), _dot(w, normal), np.arctan2(sin, _dot(u_dir, direction)), zero)
+    return frame @ link_transform(kind, *row), np.array(row)
+
+
+class ChainBatch(NamedTuple):
+    """The DH frames and parameters of K chains (``extract_chains``)."""
+
+    base: np.ndarray       # (K, 4, 4)
+    frames: np.ndarray     # (K, n + 1, 4, 4)
+    params: np.ndarray     # (K, 5, n): b, θ, a, α, β
+    base_tilt: np.ndarray  # (K, 2): γ, δ
+
+    def chain(self, k: int, kinds: list[str]) -> DHChain:
+        """Chain ``k`` as a DHChain (its pair ``kinds``, then the point row)."""
+        b, theta, a, alpha, beta = (self.params[k, f].copy() for f in range(5))
+        params = DHParameters(tuple(kinds) + ("point",), b, theta, a, alpha, beta, self.base_tilt[k].copy())
+        return DHChain(self.base[k].copy(), self.frames[k].copy(), params)
+
+
+def extract_chains(
+    directions: np.ndarray,
+    moments: np.ndarray,
+    normals: np.ndarray,
+    offsets: np.ndarray,
+    points: np.ndarray,
+    kinds: list[str],
+    *,
+    x_base: np.ndarray | None = None,
+    heading_angle: float | None = None,
+) -> ChainBatch:
+    """``extract_chain`` of K chains at once: axes as (K, n, 3) unit directions and moments,
+    base planes as (K, 3) normals and (K,) offsets, (K, 3) measured points; ``x_base`` (K, 3)
+    or one ``heading_angle`` for all. Raises as ``extract_chain`` does if any chain would."""
+    n = directions.shape[1]
+    z_b = normals
+    axis_points = _cross(directions.reshape(-1, 3), moments.reshape(-1, 3)).reshape(directions.shape)
+    try:
+        origin = _meet_plane(directions[:, 0], moments[:, 0], normals, offsets)
+    except ValueError:
+        raise IdentificationError("axis 1 is parallel to the base plane") from None
+    # Provisional base heading; frame 1 and everything after it are rotated
+    # rigidly about axis 1 when the heading changes, so fix it first.
+    ref = x_base if x_base is not None else np.eye(3)[np.argmin(np.abs(z_b), axis=1)]
+    x_b = _unit(ref - _dot(ref, z_b)[:, None] * z_b)
+    z_1 = directions[:, 0]
+    x_1 = _unit(x_b - _dot(x_b, z_1)[:, None] * z_1)
+    frame1 = _frame(origin, x_1, z_1)
+    if heading_angle is not None:
+        if n > 1:
+            x2 = _next_frame(frame1, directions[:, 1], moments[:, 1], kinds[0], axis_points[:, 1])[0][:, :3, 0]
+        else:
+            x2 = _unit(points - _project(directions[:, 0], axis_points[:, 0], points))
+        start = _frame(origin, x_b, z_b)
+        turn = heading_angle - np.arctan2(_dot(x2, start[:, :3, 1]), _dot(x2, start[:, :3, 0]))
+        # Turn x_B by -turn about z_B so that x_2 sits at heading_angle from it.
+        c, s = np.cos(-turn)[:, None], np.sin(-turn)[:, None]
+        x_b = c * x_b + s * _cross(z_b, x_b)
+        x_1 = _unit(x_b - _dot(x_b, z_1)[:, None] * z_1)
+        frame1 = _frame(origin, x_1, z_1)
+    base = _frame(origin, x_b, z_b)
+    # Frame 1 = B · Rx(γ) Ry(δ): z_1 in B is (sin δ, -sin γ cos δ, cos γ cos δ).
+    z_in_base = [_dot(base[:, :3, c], z_1) for c in range(3)]
+    tilts = np.stack([np.arctan2(-z_in_base[1], z_in_base[2]), np.arcsin(np.clip(z_in_base[0], -1, 1))], axis=1)
+
+    frames, rows = [frame1], []
+    for i in range(1, n):
+        frame, row = _next_frame(frames[-1], directions[:, i], moments[:, i], kinds[i - 1], axis_points[:, i])
+        frames.append(frame)
+        rows.append(row)
+    # Last row: the measured point.
+    last = frames[-1]
+    o_n, x_n, z_n = last[:, :3, 3], last[:, :3, 0], last[:, :3, 2]
+    foot = _project(directions[:, -1], axis_points[:, -1], points)
+    radius = np.sqrt(_dot(points - foot, points - foot))
+    if np.any(radius < 1e-9):
+        raise IdentificationError("the measured point lies on the last joint axis")
+    x_p = (points - foot) / radius[:, None]
+    b = _dot(foot - o_n, z_n)
+    theta = _signed_angle(x_n, x_p, z_n)
+    zero = np.zeros(len(points))
+    frames.append(last @ link_transform("dh", b, theta, radius, zero, zero))
+    rows.append(np.array([b, theta, radius, zero, zero]))
+    return ChainBatch(base, np.stack(frames, axis=1), np.moveaxis(np.stack(rows, axis=-1), 1, 0), tilts)
 
 
 def extract_chain(
@@ -214,54 +349,10 @@ def extract_chain(
         IdentificationError: axis 1 parallel to the base plane, or the
             measured point on the last axis.
     """
-    n = len(axes)
-    z_b = plane.normal
-    try:
-        origin = axes[0].meet_plane(plane)
-    except ValueError:
-        raise IdentificationError("axis 1 is parallel to the base plane") from None
-    # Provisional base heading; frame 1 and everything after it are rotated
-    # rigidly about axis 1 when the heading changes, so fix it first.
-    ref = x_base if x_base is not None else np.eye(3)[np.argmin(np.abs(z_b))]
-    x_b = _unit(ref - (ref @ z_b) * z_b)
-    z_1 = axes[0].direction
-    x_1 = _unit(x_b - (x_b @ z_1) * z_1)
-    frame1 = _frame(origin, x_1, z_1)
-    if heading_angle is not None:
-        x2 = _next_frame(frame1, axes[1], kinds[0])[0][:3, 0] if n > 1 else _unit(
-            point - axes[0].project(point)
-        )
-        turn = heading_angle - _heading_angle(_frame(origin, x_b, z_b), x2)
-        # Turn x_B by -turn about z_B so that x_2 sits at heading_angle from it.
-        c, s = np.cos(-turn), np.sin(-turn)
-        x_b = c * x_b + s * cross3(z_b, x_b)
-        x_1 = _unit(x_b - (x_b @ z_1) * z_1)
-        frame1 = _frame(origin, x_1, z_1)
-    base = _frame(origin, x_b, z_b)
-    tilt = np.linalg.inv(base) @ frame1
-    gamma = float(np.arctan2(-tilt[1, 2], tilt[2, 2]))
-    delta = float(np.arcsin(np.clip(tilt[0, 2], -1, 1)))
-
-    frames, rows = [frame1], []
-    for i in range(1, n):
-        frame, row = _next_frame(frames[-1], axes[i], kinds[i - 1])
-        frames.append(frame)
-        rows.append(row)
-    # Last row: the measured point.
-    last = frames[-1]
-    o_n, x_n, z_n = last[:3, 3], last[:3, 0], last[:3, 2]
-    foot = axes[-1].project(point)
-    radius = norm3(point - foot)
-    if radius < 1e-9:
-        raise IdentificationError("the measured point lies on the last joint axis")
-    x_p = (point - foot) / radius
-    b = float((foot - o_n) @ z_n)
-    theta = _signed_angle(x_n, x_p, z_n)
-    frames.append(last @ link_transform("dh", b, theta, radius, 0.0, 0.0))
-    rows.append((b, theta, radius, 0.0, 0.0))
-    cols = np.array(rows).T
-    params = DHParameters(
-        tuple(kinds) + ("point",), cols[0], cols[1], cols[2], cols[3], cols[4],
-        np.array([gamma, delta]),
+    batch = extract_chains(
+        np.array([[a.direction for a in axes]], dtype=float), np.array([[a.moment for a in axes]], dtype=float),
+        np.array([plane.normal], dtype=float), np.array([plane.offset], dtype=float),
+        np.array([point], dtype=float), kinds,
+        x_base=None if x_base is None else np.array([x_base], dtype=float), heading_angle=heading_angle,
     )
-    return DHChain(base, np.array(frames), params)
+    return batch.chain(0, kinds)

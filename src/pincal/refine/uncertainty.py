@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..calibration import dh_frames
+from ..calibration import dh_frames_of
 from ..dh import DHChain
 from ..geometry import wrap_angle
 from .model import AxisModel
@@ -89,12 +89,19 @@ def jacobi_scaled(matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return matrix / np.outer(d, d), d
 
 
-def _dh_vector(model: AxisModel, convention: "Convention") -> tuple[np.ndarray, np.ndarray]:
-    """(DH parameters b, θ, a, α, β (n each) and base tilt (2), stacked; the root frame (4, 4)) of ``model``."""
-    chain, root = dh_frames(model.axes(), model.plane(), model.point, list(convention.kinds), convention.base_frame,
-                            convention.nominal, convention.heading_point)
-    p = chain.params
-    return np.concatenate([p.b, p.theta, p.a, p.alpha, p.beta, p.base_tilt]), root
+def _dh_vectors(models: list[AxisModel], convention: "Convention") -> tuple[np.ndarray, np.ndarray]:
+    """((K, 5n+2) DH parameters b, θ, a, α, β (n each) and base tilt (2), stacked; (K, 4, 4) root
+    frames) of K ``models``, extracted together (``calibration.dh_frames_of``)."""
+    directions = np.array([m.directions for m in models], dtype=float)
+    directions /= np.sqrt(np.einsum("kni,kni->kn", directions, directions))[:, :, None]  # as Line.through
+    moments = np.cross(np.array([m.anchors for m in models], dtype=float), directions)
+    normals = np.array([m.plane_normal for m in models], dtype=float)
+    offsets = np.einsum("ki,ki->k", normals, np.array([m.plane_anchor for m in models], dtype=float))
+    points = np.array([m.point for m in models], dtype=float)
+    chains, roots = dh_frames_of(directions, moments, normals, offsets, points, list(convention.kinds),
+                                 convention.base_frame, convention.nominal, convention.heading_point)
+    k = len(models)
+    return np.concatenate([chains.params.reshape(k, -1), chains.base_tilt], axis=1), roots
 
 
 @dataclass(frozen=True, eq=False)
@@ -133,18 +140,17 @@ def _derived_jacobians(model: AxisModel, convention: Convention, directions: np.
     """
     n = model.n_joints
     angle = _is_angle_mask(n)
-    d_dh = np.empty((5 * n + 2, len(directions)))
-    d_base = np.empty((len(directions), 4, 4))
-    for k, direction in enumerate(directions):
-        dh_p, base_p = _dh_vector(model.retract(_STEP * direction), convention)
-        dh_m, base_m = _dh_vector(model.retract(-_STEP * direction), convention)
-        diff = dh_p - dh_m
-        diff[angle] = wrap_angle(diff[angle])
-        d_dh[:, k] = diff / (2 * _STEP)
-        d_base[k] = (base_p - base_m) / (2 * _STEP)
-    if len(q) == 0 or len(directions) == 0:
-        return d_dh, np.zeros((len(q), 3, len(directions)))
-    _, base = _dh_vector(model, convention)
+    k = len(directions)
+    # Every model at once: the base one, then +step and -step along each direction.
+    models = [model] + [model.retract(sign * _STEP * d) for d in directions for sign in (1.0, -1.0)]
+    dh, bases = _dh_vectors(models, convention)
+    diff = dh[1::2] - dh[2::2]                      # (k, 5n+2)
+    diff[:, angle] = wrap_angle(diff[:, angle])
+    d_dh = diff.T / (2 * _STEP)
+    d_base = (bases[1::2] - bases[2::2]) / (2 * _STEP)
+    if len(q) == 0 or k == 0:
+        return d_dh, np.zeros((len(q), 3, k))
+    base = bases[0]
     x, jac = model.columns(q, axes=False)[:2]              # (3, N), (p, 3, N)
     d_dev = np.einsum("kp,pcn->knc", directions, jac)       # (k, N, 3)
     rel = x.T - base[:3, 3]
