@@ -111,10 +111,12 @@ def _codes(pa, column, lookup: dict[str, int]) -> np.ndarray:
     at = 0
     for chunk in column.chunks:
         words = chunk.dictionary.to_pylist()
-        if any(w not in known for w in words):
+        indices = chunk.indices.to_numpy()
+        present = np.bincount(indices, minlength=len(words)) > 0  # a dictionary may hold more words
+        if any(present[k] and w not in known for k, w in enumerate(words)):
             raise _Fallback
-        table = np.array([known[w] for w in words], dtype=np.int64)
-        out[at:at + len(chunk)] = table[chunk.indices.to_numpy()]
+        table = np.array([known.get(w, POSE - 1) for w in words], dtype=np.int64)
+        out[at:at + len(chunk)] = table[indices]
         at += len(chunk)
     return out
 
@@ -128,13 +130,14 @@ def _targets(pa, column, kind: np.ndarray) -> Targets:
     for chunk in column.chunks:
         words = chunk.dictionary.to_pylist()
         indices = chunk.indices.to_numpy()
-        new = [k for k, w in enumerate(words) if w not in order]
+        present = np.bincount(indices, minlength=len(words)) > 0  # a dictionary may hold more words
+        new = [k for k, w in enumerate(words) if present[k] and w not in order]
         for k in sorted(new, key=lambda k: int(np.argmax(indices == k))):  # first appearance
             word = words[k]
             if not (word.isascii() and TARGET_NAME.fullmatch(word.decode("ascii"))):
                 raise _Fallback
             order[word] = len(order) - 1
-        table = np.array([order[w] for w in words], dtype=np.int64)
+        table = np.array([order.get(w, -2) for w in words], dtype=np.int64)  # -2: words never used
         codes[at:at + len(chunk)] = table[indices]
         at += len(chunk)
     if ((codes == -1) != (kind == BASE)).any():
