@@ -56,8 +56,8 @@ def parse_arrow(pa, data: bytes, start: int, first_line: int, layout: _Layout) -
         breaks.join()
     breaks.result()
     names, n, t = layout.names, len(layout.names), int(layout.target)
-    kind = _codes(pa, table.column(0), {"base": BASE, "pose": POSE, **{s: i for i, s in enumerate(names)}})
-    targets = _targets(pa, table.column(1), kind) if t else None
+    kind = _codes(table.column(0), {"base": BASE, "pose": POSE, **{s: i for i, s in enumerate(names)}})
+    targets = _targets(table.column(1), kind) if t else None
     q, points, nulls, nan = _floats(table, 1 + t, n)
     _check_nulls(q, nulls, nan, kind, layout.version)
     lines = np.arange(first_line, first_line + len(kind), dtype=np.int64)
@@ -104,33 +104,35 @@ def _read_table(pa, data: bytes, start: int, stop: int, layout: _Layout):
         raise _Fallback from e
 
 
-def _codes(pa, column, lookup: dict[str, int]) -> np.ndarray:
-    """(N,) ``lookup`` of each cell of a dictionary-encoded column; ``_Fallback`` on a word not in it."""
-    known = {k.encode("utf-8"): v for k, v in lookup.items()}
-    out = np.empty(len(column), dtype=np.int64)
+def _dictionary_chunks(column):
+    """Per chunk of a dictionary-encoded column: (its row offset, its words (bytes), their
+    (M,) indices, which words it uses: a dictionary may hold more)."""
     at = 0
     for chunk in column.chunks:
         words = chunk.dictionary.to_pylist()
         indices = chunk.indices.to_numpy()
-        present = np.bincount(indices, minlength=len(words)) > 0  # a dictionary may hold more words
+        yield at, words, indices, np.bincount(indices, minlength=len(words)) > 0
+        at += len(chunk)
+
+
+def _codes(column, lookup: dict[str, int]) -> np.ndarray:
+    """(N,) ``lookup`` of each cell of a dictionary-encoded column; ``_Fallback`` on a word not in it."""
+    known = {k.encode("utf-8"): v for k, v in lookup.items()}
+    out = np.empty(len(column), dtype=np.int64)
+    for at, words, indices, present in _dictionary_chunks(column):
         if any(present[k] and w not in known for k, w in enumerate(words)):
             raise _Fallback
         table = np.array([known.get(w, POSE - 1) for w in words], dtype=np.int64)
-        out[at:at + len(chunk)] = table[indices]
-        at += len(chunk)
+        out[at:at + len(indices)] = table[indices]
     return out
 
 
-def _targets(pa, column, kind: np.ndarray) -> Targets:
+def _targets(column, kind: np.ndarray) -> Targets:
     """The target column indexed by name in order of first appearance; ``_Fallback`` on a
     malformed name, a missing one, or one on a base row."""
     order: dict[bytes, int] = {b"": -1}
     codes = np.empty(len(column), dtype=np.int64)
-    at = 0
-    for chunk in column.chunks:
-        words = chunk.dictionary.to_pylist()
-        indices = chunk.indices.to_numpy()
-        present = np.bincount(indices, minlength=len(words)) > 0  # a dictionary may hold more words
+    for at, words, indices, present in _dictionary_chunks(column):
         new = [k for k, w in enumerate(words) if present[k] and w not in order]
         for k in sorted(new, key=lambda k: int(np.argmax(indices == k))):  # first appearance
             word = words[k]
@@ -138,8 +140,7 @@ def _targets(pa, column, kind: np.ndarray) -> Targets:
                 raise _Fallback
             order[word] = len(order) - 1
         table = np.array([order.get(w, -2) for w in words], dtype=np.int64)  # -2: words never used
-        codes[at:at + len(chunk)] = table[indices]
-        at += len(chunk)
+        codes[at:at + len(indices)] = table[indices]
     if ((codes == -1) != (kind == BASE)).any():
         raise _Fallback
     return Targets(codes, tuple(w.decode("ascii") for w in order if w))
