@@ -145,6 +145,10 @@ def test_stream_thinning_merges_dwells_only(case):
     assert report == {0: (len(rows) + 200, len(rows))}
     assert len(thinned) == len(meas)
     assert np.deg2rad(0.05) == STREAM_BIN
+    # A return pass over the same readings (no two consecutive rows in one bin): each bin once.
+    back = meas.subset(np.concatenate([rows, rows[-2::-1], np.setdiff1d(np.arange(len(meas)), rows)]))
+    there_and_back, report = thin_streams(back)
+    assert report == {0: (2 * len(rows) - 1, len(rows))} and len(there_and_back) == len(meas)
     # Recorded as points only, the bins come from the points' angle about a quick fit: the same.
     j = meas.sweep_joint(0)
     q = np.array(streamed.q)

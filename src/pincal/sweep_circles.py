@@ -194,16 +194,14 @@ def thin_streams(meas: Measurements, bin_width: float = STREAM_BIN) -> tuple[Mea
             else:
                 bins = np.floor((angle - angle.min()) / bin_width).astype(np.int64)
             step = bins[1:] != bins[:-1]
-            runs = 1 + np.count_nonzero(step)
-            if runs == len(mine):
-                continue  # one point a bin: nothing to thin
-            if runs != np.count_nonzero(np.bincount(bins)):  # a bin visited twice: file order within it
+            if 1 + np.count_nonzero(step) != np.count_nonzero(np.bincount(bins)):  # a bin visited twice
+                # Its points together, in file order within it.
                 order = np.argsort(bins, kind="stable")
                 mine, bins, points, q = mine[order], bins[order], points[order], q[order]
                 step = bins[1:] != bins[:-1]
             starts = np.flatnonzero(np.concatenate(([True], step)))
             if len(starts) == len(mine):
-                continue
+                continue  # one point a bin: nothing to thin
             counts = np.diff(np.append(starts, len(mine)))
             several = counts > 1
             firsts.append(mine[starts[several]])
