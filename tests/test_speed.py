@@ -203,3 +203,22 @@ def test_normal_equations_do_not_depend_on_the_chunk():
     block = jac.transpose(2, 0, 1).reshape(model.n_params, -1)  # (p, 3N)
     general = whole.information[-1]
     assert np.abs(general - block @ block.T).max() < 1e-12 * np.abs(general).max()
+
+
+def test_problem_rows_line_up_when_points_only_sweeps_are_out_of_joint_order():
+    """General rows that span one range of the file but not in order (points-only sweeps of
+    joints 1, 3, 2 in that file order, then the pose rows) are gathered, not taken as one slice."""
+    nominal = robot("kr5")
+    truth, _ = perturb_robot(nominal, seed=5)
+    plan = CampaignPlan(noise=1e-5, points=12, points_only=(0, 1, 2), base_points=6, poses=20)
+    meas = simulate(truth, plan, seed=6).measurements
+    kind = meas.kind
+    first = np.flatnonzero((kind == -1) | (kind >= 3))  # base rows and the sweeps with readings
+    order = np.concatenate([first, *(np.flatnonzero(kind == j) for j in (0, 2, 1)), np.flatnonzero(kind == -2)])
+    swapped = meas.subset(order)
+    model = AxisModel.from_calibration(identify(meas, nominal))
+    problem = Problem.build(swapped, model)
+    rows = problem.rows
+    assert rows[-1] - rows[0] + 1 == len(rows) and not (np.diff(rows) == 1).all()  # the trap
+    np.testing.assert_array_equal(problem.q, swapped.q[rows])
+    np.testing.assert_array_equal(problem.points, swapped.points[rows])

@@ -162,7 +162,8 @@ class Problem:
         general.append(np.flatnonzero(kind == POSE))
         rows = np.concatenate(general).astype(int)
         # One run of rows (the pose rows of a file, typically): views, not copies of 10^6 rows.
-        at = slice(int(rows[0]), int(rows[-1]) + 1) if len(rows) and rows[-1] - rows[0] + 1 == len(rows) else rows
+        one_run = len(rows) > 0 and bool((np.diff(rows) == 1).all())  # ascending and adjacent
+        at = slice(int(rows[0]), int(rows[-1]) + 1) if one_run else rows
         group = np.where(kind[at] == POSE, n + 1, kind[at] + 1)
         q = meas.q[at]
         unknown = np.full(len(rows), -1)
