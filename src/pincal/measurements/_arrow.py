@@ -155,12 +155,11 @@ def _floats(table, first: int, n: int) -> tuple[np.ndarray, np.ndarray, int, int
     null; their number of nulls, and of NaN in the joint values); ``_Fallback`` on a value not
     finite where it is not null (a literal ``inf``, an overflow) or a NaN among x, y, z.
 
-    Filled a block of rows at a time on every core (``parallel.map_blocks``)
-    from the columns' data buffers (the reader's chunks, alike in every
-    column), so that each block of the row-major arrays is written, and
-    checked, while in cache.
+    The arrays are column-major (each column contiguous, as Arrow holds it: a copy of its
+    buffers, and what the per-column work after it reads best), filled a block of chunks at a
+    time on every core (``parallel.map_blocks``).
     """
-    q, points = np.empty((table.num_rows, n)), np.empty((table.num_rows, 3))
+    q_columns, p_columns = np.empty((n, table.num_rows)), np.empty((3, table.num_rows))
     columns = [table.column(first + k).chunks for k in range(n + 3)]
     sizes = [len(chunk) for chunk in columns[0]]
     if any([len(chunk) for chunk in column] != sizes for column in columns) or sum(sizes) != table.num_rows:
@@ -169,8 +168,9 @@ def _floats(table, first: int, n: int) -> tuple[np.ndarray, np.ndarray, int, int
 
     def block(b: int) -> tuple[int, int, bool]:
         """Chunks of block ``b``: (nulls, NaN in q, every value finite but the NaN in q)."""
-        nulls, nan, finite = 0, 0, True
-        for c in range(b * _CHUNKS_PER_BLOCK, min((b + 1) * _CHUNKS_PER_BLOCK, len(sizes))):
+        lo, hi = b * _CHUNKS_PER_BLOCK, min((b + 1) * _CHUNKS_PER_BLOCK, len(sizes))
+        nulls = 0
+        for c in range(lo, hi):
             at, rows = int(starts[c]), sizes[c]
             for k in range(n + 3):
                 chunk = columns[k][c]
@@ -179,21 +179,16 @@ def _floats(table, first: int, n: int) -> tuple[np.ndarray, np.ndarray, int, int
                     nulls += chunk.null_count
                     valid = np.unpackbits(np.frombuffer(chunk.buffers()[0], dtype=np.uint8), bitorder="little")
                     column = np.where(valid[chunk.offset:chunk.offset + rows].astype(bool), column, np.nan)
-                if k < n:
-                    q[at:at + rows, k] = column
-                else:
-                    points[at:at + rows, k - n] = column
-            mine_q, mine_p = q[at:at + rows], points[at:at + rows]
-            nan_here = int(np.count_nonzero(np.isnan(mine_q)))
-            nan += nan_here
-            finite = (finite and np.count_nonzero(np.isfinite(mine_q)) == mine_q.size - nan_here
-                      and bool(np.isfinite(mine_p).all()))
+                (q_columns[k] if k < n else p_columns[k - n])[at:at + rows] = column
+        mine_q, mine_p = q_columns[:, starts[lo]:starts[hi]], p_columns[:, starts[lo]:starts[hi]]
+        nan = int(np.count_nonzero(np.isnan(mine_q)))
+        finite = np.count_nonzero(np.isfinite(mine_q)) == mine_q.size - nan and bool(np.isfinite(mine_p).all())
         return nulls, nan, finite
 
     results = map_blocks(block, -(-len(sizes) // _CHUNKS_PER_BLOCK))
     if not all(finite for _, _, finite in results):
         raise _Fallback
-    return q, points, sum(r[0] for r in results), sum(r[1] for r in results)
+    return q_columns.T, p_columns.T, sum(r[0] for r in results), sum(r[1] for r in results)
 
 
 def _check_nulls(q: np.ndarray, nulls: int, n_nan: int, kind: np.ndarray, version: int) -> None:

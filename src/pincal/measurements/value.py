@@ -39,11 +39,10 @@ def number_sweeps_by_joint(kind: np.ndarray) -> np.ndarray:
     kind = np.asarray(kind)
     if kind.size == 0:
         return np.zeros(0, dtype=np.int64)
-    present = np.zeros(max(int(kind.max()), -1) + 2, dtype=np.int64)
-    present[kind[kind >= 0] + 1] = 1
-    rank = np.cumsum(present) - 1  # rank[j + 1]: sweep index of joint j
-    rank[0] = -1
-    return np.where(kind >= 0, rank[np.maximum(kind, -1) + 1], -1)
+    # One table over the kinds (POSE, BASE, joints 0..): a count, then one lookup per row.
+    present = np.bincount(kind - POSE)[-POSE:] > 0          # joints 0.. that have rows
+    table = np.concatenate(([-1, -1], np.where(present, np.cumsum(present) - 1, -1)))
+    return table[kind - POSE]
 
 
 @dataclass(frozen=True, eq=False)
@@ -101,8 +100,9 @@ class Measurements:
     def __post_init__(self) -> None:
         kind = np.asarray(self.kind)
         if self.target is None:
-            object.__setattr__(self, "target", np.where(kind == BASE, -1, 0))
-        if self.sweep is None:
+            object.__setattr__(self, "target", -(kind == BASE).astype(np.int64))
+        given_sweep = self.sweep is not None
+        if not given_sweep:  # numbered here: >= 0 exactly on the sweep rows by construction
             object.__setattr__(self, "sweep", number_sweeps_by_joint(kind))
         if self.base_frame is None:
             object.__setattr__(self, "base_frame", "plane" if (kind == BASE).any() else "none")
@@ -110,7 +110,7 @@ class Measurements:
             raise ValueError(f"base_frame must be one of {BASE_FRAMES}, got {self.base_frame!r}")
         if self.units[0] not in LENGTH_UNITS or self.units[1] not in ANGLE_UNITS:
             raise ValueError(f"units must be (m|mm, rad|deg), got {self.units!r}")
-        if np.any((np.asarray(self.sweep) >= 0) != (kind >= 0)):
+        if given_sweep and np.any((np.asarray(self.sweep) >= 0) != (kind >= 0)):
             raise ValueError("sweep must be >= 0 exactly on the sweep rows (kind >= 0)")
         object.__setattr__(self, "targets", tuple(self.targets))
         object.__setattr__(self, "couplings", tuple(self.couplings))
