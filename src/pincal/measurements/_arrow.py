@@ -7,8 +7,8 @@ What lets the parsed table stand for the file line for line: no lone ``\\r``
 pyarrow or by the checks. A blank or comment line in the body is a row whose
 label is ``''`` or starts with ``#`` (a label no chain has) or with the wrong
 cell count, so row ``i`` is line ``first_line + i``. A line too long for the
-spec is ruled out by finding a newline in every aligned block of half the
-limit (no two newlines can then be farther apart than the limit). pyarrow's
+spec is ruled out by one backward search for a newline per window of the
+limit (``_check_line_breaks``). pyarrow's
 float parser refuses control characters and non-ASCII bytes, accepts the
 spaces and tabs the slow path strips, and reads an empty cell as null: the
 nulls must be exactly the empty cells the spec allows, and every value not
@@ -24,10 +24,6 @@ import numpy as np
 from ..parallel import Background, map_blocks
 from .syntax import MAX_LINE_CHARS, TARGET_NAME, _Fallback, _Layout, _Parsed
 from .value import BASE, POSE
-
-#: Bytes between the newlines that must be found: no line can then exceed the spec's limit.
-_NEWLINE_BLOCK = MAX_LINE_CHARS // 2
-
 
 class Targets(NamedTuple):
     """The target column of a file, already indexed."""
@@ -74,13 +70,21 @@ def _body_end(data: bytes, start: int) -> int:
 
 
 def _check_line_breaks(data: bytes, start: int, stop: int) -> None:
-    """``_Fallback`` on a lone ``\\r`` or a stretch of ``_NEWLINE_BLOCK`` bytes without a newline."""
+    """``_Fallback`` on a lone ``\\r`` or a line longer than ``MAX_LINE_CHARS`` bytes.
+
+    From a line's start, the last newline within the next ``MAX_LINE_CHARS + 1``
+    bytes ends a run of lines none of which is too long, and the next run
+    starts after it: one search per ten thousand bytes, each stopping at the
+    newline nearest the window's end.
+    """
     if data.find(b"\r", start, stop) >= 0 and data.count(b"\r", start, stop) != data.count(b"\r\n", start, stop):
         raise _Fallback
-    find = data.find
-    for at in range(start, stop - _NEWLINE_BLOCK, _NEWLINE_BLOCK):
-        if find(b"\n", at, at + _NEWLINE_BLOCK) < 0:
+    rfind, at = data.rfind, start
+    while stop - at > MAX_LINE_CHARS:
+        end = rfind(b"\n", at, at + MAX_LINE_CHARS + 1)
+        if end < 0:
             raise _Fallback
+        at = end + 1
 
 
 def _read_table(pa, data: bytes, start: int, stop: int, layout: _Layout):
