@@ -20,6 +20,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from pincal.measurements import _arrow, _fast, _fast2, _slow, syntax
+from pincal.measurements.syntax import MAX_LINE_CHARS
 from conftest import BACKENDS, numbers_by
 from pincal.measurements import read as reader
 from pincal.errors import MeasurementFileError, MeasurementUnitsError, PincalError
@@ -360,6 +361,27 @@ def test_arrow_parser_gives_up_where_the_spec_differs_from_pyarrow(tmp_path, edi
         assert_same_rows(fast, slow)
     else:
         assert fast == slow and word in fast[2]
+
+
+@pytest.mark.skipif(_fast._pyarrow() is None, reason="pyarrow not installed")
+def test_arrow_parser_reads_a_line_exactly_at_the_length_limit(tmp_path):
+    """The limit is the spec's (10 000 characters): a line that long is read by the Arrow parser
+    itself, as the slow path reads it; one character more and it gives up (and the file is refused)."""
+    rows = GOOD_BYTES.split(b"\n")
+    cell = rows[10].split(b",")[2]  # '-1.210000'
+    pad = MAX_LINE_CHARS - len(rows[10])
+    at_limit = [*rows[:10], _with_cell(rows[10], 2, cell + b"0" * pad), *rows[11:]]
+    assert len(at_limit[10]) == MAX_LINE_CHARS
+    path = tmp_path / "long.csv"
+    path.write_bytes(b"\n".join(at_limit))
+    with arrow_must_read():
+        fast = read(path)
+    with slow_path_only():
+        assert_same_rows(fast, read(path))
+    at_limit[10] += b"0"
+    path.write_bytes(b"\n".join(at_limit))
+    with numbers_by("arrow"):
+        assert "longer than" in outcome(path)[2]
 
 
 def test_fast_path_scans_across_chunk_boundaries(tmp_path):
