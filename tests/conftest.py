@@ -11,7 +11,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from pincal.measurements import _fast, _fast2, syntax
+from pincal.measurements import _fast, syntax
+from pincal.measurements import read as reader
 from pincal.robots import Robot, load_robot
 
 warnings.filterwarnings("ignore", category=DeprecationWarning, module="zmq")
@@ -131,8 +132,7 @@ def numbers_by(backend: str):
             yield
     elif backend == "pyarrow":
         with mock.patch.object(_fast, "_PYARROW_MIN_BYTES", 0), \
-                mock.patch.object(_fast, "parse_arrow", side_effect=syntax._Fallback), \
-                mock.patch.object(_fast2, "parse_arrow", side_effect=syntax._Fallback):
+                mock.patch.object(reader, "parse_arrow", side_effect=syntax._Fallback):
             yield
     else:
         with mock.patch.object(_fast, "_PYARROW_MIN_BYTES", 0):

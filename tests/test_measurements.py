@@ -123,8 +123,8 @@ def read(path: Path, **kwargs) -> Measurements:
 
 @contextmanager
 def slow_path_only():
-    """Make the fast parser give up on every file."""
-    with parse_fast_patched(syntax._Fallback):
+    """Make the fast parsers give up on every file."""
+    with parse_fast_patched(syntax._Fallback), mock.patch.object(reader, "parse_arrow", side_effect=syntax._Fallback):
         yield
 
 
@@ -300,8 +300,8 @@ def arrow_must_read():
         except syntax._Fallback as e:
             raise AssertionError(f"the Arrow parser gave up: {e.__cause__!r}") from e
 
-    with mock.patch.object(_fast, "_PYARROW_MIN_BYTES", 0), mock.patch.object(_fast, "parse_arrow", must), \
-            mock.patch.object(_fast2, "parse_arrow", must), fast_path_only():
+    with mock.patch.object(_fast, "_PYARROW_MIN_BYTES", 0), mock.patch.object(reader, "parse_arrow", must), \
+            fast_path_only():
         yield
 
 
@@ -352,7 +352,7 @@ def test_arrow_parser_gives_up_where_the_spec_differs_from_pyarrow(tmp_path, edi
             gave_up.append(True)
             raise
 
-    with numbers_by("arrow"), mock.patch.object(_fast, "parse_arrow", watched):
+    with numbers_by("arrow"), mock.patch.object(reader, "parse_arrow", watched):
         fast = outcome(path)
     with slow_path_only():
         slow = outcome(path)

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from conftest import robot
 
-from pincal.arrays import distinct, median
+from pincal.arrays import distinct, median, rows_by_value
 from pincal.identify import identify
 from pincal.refine import AxisModel
 from pincal.refine.normal_equations import Problem
@@ -120,6 +120,12 @@ def test_distinct_and_median_are_numpys(seed):
         labels = rng.integers(-2, 6, (n, 2))
         np.testing.assert_array_equal(distinct(labels), np.unique(labels))
     assert np.isnan(median([]))
+    for values in (rng.integers(-2, 5, 300), np.repeat(rng.permutation(6) - 1, rng.integers(1, 9, 6)),
+                   np.zeros(0, dtype=int)):
+        spans = rows_by_value(values, skip=-1)
+        assert sorted(spans) == [v for v in distinct(values).tolist() if v != -1]
+        for v, rows in spans.items():
+            np.testing.assert_array_equal(np.arange(len(values))[rows], np.flatnonzero(values == v))
 
 
 def _information(rank: int, p: int, seed: int) -> np.ndarray:

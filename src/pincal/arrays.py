@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["distinct", "median"]
+__all__ = ["distinct", "median", "rows_by_value"]
 
 
 def distinct(values) -> np.ndarray:
@@ -30,3 +30,26 @@ def median(values) -> float:
         return float(np.partition(flat, half)[half])
     low, high = np.partition(flat, (half - 1, half))[half - 1:half + 1]
     return float((low + high) / 2)
+
+
+def rows_by_value(values, skip: int | None = None) -> dict[int, "slice | np.ndarray"]:
+    """The rows of each value of the (N,) integer ``values`` (``skip`` left out), ascending.
+
+    A slice where every value's rows are one run (as files hold them: one pass),
+    else index arrays from one stable sort (a radix sort where the values fit 16 bits).
+    """
+    values = np.asarray(values)
+    if values.size == 0:
+        return {}
+    cuts = np.flatnonzero(values[1:] != values[:-1]) + 1
+    starts, stops = np.concatenate(([0], cuts)), np.concatenate((cuts, [values.size]))
+    heads = values[starts]
+    keep = heads != skip if skip is not None else np.ones(heads.size, dtype=bool)
+    present = distinct(heads[keep])
+    if present.size == np.count_nonzero(keep):
+        return {int(v): slice(int(a), int(b)) for v, a, b in zip(heads[keep], starts[keep], stops[keep])}
+    small = -(2**15) <= values.min() and values.max() < 2**15
+    order = np.argsort(values.astype(np.int16) if small else values, kind="stable")
+    ordered = values[order]
+    lo, hi = np.searchsorted(ordered, present, "left"), np.searchsorted(ordered, present, "right")
+    return {int(v): order[a:b] for v, a, b in zip(present.tolist(), lo, hi)}

@@ -32,13 +32,6 @@ class Targets(NamedTuple):
     names: tuple[str, ...]  # in order of first appearance
 
 
-def names_by_row(targets: "Targets | np.ndarray") -> np.ndarray:
-    """(N,) target name of each row as bytes (b'' on base rows), from either form of ``_Parsed.targets``."""
-    if not isinstance(targets, Targets):
-        return targets
-    return np.array([b"", *(s.encode("ascii") for s in targets.names)])[targets.codes + 1]
-
-
 def parse_arrow(pa, data: bytes, start: int, first_line: int, layout: _Layout) -> _Parsed:
     """The data rows of ``data[start:]`` by pyarrow (``pa``, its ``csv`` module loaded); raise
     ``_Fallback`` at any doubt. ``first_line``: the 1-based number of the line at ``start``."""

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import contextlib
 import functools
 import io
 import itertools
@@ -11,8 +10,7 @@ from typing import Iterator
 import numpy as np
 
 from ..parallel import Background
-from ._arrow import parse_arrow
-from .syntax import MAX_LINE_CHARS, _Fallback, _Layout, _Parsed, _comment_text
+from .syntax import MAX_LINE_CHARS, _Fallback, _Parsed, _comment_text
 from .value import BASE, POSE
 
 # --------------------------------------------------------------------------- fast path
@@ -32,13 +30,10 @@ def parse_fast(data: bytes, start: int, first_line: int, names: tuple[str, ...])
     parser (:func:`_numbers_loadtxt`, or :func:`_numbers_pyarrow` for big
     files when pyarrow is installed).
     """
-    arrow = _pyarrow() if len(data) - start >= _PYARROW_MIN_BYTES else None
-    if arrow is not None:
-        with contextlib.suppress(_Fallback):
-            return parse_arrow(arrow, data, start, first_line, _Layout(names))
     if data.find(b"\r", start) >= 0:
         data, start = _without_crlf(data, start)
     u = np.frombuffer(data, dtype=np.uint8)
+    arrow = _pyarrow() if u.size - start >= _PYARROW_MIN_BYTES else None
     n = len(names)
     # pyarrow parses the body (as if it had no comment lines) while numpy checks it.
     early = None if arrow is None else Background(_numbers_pyarrow, arrow, data, start, [], n)

@@ -11,14 +11,12 @@ give up), and NaN may stand only where the spec allows an empty cell.
 
 from __future__ import annotations
 
-import contextlib
 import io
 import itertools
 
 import numpy as np
 
 from . import _fast
-from ._arrow import parse_arrow
 from ..parallel import Background
 from ._fast import _label_codes, _without_crlf, body_lines, float_columns
 from .syntax import _Fallback, _Layout, _Parsed, _comment_text
@@ -33,16 +31,13 @@ _TARGET_BYTES[np.frombuffer(b"abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWX
 
 def parse_fast_v2(data: bytes, start: int, first_line: int, layout: _Layout) -> _Parsed:
     """The data rows of ``data[start:]`` of a version 2 file; raise ``_Fallback`` at any doubt."""
-    may_arrow = _fast._pyarrow() if len(data) - start >= _fast._PYARROW_MIN_BYTES else None
-    if may_arrow is not None:
-        with contextlib.suppress(_Fallback):
-            return parse_arrow(may_arrow, data, start, first_line, layout)
     if data.find(b"\r", start) >= 0:
         data, start = _without_crlf(data, start)
     n, t = len(layout.names), int(layout.target)
     u = np.frombuffer(data, dtype=np.uint8)
     # pyarrow (for a body this big) refuses a row of the wrong cell count itself: the commas are
     # counted for loadtxt only.
+    may_arrow = _fast._pyarrow() if u.size - start >= _fast._PYARROW_MIN_BYTES else None
     # pyarrow parses the body (as if it had no comment lines) while numpy checks it.
     early = None if may_arrow is None else Background(_numbers_pyarrow, may_arrow, memoryview(data)[start:], n, t)
     try:

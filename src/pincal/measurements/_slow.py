@@ -10,7 +10,6 @@ from typing import NoReturn
 import numpy as np
 
 from ..errors import MeasurementFileError
-from ._arrow import names_by_row
 from ._fast import parse_fast
 from ._fast2 import parse_fast_v2
 from .syntax import (TARGET_NAME, _COMMA_DECIMAL, _NON_FINITE, _NUMBER, _Fallback, _Layout, _Parsed,
@@ -53,7 +52,7 @@ def parse_blocks(data: bytes, start: int, first_line: int, layout: _Layout,
         np.concatenate([p.kind for p in parts]), np.concatenate([p.q for p in parts]),
         np.concatenate([p.points for p in parts]), np.concatenate([p.lines for p in parts]),
         tuple(itertools.chain.from_iterable(p.comments for p in parts)),
-        np.concatenate([names_by_row(p.targets) for p in parts]) if layout.target else None,
+        np.concatenate([p.targets for p in parts]) if layout.target else None,
     )
 
 

@@ -6,7 +6,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..arrays import distinct
+from ..arrays import distinct, rows_by_value
 from ..errors import MeasurementFileError, MeasurementUnitsError
 from ..parallel import map_blocks
 from .sweeps import MIN_POINTS, coupling_hint, coupling_message
@@ -55,26 +55,11 @@ def _groups(meas: Measurements) -> dict[int, _Group]:
     """The rows of each kind present, with column extremes, by kind.
 
     Rows of one kind that are adjacent in the file are taken as slices (no
-    copy); otherwise as sorted index arrays. Extremes are per column (a
-    strided 1-d reduction is faster than an axis-0 one over few columns).
+    copy); otherwise as sorted index arrays (``arrays.rows_by_value``).
+    Extremes by ``column_extremes``, a group a core.
     """
-    kind = np.asarray(meas.kind)
     out: dict[int, _Group] = {}
-    if kind.size == 0:
-        return out
-    cuts = np.flatnonzero(kind[1:] != kind[:-1]) + 1
-    heads = kind[np.concatenate(([0], cuts))]
-    if distinct(heads).size == heads.size:
-        bounds = np.concatenate(([0], cuts, [kind.size])).tolist()
-        spans = {int(k): slice(a, b) for k, a, b in zip(heads.tolist(), bounds[:-1], bounds[1:])}
-    else:
-        order = np.argsort(kind.astype(np.int16 if kind.max() < 2**15 else np.int64), kind="stable")
-        sorted_kind = kind[order]
-        values = distinct(heads)
-        lo = np.searchsorted(sorted_kind, values, "left")
-        hi = np.searchsorted(sorted_kind, values, "right")
-        spans = {int(k): order[a:b] for k, a, b in zip(values.tolist(), lo, hi)}
-    items = list(spans.items())
+    items = list(rows_by_value(meas.kind).items())
 
     def group(g: int) -> _Group:
         k, rows = items[g]

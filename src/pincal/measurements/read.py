@@ -3,6 +3,7 @@ then units, couplings, sweeps and the checks."""
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 from pathlib import Path
 from typing import Sequence
@@ -10,8 +11,9 @@ from typing import Sequence
 import numpy as np
 
 from ..errors import MeasurementFileError
-from ._arrow import Targets
 from ..parallel import Background
+from . import _fast
+from ._arrow import Targets, parse_arrow
 from ._fast import parse_fast
 from ._fast2 import parse_fast_v2
 from ._slow import parse_blocks
@@ -102,13 +104,19 @@ def _check_api_couplings(couplings: Sequence[Coupling], names: tuple[str, ...]) 
 
 
 def _parse(data: bytes, pre: Preamble, layout: _Layout, path: str | Path) -> _Parsed:
-    first = pre.header_line + 1
+    """The rows, by the first parser that vouches for them: Arrow-first (a big file, pyarrow
+    installed), then the byte scan of the file's version, then the slow path block by block."""
+    first, start = pre.header_line + 1, pre.body_start
+    arrow = _fast._pyarrow() if len(data) - start >= _fast._PYARROW_MIN_BYTES else None
     try:
+        if arrow is not None:
+            with contextlib.suppress(_Fallback):
+                return parse_arrow(arrow, data, start, first, layout)
         if layout.version == 1:
-            return parse_fast(data, pre.body_start, first, layout.names)
-        return parse_fast_v2(data, pre.body_start, first, layout)
+            return parse_fast(data, start, first, layout.names)
+        return parse_fast_v2(data, start, first, layout)
     except _Fallback:
-        return parse_blocks(data, pre.body_start, first, layout, path)
+        return parse_blocks(data, start, first, layout, path)
 
 
 def _read(path: str | Path, names: tuple[str, ...], lock_tolerance: float = LOCK_TOLERANCE,

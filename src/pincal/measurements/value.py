@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..arrays import distinct
+from ..arrays import distinct, rows_by_value
 from ..parallel import Background
 from ..units import ANGLE_UNITS, LENGTH_UNITS
 
@@ -157,19 +157,10 @@ class Measurements:
     def rows_by_sweep(self) -> tuple[np.ndarray, ...]:
         """(S,) row indices of each sweep, in file order (read-only), from one pass over ``sweep``
         when each sweep is one run of rows (as files hold them), else from one stable sort."""
-        sweep = np.asarray(self.sweep)
-        cuts = np.flatnonzero(sweep[1:] != sweep[:-1]) + 1
-        bounds = np.concatenate(([0], cuts, [len(sweep)]))
-        heads = sweep[bounds[:-1]]
-        runs = heads[heads >= 0]
+        spans = rows_by_value(self.sweep, skip=-1)
         out = [np.zeros(0, dtype=np.intp)] * self.n_sweeps
-        if distinct(runs).size == runs.size:
-            for k in np.flatnonzero(heads >= 0):
-                out[int(heads[k])] = np.arange(bounds[k], bounds[k + 1])
-        else:
-            order = np.argsort(sweep, kind="stable")
-            edges = np.searchsorted(sweep[order], np.arange(self.n_sweeps + 1))
-            out = [order[edges[s]:edges[s + 1]] for s in range(self.n_sweeps)]
+        for s, rows in spans.items():
+            out[s] = np.arange(rows.start, rows.stop) if isinstance(rows, slice) else rows
         for rows in out:
             rows.flags.writeable = False
         return tuple(out)
