@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .arrays import distinct
-from .dh import PARALLEL_THRESHOLD, ChainBatch, DHChain, extract_chain, extract_chains, pair_kinds
+from .dh import PARALLEL_THRESHOLD, ChainBatch, DHChain, as_arrays, extract_chain, extract_chains, pair_kinds
 from .geometry import wrap_angle
 from .kinematics import SerialChain
 from .lines import Line, Plane
@@ -266,10 +266,7 @@ def dh_frames(axes: list[Line], plane: Plane, point: np.ndarray, kinds: list[str
     Returns:
         (the DH chain, with ``base_plane`` the plane used; the root frame (4, 4) in the device frame).
     """
-    batch, roots = dh_frames_of(
-        np.array([[a.direction for a in axes]], dtype=float), np.array([[a.moment for a in axes]], dtype=float),
-        np.array([plane.normal], dtype=float), np.array([plane.offset], dtype=float),
-        np.array([point], dtype=float), kinds, base_frame, nominal, heading_point)
+    batch, roots = dh_frames_of(*as_arrays([(axes, plane, point)]), kinds, base_frame, nominal, heading_point)
     return batch.chain(0, kinds), roots[0]
 
 

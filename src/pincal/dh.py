@@ -48,6 +48,7 @@ __all__ = [
     "DHChain",
     "DHParameters",
     "PARALLEL_THRESHOLD",
+    "as_arrays",
     "extract_chain",
     "extract_chains",
     "link_transform",
@@ -150,12 +151,7 @@ class DHChain:
     @property
     def heading_angle(self) -> float:
         """Angle [rad] about z_B from x_B to x_2 projected on the base plane."""
-        return _heading_angle(self.base, self.frames[1][:3, 0])
-
-
-def _heading_angle(base: np.ndarray, x2: np.ndarray) -> float:
-    xb, yb = base[:3, 0], base[:3, 1]
-    return float(np.arctan2(x2 @ yb, x2 @ xb))
+        return float(_heading_angles(self.base[None], self.frames[1][None, :3, 0])[0])
 
 
 def pair_kinds(axes: list[Line], threshold: float = PARALLEL_THRESHOLD) -> list[str]:
@@ -190,6 +186,11 @@ def _frame(origin: np.ndarray, x: np.ndarray, z: np.ndarray) -> np.ndarray:
     out[:, :3, 0], out[:, :3, 1], out[:, :3, 2], out[:, :3, 3] = x, _cross(z, x), z, origin
     out[:, 3, 3] = 1.0
     return out
+
+
+def _heading_angles(base: np.ndarray, x2: np.ndarray) -> np.ndarray:
+    """(K,) angles [rad] about z_B from x_B of the frames ``base`` (K, 4, 4) to ``x2`` (K, 3)."""
+    return np.arctan2(_dot(x2, base[:, :3, 1]), _dot(x2, base[:, :3, 0]))
 
 
 def _signed_angle(u: np.ndarray, v: np.ndarray, axis: np.ndarray) -> np.ndarray:
@@ -259,6 +260,16 @@ class ChainBatch(NamedTuple):
         return DHChain(self.base[k].copy(), self.frames[k].copy(), params)
 
 
+def as_arrays(chains: list[tuple[list[Line], Plane, np.ndarray]]) -> tuple[np.ndarray, ...]:
+    """The arrays ``extract_chains`` takes, of K (axes, base plane, point) triples: (K, n, 3) axis
+    directions and moments, (K, 3) plane normals, (K,) offsets, (K, 3) points."""
+    return (np.array([[a.direction for a in axes] for axes, _, _ in chains], dtype=float),
+            np.array([[a.moment for a in axes] for axes, _, _ in chains], dtype=float),
+            np.array([plane.normal for _, plane, _ in chains], dtype=float),
+            np.array([plane.offset for _, plane, _ in chains], dtype=float),
+            np.array([point for _, _, point in chains], dtype=float))
+
+
 def extract_chains(
     directions: np.ndarray,
     moments: np.ndarray,
@@ -292,8 +303,7 @@ def extract_chains(
             x2 = _next_frame(frame1, directions[:, 1], moments[:, 1], kinds[0], axis_points[:, 1])[0][:, :3, 0]
         else:
             x2 = _unit(points - _project(directions[:, 0], axis_points[:, 0], points))
-        start = _frame(origin, x_b, z_b)
-        turn = heading_angle - np.arctan2(_dot(x2, start[:, :3, 1]), _dot(x2, start[:, :3, 0]))
+        turn = heading_angle - _heading_angles(_frame(origin, x_b, z_b), x2)
         # Turn x_B by -turn about z_B so that x_2 sits at heading_angle from it.
         c, s = np.cos(-turn)[:, None], np.sin(-turn)[:, None]
         x_b = c * x_b + s * _cross(z_b, x_b)
@@ -349,10 +359,7 @@ def extract_chain(
         IdentificationError: axis 1 parallel to the base plane, or the
             measured point on the last axis.
     """
-    batch = extract_chains(
-        np.array([[a.direction for a in axes]], dtype=float), np.array([[a.moment for a in axes]], dtype=float),
-        np.array([plane.normal], dtype=float), np.array([plane.offset], dtype=float),
-        np.array([point], dtype=float), kinds,
-        x_base=None if x_base is None else np.array([x_base], dtype=float), heading_angle=heading_angle,
-    )
+    batch = extract_chains(*as_arrays([(axes, plane, point)]), kinds,
+                           x_base=None if x_base is None else np.array([x_base], dtype=float),
+                           heading_angle=heading_angle)
     return batch.chain(0, kinds)

@@ -25,7 +25,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..calibration import dh_frames_of
-from ..dh import DHChain
+from ..dh import DHChain, as_arrays
 from ..geometry import wrap_angle
 from .model import AxisModel
 
@@ -92,14 +92,9 @@ def jacobi_scaled(matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def _dh_vectors(models: list[AxisModel], convention: "Convention") -> tuple[np.ndarray, np.ndarray]:
     """((K, 5n+2) DH parameters b, θ, a, α, β (n each) and base tilt (2), stacked; (K, 4, 4) root
     frames) of K ``models``, extracted together (``calibration.dh_frames_of``)."""
-    directions = np.array([m.directions for m in models], dtype=float)
-    directions /= np.sqrt(np.einsum("kni,kni->kn", directions, directions))[:, :, None]  # as Line.through
-    moments = np.cross(np.array([m.anchors for m in models], dtype=float), directions)
-    normals = np.array([m.plane_normal for m in models], dtype=float)
-    offsets = np.einsum("ki,ki->k", normals, np.array([m.plane_anchor for m in models], dtype=float))
-    points = np.array([m.point for m in models], dtype=float)
-    chains, roots = dh_frames_of(directions, moments, normals, offsets, points, list(convention.kinds),
-                                 convention.base_frame, convention.nominal, convention.heading_point)
+    arrays = as_arrays([(m.axes(), m.plane(), m.point) for m in models])
+    chains, roots = dh_frames_of(*arrays, list(convention.kinds), convention.base_frame, convention.nominal,
+                                 convention.heading_point)
     k = len(models)
     return np.concatenate([chains.params.reshape(k, -1), chains.base_tilt], axis=1), roots
 
