@@ -50,13 +50,12 @@ from pathlib import Path
 import numpy as np
 
 from pincal.errors import PincalWarning
-from pincal.identify import identify
-from pincal.simulation import truth_points
-from pincal.output import atomic_file
+from pincal.identification.circle_point import identify
 from pincal.pipeline import calibrate
-from pincal.refine import refine
-from pincal.robots import load_robot
-from pincal.simulation import CampaignPlan, perturb_robot, simulate
+from pincal.refinement import refine
+from pincal.robot.load import load_robot
+from pincal.simulation import CampaignPlan, perturb_robot, simulate, truth_points
+from pincal.util.output import atomic_file
 
 ROBOTS = ("kr5", "ur5", "panda")
 NOISES = (1e-5, 1e-4)  # uniform half-width per coordinate [m]

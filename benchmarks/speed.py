@@ -71,7 +71,7 @@ TARGET_MEMORY = 1 << 30  # peak RSS at 10^6 rows [bytes]
 def measurement_file(points: int, poses: int = 0) -> Path:
     """The cached file of six sweeps of ``points`` points, 36 base points and ``poses`` pose rows."""
     from pincal.measurements import write_measurements
-    from pincal.robots import load_robot
+    from pincal.robot.load import load_robot
     from pincal.simulation import CampaignPlan, perturb_robot, simulate
 
     plan = CampaignPlan(points=points, noise=NOISE, poses=poses)
@@ -140,12 +140,12 @@ def worker(path: Path, repeat: int) -> dict:
     import pyarrow.csv  # noqa: F401  (imports out of the timings)
 
     import pincal.cli
+    import pincal.exports.urdf  # noqa: F401
     import pincal.pipeline  # noqa: F401
-    import pincal.refine  # noqa: F401
-    import pincal.report  # noqa: F401
-    import pincal.urdf  # noqa: F401
+    import pincal.refinement  # noqa: F401
+    import pincal.reports.report  # noqa: F401
     from pincal.measurements import read_measurements
-    from pincal.robots import load_robot
+    from pincal.robot.load import load_robot
 
     with contextlib.suppress(ImportError):
         import scipy.linalg  # noqa: F401  (the refinement's rank test imports it)
@@ -176,9 +176,9 @@ def worker(path: Path, repeat: int) -> dict:
 
 def micro(repeat_identify: int = 200, repeat_refine: int = 50) -> dict:
     """Median and best in-process times of identify (6 × 36 points) and of the refinement alone."""
-    from pincal.identify import identify
-    from pincal.refine import refine
-    from pincal.robots import load_robot
+    from pincal.identification.circle_point import identify
+    from pincal.refinement import refine
+    from pincal.robot.load import load_robot
     from pincal.simulation import CampaignPlan, perturb_robot, simulate
 
     robot = load_robot(ROBOT)
@@ -208,7 +208,7 @@ def profile(path: Path, top: int = 40) -> str:
 
     from pincal.measurements import read_measurements
     from pincal.pipeline import calibrate, write_outputs
-    from pincal.robots import load_robot
+    from pincal.robot.load import load_robot
 
     robot = load_robot(ROBOT)
     meas = read_measurements(path, robot)
@@ -454,7 +454,7 @@ def main(argv: list[str] | None = None) -> int:
                    (load, os.getloadavg()[0]))
     print(text, end="")
     if args.out:
-        from pincal.output import atomic_file
+        from pincal.util.output import atomic_file
 
         with atomic_file(args.out) as tmp:
             tmp.write_text(text, encoding="utf-8")

@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 
 import pincal
-from pincal.report import refinement_summary
+from pincal.reports.report import refinement_summary
 
 here = Path(__file__).resolve().parent
 path = Path(sys.argv[1]) if len(sys.argv) > 1 else here.parent / "tests" / "data" / "good" / "kr5_sweeps.csv"

@@ -13,12 +13,12 @@ import pytest
 
 from pincal.measurements import _fast, syntax
 from pincal.measurements import read as reader
-from pincal.robots import Robot, load_robot
+from pincal.robot.load import Robot, load_robot
 
 warnings.filterwarnings("ignore", category=DeprecationWarning, module="zmq")
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def robot(name: str) -> Robot:
     """A nominal robot, loaded once per test session."""
     return load_robot(name)
@@ -83,7 +83,7 @@ def pinocchio_points(robot: Robot, q: np.ndarray, point_in_last: np.ndarray) -> 
 def urdf_measured_points(path, joint_names, q: np.ndarray) -> np.ndarray:
     """(N, 3) the frame ``measured_point`` of a written URDF at readings ``q`` (N, n) of
     ``joint_names``, by Pinocchio's own URDF parser and forward kinematics (the oracle)."""
-    from pincal.urdf import MEASURED_POINT
+    from pincal.exports.urdf import MEASURED_POINT
 
     model = pin.buildModelFromUrdf(str(path))
     data = model.createData()

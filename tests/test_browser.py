@@ -24,9 +24,9 @@ from PIL import Image
 
 from conftest import robot
 from pincal import viewer
-from pincal.identify import identify
+from pincal.exports.urdf import write_calibrated_urdf
+from pincal.identification.circle_point import identify
 from pincal.simulation import CampaignPlan, perturb_robot, simulate
-from pincal.urdf import write_calibrated_urdf
 
 #: Each robot's colour must cover at least this share of the screenshot.
 MIN_SHARE = 0.005

@@ -22,14 +22,19 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
-from conftest import robot
 
+from conftest import robot
 from pincal.cli import main
 from pincal.measurements import BASE, POSE, Measurements
 from pincal.pipeline import calibrate
-from pincal.refine import plan_calibration, predict_campaign
+from pincal.planning import plan_calibration, predict_campaign
 from pincal.simulation import (
-    CampaignPlan, perturb_robot, random_device_in_root, simulate, sweep_angles, truth_points,
+    CampaignPlan,
+    perturb_robot,
+    random_device_in_root,
+    simulate,
+    sweep_angles,
+    truth_points,
 )
 
 MARGIN = np.deg2rad(2.0)
@@ -50,7 +55,7 @@ def _run(argv):
     return code, out.getvalue(), err.getvalue()
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def planned(name: str):
     """(rows (N, n) [rad], labels, stdout, program text or None) of `pincal plan --write-joints` for a robot."""
     joints = _TMP / f"{name}.csv"
@@ -117,7 +122,7 @@ class Oracle:
         return fixture_z - FIXTURE_RADIUS >= self.floor
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def oracle(name: str) -> Oracle:
     return Oracle(name)
 
@@ -275,8 +280,8 @@ def test_a_lock_in_collision_is_refused(tmp_path):
 
 def test_the_floor_height_counts():
     """A robot on a 0.3 m pedestal (floor at z = -0.3) keeps rows that a floor at its base plane forbids."""
-    from pincal.campaign import plan_campaign
-    from pincal.collision import build_collision_checker
+    from pincal.planning.campaign import plan_campaign
+    from pincal.planning.collision import build_collision_checker
 
     ur5 = robot("ur5")
     plan = CampaignPlan(points=8, lock=tuple(np.deg2rad(UR5_LOCK)))
@@ -304,8 +309,8 @@ def test_pincal_join_reads_the_joint_file(name):
 def test_a_dh_table_robot_stands_on_its_first_link(tmp_path):
     """A DH table's URDF has link cylinders reaching the base plane on joint 1 (vertical): left out of the
     floor check, as the height of nothing joint 1 carries changes; every other link is still checked."""
-    from pincal.collision import FLOOR, build_collision_checker
-    from pincal.dh_table import load_robot_from_dh
+    from pincal.planning.collision import FLOOR, build_collision_checker
+    from pincal.robot.dh_table import load_robot_from_dh
 
     dh = load_robot_from_dh(Path(__file__).parent / "data" / "dh" / "ur5_classic.csv", "classic",
                             out_urdf=tmp_path / "nominal.urdf")

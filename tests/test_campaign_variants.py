@@ -19,8 +19,8 @@ from pincal.cli import main
 from pincal.errors import MeasurementFileError, PincalWarning
 from pincal.measurements import read_measurements, write_measurements
 from pincal.pipeline import calibrate
-from pincal.report import report_dict
-from pincal.robots import load_robot
+from pincal.reports.report import report_dict
+from pincal.robot.load import load_robot
 from pincal.simulation import (
     TARGET_SIDE,
     CampaignPlan,
@@ -36,12 +36,12 @@ HELD_OUT = 300
 SEEDS = range(5)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _robot(name):
     return load_robot(name)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _truth(name, seed):
     return perturb_robot(_robot(name), seed=seed)[0]
 
@@ -60,7 +60,7 @@ def _round_trip(campaign, robot, tmp_path=None, **write):
     return read_measurements(path, robot)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _run(name, plan, seed, noise=NOISE):
     """(calibration, campaign, truth) of one simulated campaign, calibrated with the stated noise."""
     nominal, truth = _robot(name), _truth(name, seed)

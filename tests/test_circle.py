@@ -7,7 +7,7 @@ import pinocchio as pin
 import pytest
 from scipy.optimize import least_squares
 
-from pincal.circle import fit_circle, fit_plane, fit_sweep, joint_scale
+from pincal.geometry.circle import fit_circle, fit_plane, fit_sweep, joint_scale
 
 
 def _circle(rng, n=36, arc=2 * np.pi, noise=0.0, scale=1.0):

@@ -57,7 +57,7 @@ def test_identify_writes_outputs(kr5_files, tmp_path, capsys):
 
 def test_identify_urdf_path_equals_robot_name(kr5_files, tmp_path):
     meas, _ = kr5_files
-    from pincal.robots import load_robot
+    from pincal.robot.load import load_robot
 
     urdf = load_robot("kr5").urdf_path
     assert main(["identify", str(meas), "--urdf", str(urdf), "--out", str(tmp_path / "a"), "--no-refine"]) == 0

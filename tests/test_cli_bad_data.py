@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
-
-from dataclasses import replace
 
 from pincal.cli import main
 
@@ -39,7 +38,7 @@ def test_decimetres_refused_by_the_robots_reach(tmp_path, capsys):
     from dataclasses import replace
 
     from pincal.measurements import read_measurements, write_measurements
-    from pincal.robots import load_robot
+    from pincal.robot.load import load_robot
 
     robot = load_robot("kr5")
     good = Path(__file__).parent / "data" / "good" / "kr5_sweeps.csv"

@@ -5,10 +5,10 @@ from __future__ import annotations
 import warnings
 
 import numpy as np
-from conftest import robot
 
-from pincal.conditioning import MIN_ARC_DEG, MIN_POINT_RADIUS, WELL_DETERMINED_POINTS
+from conftest import robot
 from pincal.errors import PincalWarning
+from pincal.identification.conditioning import MIN_ARC_DEG, MIN_POINT_RADIUS, WELL_DETERMINED_POINTS
 from pincal.pipeline import calibrate
 from pincal.simulation import CampaignPlan, simulate
 

@@ -10,20 +10,20 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
-from conftest import robot, urdf_measured_points
 
+from conftest import robot, urdf_measured_points
 from pincal.cli import main
-from pincal.dh_table import (
+from pincal.errors import DHTableError, RobotModelError
+from pincal.measurements import read_measurements
+from pincal.pipeline import calibrate
+from pincal.robot.dh_table import (
     DEFAULT_LIMIT,
     TIP_LINK,
     dh_frames,
     load_robot_from_dh,
     read_dh_table,
 )
-from pincal.errors import DHTableError, RobotModelError
-from pincal.measurements import read_measurements
-from pincal.pipeline import calibrate
-from pincal.robots import load_robot
+from pincal.robot.load import load_robot
 from pincal.simulation import (
     CampaignPlan,
     perturb_robot,

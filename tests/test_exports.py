@@ -16,9 +16,9 @@ from pincal.exports import (
     ur_kinematics,
     write_exports,
 )
-from pincal.robots import load_robot
+from pincal.exports.urdf import chain_urdf, write_urdf
+from pincal.robot.load import load_robot
 from pincal.simulation import perturb_robot
-from pincal.urdf import chain_urdf, write_urdf
 
 TOL = 1e-9
 N_CONF = 200

@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import pinocchio_axes, pinocchio_points, robot
 
-from pincal.circle import fit_circle
-from pincal.identify import identify
-from pincal.simulation import truth_chain
-from pincal.simulation import CampaignPlan, perturb_robot, simulate
+from conftest import pinocchio_axes, pinocchio_points, robot
+from pincal.geometry.circle import fit_circle
+from pincal.identification.circle_point import identify
+from pincal.simulation import CampaignPlan, perturb_robot, simulate, truth_chain
 
 
 def _truth_base_points(truth, campaign, cal, q):
@@ -57,13 +56,13 @@ def test_noise_free_random_dh_chains(random_chain, seed):
 
 
 def test_random_chains_cover_parallel_intersecting_skew(random_chain):
-    from pincal.lines import Relation, relation
+    from pincal.geometry.lines import Relation, relation
 
     seen = set()
     for seed in range(6):
         nominal = random_chain(seed)
         dirs, points = pinocchio_axes(nominal)
-        from pincal.lines import Line
+        from pincal.geometry.lines import Line
 
         lines = [Line.through(p, d) for p, d in zip(points, dirs)]
         seen |= {relation(u, v) for u, v in zip(lines[:-1], lines[1:])}
@@ -133,8 +132,8 @@ def test_heading_point_sets_base_heading():
 def test_many_chains_extracted_together_are_each_extracted_alone(base_frame):
     """``dh_frames_of`` on K models (the uncertainty's finite differences) gives what ``dh_frames``
     gives on each, for every base convention, and the DH frames rebuild the points (Pinocchio's)."""
-    from pincal.calibration import dh_frames, dh_frames_of
-    from pincal.lines import Line, Plane
+    from pincal.geometry.lines import Line, Plane
+    from pincal.identification.calibration import dh_frames, dh_frames_of
 
     nominal = robot("kr5")
     truth, _ = perturb_robot(nominal, seed=8)

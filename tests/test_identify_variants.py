@@ -13,13 +13,13 @@ import warnings
 
 import numpy as np
 import pytest
-from conftest import robot
 
+from conftest import robot
+from pincal.identification.sweep_circles import STREAM_BIN, thin_streams
 from pincal.measurements import BASE, Measurements
 from pincal.pipeline import calibrate
-from pincal.report import dh_csv
+from pincal.reports.report import dh_csv
 from pincal.simulation import CampaignPlan, perturb_robot, random_configurations, simulate, truth_points
-from pincal.sweep_circles import STREAM_BIN, thin_streams
 
 EXACT = 1e-9  # [m]
 

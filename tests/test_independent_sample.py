@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
-from conftest import robot
 
+from conftest import robot
 from pincal.measurements import read_measurements
 from pincal.pipeline import calibrate
 

@@ -17,8 +17,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import robot as load
 
+from conftest import robot as load
 from pincal.cli import main
 from pincal.measurements import Coupling, read_measurements, write_measurements
 from pincal.measurements.join import join_exports, read_joint_log, read_point_export

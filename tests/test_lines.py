@@ -7,7 +7,7 @@ import pinocchio as pin
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from pincal.lines import Line, Plane, Relation, common_normal, dual_cross, dual_dot, relation
+from pincal.geometry.lines import Line, Plane, Relation, common_normal, dual_cross, dual_dot, relation
 
 coord = st.floats(-2.0, 2.0, allow_nan=False)
 vec = st.tuples(coord, coord, coord).map(np.array)

@@ -19,20 +19,24 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from pincal.measurements import _arrow, _fast, _fast2, _slow, syntax
-from pincal.measurements.syntax import MAX_LINE_CHARS
 from conftest import BACKENDS, numbers_by
-from pincal.measurements import read as reader
 from pincal.errors import MeasurementFileError, MeasurementUnitsError, PincalError
 from pincal.measurements import (
     BASE,
     POSE,
     Measurements,
+    _arrow,
+    _fast,
+    _fast2,
+    _slow,
     check_degenerate,
     check_units,
     read_measurements,
+    syntax,
     write_measurements,
 )
+from pincal.measurements import read as reader
+from pincal.measurements.syntax import MAX_LINE_CHARS
 
 DATA = Path(__file__).parent / "data"
 GOOD = DATA / "good" / "kr5_sweeps.csv"

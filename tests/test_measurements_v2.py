@@ -13,6 +13,7 @@ from unittest import mock
 import numpy as np
 import pytest
 
+from conftest import BACKENDS, numbers_by
 from pincal.errors import MeasurementFileError, MeasurementUnitsError
 from pincal.measurements import (
     BASE,
@@ -20,13 +21,13 @@ from pincal.measurements import (
     POSE,
     Coupling,
     Measurements,
+    _fast2,
+    _slow,
     check_degenerate,
     parse_coupling,
     read_measurements,
     write_measurements,
 )
-from pincal.measurements import _fast, _fast2, _slow
-from conftest import BACKENDS, numbers_by
 
 DATA = Path(__file__).parent / "data"
 GOOD = DATA / "good"
@@ -87,7 +88,7 @@ def test_v2_without_v2_features_reads_as_v1(tmp_path):
 @pytest.mark.filterwarnings("ignore::pincal.PincalWarning")
 def test_v1_like_v2_file_calibrates_as_before():
     from pincal.pipeline import calibrate
-    from pincal.robots import load_robot
+    from pincal.robot.load import load_robot
 
     robot = load_robot("kr5")
     a = calibrate(read_measurements(GOOD / "kr5_sweeps.csv", robot), robot, joint_refinement=False)

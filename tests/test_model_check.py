@@ -14,12 +14,12 @@ import warnings
 import numpy as np
 import pinocchio as pin
 import pytest
-from conftest import robot
 
+from conftest import robot
 from pincal.cli import main
 from pincal.errors import PincalWarning
+from pincal.identification.model_check import ANGLE_CLASS_DEG, MAX_ANGLE_DEG, MAX_LENGTH_FRACTION, check_model
 from pincal.measurements import write_measurements
-from pincal.model_check import ANGLE_CLASS_DEG, MAX_ANGLE_DEG, MAX_LENGTH_FRACTION, check_model
 from pincal.pipeline import calibrate
 from pincal.simulation import CampaignPlan, perturb_robot, simulate
 

@@ -14,9 +14,8 @@ import nbformat
 import numpy as np
 from nbclient import NotebookClient
 
-from pincal import read_measurements
-
 from conftest import robot
+from pincal import read_measurements
 
 ROOT = Path(__file__).resolve().parents[1]
 NOTEBOOK = ROOT / "notebooks" / "calibrate_kr5.ipynb"

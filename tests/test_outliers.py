@@ -4,13 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import robot
 
-from pincal.simulation import truth_points
+from conftest import robot
+from pincal.identification.outliers import THRESHOLD
 from pincal.measurements import read_measurements, write_measurements
-from pincal.outliers import THRESHOLD
 from pincal.pipeline import calibrate
-from pincal.simulation import CampaignPlan, perturb_robot, random_configurations, simulate
+from pincal.simulation import CampaignPlan, perturb_robot, random_configurations, simulate, truth_points
 
 
 def _campaign(tmp_path, n_outliers, seed=0, size=5e-3):

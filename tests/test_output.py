@@ -8,7 +8,7 @@ from contextlib import contextmanager
 
 import pytest
 
-from pincal.output import atomic_file, current_umask, staged_directory
+from pincal.util.output import atomic_file, current_umask, staged_directory
 
 
 @contextmanager

@@ -6,14 +6,13 @@ import dataclasses
 
 import numpy as np
 import pytest
-from conftest import robot
 
-from pincal.identify import identify
-from pincal.simulation import truth_points
-from pincal.refine import PlanResult, plan_calibration
-from pincal.refine import refine
-from pincal.report import plan_table
-from pincal.simulation import CampaignPlan, perturb_robot, simulate
+from conftest import robot
+from pincal.identification.circle_point import identify
+from pincal.planning import PlanResult, plan_calibration
+from pincal.refinement import refine
+from pincal.reports.report import plan_table
+from pincal.simulation import CampaignPlan, perturb_robot, simulate, truth_points
 
 
 def test_plan_predicts_what_the_refinement_then_reports():

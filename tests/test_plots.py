@@ -11,9 +11,9 @@ import pytest
 from PIL import Image
 
 from conftest import robot
-from pincal import plots
-from pincal.identify import identify
+from pincal.identification.circle_point import identify
 from pincal.measurements import POSE
+from pincal.reports import plots
 from pincal.simulation import CampaignPlan, perturb_robot, simulate
 
 NOTEBOOK = Path(__file__).resolve().parents[1] / "notebooks" / "calibrate_kr5.ipynb"

@@ -61,7 +61,7 @@ def test_layout_lists_every_module():
 
 
 def test_demo_numbers_in_readme_are_what_the_demo_prints():
-    from pincal.simulation.demo import run_demo
+    from pincal.demo import run_demo
 
     printed = run_demo()
     quoted = re.search(r"```console\n\$ pincal demo\n(.*?)```", README, re.S).group(1)

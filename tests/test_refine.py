@@ -9,18 +9,16 @@ import time
 
 import numpy as np
 import pytest
-from conftest import pinocchio_points, robot
 
-from pincal.refine import AxisModel
+from conftest import pinocchio_points, robot
 from pincal.errors import PincalWarning
-from pincal.identify import identify
-from pincal.simulation import truth_chain, truth_points
+from pincal.identification.circle_point import identify
 from pincal.measurements import POSE
-from pincal.noise import noise_sigma
-from pincal.refine import Refinement, refine
-from pincal.refine.normal_equations import Problem
-from pincal.report import refinement_dict, refinement_table
-from pincal.simulation import CampaignPlan, perturb_robot, simulate
+from pincal.refinement import AxisModel, Refinement, refine
+from pincal.refinement.normal_equations import Problem
+from pincal.reports.report import refinement_dict, refinement_table
+from pincal.simulation import CampaignPlan, perturb_robot, simulate, truth_chain, truth_points
+from pincal.util.noise import noise_sigma
 
 
 def _truth_base_points(truth, campaign, cal, q):

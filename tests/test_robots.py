@@ -9,13 +9,13 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
-from conftest import robot
 from lxml import etree
 
+from conftest import robot
 from pincal.cli import main
 from pincal.errors import PackageNotFoundError, RobotModelError
-from pincal.packages import absolute_mesh_uris
-from pincal.robots import load_robot, parse_urdf_xml, resolve_package_uri, robot_names
+from pincal.robot.load import load_robot, parse_urdf_xml, resolve_package_uri, robot_names
+from pincal.robot.packages import absolute_mesh_uris
 
 
 def test_kr5_chain_and_limits():

@@ -10,14 +10,14 @@ from unittest import mock
 
 import numpy as np
 import pytest
-from conftest import robot
 
-from pincal.arrays import distinct, median, rows_by_value
-from pincal.identify import identify
-from pincal.refine import AxisModel
-from pincal.refine.normal_equations import Problem
-from pincal.refine.pivoted_qr import pivoted_qr
+from conftest import robot
+from pincal.identification.circle_point import identify
+from pincal.refinement import AxisModel
+from pincal.refinement.linalg import pivoted_qr
+from pincal.refinement.normal_equations import Problem
 from pincal.simulation import CampaignPlan, perturb_robot, simulate
+from pincal.util.arrays import distinct, median, rows_by_value
 
 
 def _python(code: str) -> str:
@@ -35,12 +35,12 @@ def test_the_package_imports_nothing_heavy_and_keeps_every_public_name():
         "    assert name == '__version__' or getattr(importlib.import_module(mod), name) is obj, name\n"
         "print(len(pincal.__all__), sorted(pincal.__all__) == sorted(set(pincal.__all__)))\n"
     )
-    assert out.splitlines() == ["[]", "31 True"]
+    assert out.splitlines() == ["[]", "33 True"]
 
 
 def test_refine_and_identify_stay_the_functions_whatever_is_imported_first():
     out = _python(
-        "import pincal.refine.solver, pincal.identify, pincal.pipeline\n"
+        "import pincal.refinement.solver, pincal.identification.circle_point, pincal.pipeline\n"
         "import pincal\n"
         "from pincal import refine, identify\n"
         "print(callable(refine), callable(identify), pincal.refine is refine, pincal.identify is identify)\n"
@@ -51,7 +51,7 @@ def test_refine_and_identify_stay_the_functions_whatever_is_imported_first():
 def test_the_cli_imports_only_what_a_command_needs():
     out = _python(
         "import sys, pincal.cli\n"
-        "print(sorted(m for m in ('pinocchio', 'scipy', 'matplotlib', 'meshcat', 'lxml', 'pyarrow', 'pincal.refine')"
+        "print(sorted(m for m in ('pinocchio', 'scipy', 'matplotlib', 'meshcat', 'lxml', 'pyarrow', 'pincal.refinement')"
         " if m in sys.modules))\n"
     )
     assert out == "[]"
@@ -74,7 +74,7 @@ def test_identify_on_a_small_file_imports_no_more_than_it_needs(tmp_path):
 
 
 def test_normal_equations_are_the_same_to_the_bit_on_one_thread_or_several():
-    from pincal import parallel
+    from pincal.util import parallel
 
     model, meas = _model_and_rows(targets=1, rows=20_000)
     problem = Problem.build(meas, model)
@@ -94,7 +94,7 @@ def test_normal_equations_are_the_same_to_the_bit_on_one_thread_or_several():
 
 
 def test_map_blocks_raises_the_first_error_and_keeps_the_order():
-    from pincal.parallel import map_blocks
+    from pincal.util.parallel import map_blocks
 
     assert map_blocks(lambda b: b * b, 50, workers=4) == [b * b for b in range(50)]
 

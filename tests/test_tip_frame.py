@@ -16,13 +16,13 @@ import pytest
 
 from pincal.cli import main
 from pincal.errors import FixtureFileError, PincalWarning
+from pincal.exports.urdf import write_calibrated_urdf
+from pincal.identification.tip_frame import Fixture, fit_tip_frame, read_fixture, tip_urdf_edit
 from pincal.measurements import BASE, POSE, Measurements, write_measurements
-from pincal.noise import sample_noise
 from pincal.pipeline import calibrate
-from pincal.robots import load_robot
+from pincal.robot.load import load_robot
 from pincal.simulation import perturb_robot, random_device_in_root, sweep_angles
-from pincal.tip_frame import Fixture, fit_tip_frame, read_fixture, tip_urdf_edit
-from pincal.urdf import write_calibrated_urdf
+from pincal.util.noise import sample_noise
 
 NAMES = ("smr1", "smr2", "smr3")
 #: Designed target positions in the tip link frame [m] (a three-nest fixture).

@@ -11,15 +11,16 @@ from types import SimpleNamespace
 import numpy as np
 import pinocchio as pin
 import pytest
-from conftest import pinocchio_points, robot, urdf_measured_points
 from lxml import etree
 
 import pincal
+from conftest import pinocchio_points, robot, urdf_measured_points
 from pincal.errors import RobotModelError
-from pincal.kinematics import SerialChain
+from pincal.exports.urdf import MEASURED_POINT, write_calibrated_urdf, write_chain_urdf
+from pincal.geometry.kinematics import SerialChain
 from pincal.measurements import write_measurements
 from pincal.pipeline import calibrate
-from pincal.robots import load_robot
+from pincal.robot.load import load_robot
 from pincal.simulation import (
     CampaignPlan,
     perturb_robot,
@@ -27,7 +28,6 @@ from pincal.simulation import (
     simulate,
     truth_chain,
 )
-from pincal.urdf import MEASURED_POINT, write_calibrated_urdf, write_chain_urdf
 
 ROBOTS = ["kr5", "ur5", "ur10", "panda"]
 
@@ -145,7 +145,7 @@ def test_near_parallel_pairs_stay_within_robot_size(name):
         err_d = np.abs(np.r_[p.a - ref.a, p.b - ref.b][np.r_[dh_rows, dh_rows]]).max()
         assert err_h < 3 * err_d + 1e-5
     # Classic DH on the same axes would put the common normal far away.
-    from pincal.dh import extract_chain
+    from pincal.geometry.dh import extract_chain
 
     point = cal.identified.frames[-1][:3, 3]
     classic = extract_chain(list(cal.axes), cal.base_plane, point, ["dh"] * (nominal.n_joints - 1),
@@ -409,7 +409,7 @@ def test_several_targets_and_unchanged_origins(tmp_path):
 
 
 def test_text_that_does_not_parse_to_the_intended_tree_is_not_written(tmp_path, monkeypatch):
-    import pincal.urdf as urdf_module
+    import pincal.exports.urdf as urdf_module
 
     nominal, truth, campaign, cal = _calibrate("kr5", 1e-5, seed=65)
     path = tmp_path / "calibrated.urdf"
@@ -438,7 +438,7 @@ def test_random_dh_one_line_joints(random_chain, tmp_path):
 def test_scanner_finds_each_element_where_lxml_does():
     """Tags inside comments, CDATA, instructions and the DOCTYPE are not elements;
     '>' inside attribute values does not end a tag."""
-    from pincal.xmltext import apply_edits, match_elements, scan
+    from pincal.exports.xmltext import apply_edits, match_elements, scan
 
     text = ("<?xml version='1.0'?>\n<!DOCTYPE robot [ <!ELEMENT robot ANY> ]>\n<?pi <fake/> ?>\n"
             "<robot name='r>'>\n  <!-- <origin xyz=\"1 2 3\"/> -->\n  <a x=\"1\"\n     y='2'><![CDATA[<origin/>]]></a>\n"

@@ -21,13 +21,15 @@ import pinocchio as pin
 import pytest
 
 from conftest import pinocchio_axes, robot
-from pincal import cli, colors, plots, viewer
+from pincal import cli, viewer
+from pincal.cli import view as view_command
 from pincal.errors import RobotModelError
-from pincal.identify import identify
-from pincal.geometry import translation
-from pincal.robots import load_robot
+from pincal.exports.urdf import MEASURED_POINT, write_calibrated_urdf
+from pincal.geometry.spatial import translation
+from pincal.identification.circle_point import identify
+from pincal.reports import colors, plots
+from pincal.robot.load import load_robot
 from pincal.simulation import CampaignPlan, perturb_robot, simulate
-from pincal.urdf import MEASURED_POINT, write_calibrated_urdf
 from pincal.viewer._server import import_meshcat
 
 umsgpack = pytest.importorskip("umsgpack")
@@ -211,12 +213,12 @@ def test_run_view_writes_the_page(kr5_case, tmp_path, capsys):
         nominal=nominal.urdf_path, calibrated=path, q=(0, -30, 30, 0, 40, 0),
         offset=0.5, html=out, animate=True, measurements=None,
     )
-    assert cli._cmd_view(args) == 0
+    assert view_command.run(args) == 0
     assert f"wrote {out}" in capsys.readouterr().out
     commands = decode_page(out.read_text(encoding="utf-8"))
     assert any(c["type"] == "set_animation" for c in commands)
     with pytest.raises(Exception, match="2 values for 6 joints"):
-        cli._cmd_view(argparse.Namespace(nominal=nominal.urdf_path, calibrated=path, q=(1, 2), html=out))
+        view_command.run(argparse.Namespace(nominal=nominal.urdf_path, calibrated=path, q=(1, 2), html=out))
 
 
 def _listening(port: int) -> set[str]:
@@ -275,7 +277,7 @@ def test_run_view_draws_a_measurement_file(kr5_case, tmp_path):
     out = tmp_path / "view.html"
     args = argparse.Namespace(nominal=nominal.urdf_path, calibrated=path, html=out, measurements=meas)
     log = io.StringIO()
-    assert cli._cmd_view(args, out=log) == 0
+    assert view_command.run(args, out=log) == 0
     assert f"wrote {out}" in log.getvalue()
     paths = objects(decode_page(out.read_text(encoding="utf-8")))
     assert {p.split("/")[2] for p in paths} == LAYERS

@@ -14,11 +14,9 @@ they are wanted; ``from pincal import X`` works as before.
 from __future__ import annotations
 
 import importlib
-import sys
-import types
 from typing import TYPE_CHECKING
 
-__version__ = "0.1.0"
+from ._version import __version__
 
 #: Public name -> the module that defines it (relative to this package).
 _LAZY = {
@@ -32,56 +30,60 @@ _LAZY = {
     "PincalError": ".errors",
     "PincalWarning": ".errors",
     "RobotModelError": ".errors",
-    "Calibration": ".calibration",
-    "identify": ".identify",
-    "Line": ".lines",
-    "Plane": ".lines",
+    "Line": ".geometry.lines",
+    "Plane": ".geometry.lines",
+    "Robot": ".robot.model",
+    "load_robot": ".robot.load",
     "Measurements": ".measurements",
+    "join_files": ".measurements.join",
     "read_measurements": ".measurements",
     "write_measurements": ".measurements",
+    "Calibration": ".identification.calibration",
+    "identify": ".identification.circle_point",
+    "fit_tip_frame": ".identification.tip_frame",
+    "read_fixture": ".identification.tip_frame",
+    "Refinement": ".refinement.result",
+    "refine": ".refinement.result",
+    "write_calibrated_urdf": ".exports.urdf",
+    "CampaignPlan": ".simulation.simulate",
+    "perturb_robot": ".simulation.simulate",
+    "simulate": ".simulation.simulate",
+    "plan_calibration": ".planning.plan",
+    "show_side_by_side": ".viewer",
     "calibrate": ".pipeline",
     "write_outputs": ".pipeline",
-    "Refinement": ".refine",
-    "plan_calibration": ".refine",
-    "refine": ".refine",
-    "Robot": ".robots",
-    "load_robot": ".robots",
-    "CampaignPlan": ".simulation",
-    "perturb_robot": ".simulation",
-    "simulate": ".simulation",
-    "fit_tip_frame": ".tip_frame",
-    "read_fixture": ".tip_frame",
-    "write_calibrated_urdf": ".urdf",
 }
 
 __all__ = [
-    "Calibration",
-    "CampaignPlan",
-    "DHTableError",
-    "DegenerateSweepError",
-    "FixtureFileError",
-    "IdentificationError",
-    "Line",
-    "MeasurementFileError",
-    "MeasurementUnitsError",
-    "Measurements",
-    "OutputExistsError",
-    "PincalError",
-    "PincalWarning",
-    "Plane",
-    "Refinement",
-    "Robot",
-    "RobotModelError",
     "__version__",
     "calibrate",
+    "Calibration",
+    "CampaignPlan",
+    "DegenerateSweepError",
+    "DHTableError",
     "fit_tip_frame",
+    "FixtureFileError",
+    "IdentificationError",
     "identify",
+    "join_files",
+    "Line",
     "load_robot",
+    "MeasurementFileError",
+    "Measurements",
+    "MeasurementUnitsError",
+    "OutputExistsError",
     "perturb_robot",
+    "PincalError",
+    "PincalWarning",
     "plan_calibration",
+    "Plane",
     "read_fixture",
     "read_measurements",
     "refine",
+    "Refinement",
+    "Robot",
+    "RobotModelError",
+    "show_side_by_side",
     "simulate",
     "write_calibrated_urdf",
     "write_measurements",
@@ -103,35 +105,30 @@ def __dir__() -> list[str]:
     return sorted(set(globals()) | set(_LAZY))
 
 
-class _Package(types.ModuleType):
-    """This package's module type: ``pincal.identify`` and ``pincal.refine`` stay the functions.
-
-    Two public functions share their name with the module that defines them.
-    Importing that module (``import pincal.refine``) makes the import system
-    set the package's attribute to the module; the eager package re-bound it to
-    the function at once, and so does this (the module is loaded by then).
-    """
-
-    def __setattr__(self, name: str, value) -> None:
-        if name in _LAZY and isinstance(value, types.ModuleType) and value.__name__ == f"{__name__}.{name}":
-            value = getattr(value, name)
-        super().__setattr__(name, value)
-
-
-sys.modules[__name__].__class__ = _Package
-
-
 if TYPE_CHECKING:  # for type checkers and IDEs: the names as plain imports
-    from .calibration import Calibration
-    from .errors import (DHTableError, DegenerateSweepError, FixtureFileError, IdentificationError,
-                         MeasurementFileError, MeasurementUnitsError, OutputExistsError, PincalError, PincalWarning,
-                         RobotModelError)
-    from .identify import identify
-    from .lines import Line, Plane
+    from .errors import (
+        DegenerateSweepError,
+        DHTableError,
+        FixtureFileError,
+        IdentificationError,
+        MeasurementFileError,
+        MeasurementUnitsError,
+        OutputExistsError,
+        PincalError,
+        PincalWarning,
+        RobotModelError,
+    )
+    from .exports.urdf import write_calibrated_urdf
+    from .geometry.lines import Line, Plane
+    from .identification.calibration import Calibration
+    from .identification.circle_point import identify
+    from .identification.tip_frame import fit_tip_frame, read_fixture
     from .measurements import Measurements, read_measurements, write_measurements
+    from .measurements.join import join_files
     from .pipeline import calibrate, write_outputs
-    from .refine import Refinement, plan_calibration, refine
-    from .robots import Robot, load_robot
-    from .simulation import CampaignPlan, perturb_robot, simulate
-    from .tip_frame import fit_tip_frame, read_fixture
-    from .urdf import write_calibrated_urdf
+    from .planning.plan import plan_calibration
+    from .refinement.result import Refinement, refine
+    from .robot.load import load_robot
+    from .robot.model import Robot
+    from .simulation.simulate import CampaignPlan, perturb_robot, simulate
+    from .viewer import show_side_by_side

@@ -17,16 +17,16 @@ from pathlib import Path
 
 import numpy as np
 
-from .calibration import Calibration
-from .conditioning import check_conditioning
-from .identify import identify
+from .exports.urdf import write_calibrated_urdf
+from .identification.calibration import Calibration
+from .identification.circle_point import identify
+from .identification.conditioning import check_conditioning
+from .identification.model_check import check_model
+from .identification.outliers import find_outliers, find_pose_outliers
+from .identification.sweep_circles import thin_streams
 from .measurements import POSE, Measurements
-from .model_check import check_model
-from .outliers import find_outliers, find_pose_outliers
-from .report import dh_csv, report_dict, write_json
-from .robots import Robot
-from .sweep_circles import thin_streams
-from .urdf import write_calibrated_urdf
+from .reports.report import dh_csv, report_dict, write_json
+from .robot.model import Robot
 
 __all__ = ["calibrate", "write_outputs"]
 
@@ -71,7 +71,7 @@ def calibrate(
                 cal = _identify_without(meas, rejected, robot, method, heading_point, thinned)
         _check(cal)
         return cal
-    from .refine import refine  # lazy: the refinement's imports are not needed without it
+    from .refinement import refine  # lazy: the refinement's imports are not needed without it
 
     with warnings.catch_warnings(record=True) as caught:  # shown once, by the refinement kept
         warnings.simplefilter("always")
@@ -127,7 +127,7 @@ def write_outputs(cal: Calibration, directory: str | Path, plots: bool = False, 
     (``tip_frame.fit_tip_frame``) to write into the URDF; ``None``: nominal.
     """
     from .exports import write_exports
-    from .robots import load_robot
+    from .robot.load import load_robot
 
     directory = Path(directory)
     written = [directory / "dh.csv", directory / "report.json", directory / "calibrated.urdf"]
@@ -136,7 +136,7 @@ def write_outputs(cal: Calibration, directory: str | Path, plots: bool = False, 
     write_calibrated_urdf(cal, written[2], tip=tip)
     written += write_exports(load_robot(written[2], tip=cal.robot.tip_frame), directory)
     if plots:
-        from .plots import write_figures
+        from .reports.plots import write_figures
 
         written += write_figures(cal, directory)
     return written

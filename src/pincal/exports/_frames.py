@@ -6,7 +6,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import RobotModelError
-from ..robots import Robot
+from ..robot.model import Robot
 
 
 def read_only(array) -> np.ndarray:

@@ -35,11 +35,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..dh import extract_chain, link_transform, pair_kinds
-from ..calibration import nominal_axes
-from ..geometry import cross3, rot_x, rot_y, rot_z, translation
-from ..lines import Plane
-from ..robots import Robot
+from ..geometry.dh import extract_chain, link_transform, pair_kinds
+from ..geometry.lines import Plane
+from ..geometry.spatial import cross3, rot_x, rot_y, rot_z, translation
+from ..robot.model import Robot, nominal_axes
 from ._frames import read_only, root_link, tool_frames
 
 __all__ = [

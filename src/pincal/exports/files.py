@@ -31,8 +31,8 @@ import csv
 import io
 from pathlib import Path
 
-from ..output import atomic_file
-from ..robots import Robot
+from ..robot.model import Robot
+from ..util.output import atomic_file
 from ._frames import fmt, pose_to_xyzrpy
 from .dh_tables import DHTable, ModifiedDHTable, modified_dh_table, standard_dh_table
 from .ur import POSE_KEYS, UR_ENTRIES, URKinematics, is_ur_robot, ur_kinematics

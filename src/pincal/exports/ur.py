@@ -43,7 +43,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import RobotModelError
-from ..robots import Robot
+from ..robot.model import Robot
 from ._frames import pose_to_xyzrpy, read_only, root_link, tool_frames, xyzrpy_to_pose
 
 __all__ = ["UR_ENTRIES", "UR_JOINTS", "URKinematics", "is_ur_robot", "ur_forward", "ur_kinematics"]

@@ -34,7 +34,6 @@ Then the same checks run on the rows whichever path read them: units
 
 from __future__ import annotations
 
-
 from .checks import LIMIT_TOLERANCE, LOCK_TOLERANCE, check_degenerate, check_units
 from .directives import parse_coupling
 from .read import read_measurements

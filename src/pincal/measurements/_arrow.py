@@ -21,9 +21,10 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..parallel import Background, map_blocks
+from ..util.parallel import Background, map_blocks
 from .syntax import MAX_LINE_CHARS, TARGET_NAME, _Fallback, _Layout, _Parsed
 from .value import BASE, POSE
+
 
 class Targets(NamedTuple):
     """The target column of a file, already indexed."""

@@ -5,12 +5,12 @@ from __future__ import annotations
 import functools
 import io
 import itertools
-from typing import Iterator
+from collections.abc import Iterator
 
 import numpy as np
 
-from ..parallel import Background
-from .syntax import MAX_LINE_CHARS, _Fallback, _Parsed, _comment_text
+from ..util.parallel import Background
+from .syntax import MAX_LINE_CHARS, _comment_text, _Fallback, _Parsed
 from .value import BASE, POSE
 
 # --------------------------------------------------------------------------- fast path
@@ -45,7 +45,7 @@ def parse_fast(data: bytes, start: int, first_line: int, names: tuple[str, ...])
 
 
 def _parse_checked(data: bytes, u: np.ndarray, start: int, first_line: int, names: tuple[str, ...],
-                   arrow, early: "Background | None") -> _Parsed:
+                   arrow, early: Background | None) -> _Parsed:
     """``parse_fast`` once the parser is chosen: ``early``, pyarrow's numbers of the whole body,
     is used if the body has no comment line."""
     # pyarrow refuses a row of the wrong cell count itself: the commas are counted for loadtxt only.

@@ -16,10 +16,10 @@ import itertools
 
 import numpy as np
 
+from ..util.parallel import Background
 from . import _fast
-from ..parallel import Background
 from ._fast import _label_codes, _without_crlf, body_lines, float_columns
-from .syntax import _Fallback, _Layout, _Parsed, _comment_text
+from .syntax import _comment_text, _Fallback, _Layout, _Parsed
 from .value import BASE, POSE
 
 #: Longest target name the vectorised path reads (longer ones go to the slow path) [bytes].
@@ -48,7 +48,7 @@ def parse_fast_v2(data: bytes, start: int, first_line: int, layout: _Layout) -> 
 
 
 def _parse_checked(data: bytes, u: np.ndarray, start: int, first_line: int, layout: _Layout, may_arrow,
-                   early: "Background | None") -> _Parsed:
+                   early: Background | None) -> _Parsed:
     """``parse_fast_v2`` once the parser may be pyarrow: ``early``, pyarrow's numbers of the whole
     body, is used if the body has no comment line."""
     names, n, t = layout.names, len(layout.names), int(layout.target)

@@ -12,8 +12,19 @@ import numpy as np
 from ..errors import MeasurementFileError
 from ._fast import parse_fast
 from ._fast2 import parse_fast_v2
-from .syntax import (TARGET_NAME, _COMMA_DECIMAL, _NON_FINITE, _NUMBER, _Fallback, _Layout, _Parsed,
-                     _RowError, _comment_text, _next_line, semicolon_problem)
+from .syntax import (
+    _COMMA_DECIMAL,
+    _NON_FINITE,
+    _NUMBER,
+    TARGET_NAME,
+    _comment_text,
+    _Fallback,
+    _Layout,
+    _next_line,
+    _Parsed,
+    _RowError,
+    semicolon_problem,
+)
 from .value import BASE, POSE
 
 # --------------------------------------------------------------------------- slow path

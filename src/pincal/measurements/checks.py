@@ -6,9 +6,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..arrays import distinct, rows_by_value
 from ..errors import MeasurementFileError, MeasurementUnitsError
-from ..parallel import map_blocks
+from ..util.arrays import distinct, rows_by_value
+from ..util.parallel import map_blocks
 from .sweeps import MIN_POINTS, coupling_hint, coupling_message
 from .value import BASE, Measurements
 

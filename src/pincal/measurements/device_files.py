@@ -16,14 +16,14 @@ from __future__ import annotations
 import hashlib
 import math
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 
 from ..errors import MeasurementFileError
-from ..units import NUMBER, parse_number
+from ..util.units import NUMBER, parse_number
 
 __all__ = ["JointLog", "PointExport", "SourceFile", "read_joint_log", "read_point_export"]
 

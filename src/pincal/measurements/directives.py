@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import math
 import re
+from collections.abc import Sequence
 from pathlib import Path
-from typing import NamedTuple, Sequence
+from typing import NamedTuple
 
 from ..errors import MeasurementFileError
-from ..units import parse_units
+from ..util.units import parse_units
 from .value import Coupling
 
 __all__ = ["Directives", "parse_coupling", "parse_directive", "DIRECTIVE"]

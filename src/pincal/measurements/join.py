@@ -37,22 +37,24 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .._version import __version__
 from ..errors import MeasurementFileError, MeasurementUnitsError, PincalError
-from ..output import atomic_file, check_writable
-from ..units import ANGLE_UNITS, LENGTH_UNITS
+from ..util.output import atomic_file, check_writable
+from ..util.units import ANGLE_UNITS, LENGTH_UNITS
 from .checks import _limit
+from .device_files import JointLog, PointExport, SourceFile, _printable, _read_only, read_joint_log, read_point_export
 from .directives import format_coupling
 from .value import Coupling
-from .device_files import JointLog, PointExport, SourceFile, _printable, _read_only, read_joint_log, read_point_export
 
 if TYPE_CHECKING:
-    from ..robots import Robot
+    from ..robot.model import Robot
 
 __all__ = [
     "ANGLE_UNITS",
@@ -117,8 +119,6 @@ class JoinedMeasurements:
 
     def text(self) -> str:
         """The whole file: version line, units directive, comments, header, rows."""
-        from pincal import __version__
-
         log, points = self.sources
         lines = [
             "# pincal-measurements v2",
@@ -299,7 +299,7 @@ def join_files(
     joints: str | Path,
     points: str | Path,
     out: str | Path,
-    robot: "Robot",
+    robot: Robot,
     *,
     length_unit: str = "m",
     angle_unit: str = "rad",

@@ -5,20 +5,29 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 
 from ..errors import MeasurementFileError
-from ..parallel import Background
+from ..util.parallel import Background
 from . import _fast
 from ._arrow import Targets, parse_arrow
 from ._fast import parse_fast
 from ._fast2 import parse_fast_v2
 from ._slow import parse_blocks
-from .checks import (LIMIT_TOLERANCE, LOCK_TOLERANCE, _check_degenerate, _check_limit_tolerance,
-                     _check_lock_tolerance, _check_reach, _check_units, _groups, _limit)
+from .checks import (
+    LIMIT_TOLERANCE,
+    LOCK_TOLERANCE,
+    _check_degenerate,
+    _check_limit_tolerance,
+    _check_lock_tolerance,
+    _check_reach,
+    _check_units,
+    _groups,
+    _limit,
+)
 from .directives import check_couplings, format_coupling
 from .preamble import Preamble, check_joint_names, read_preamble
 from .sweeps import group_sweeps

@@ -7,9 +7,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..arrays import distinct, rows_by_value
-from ..parallel import Background
-from ..units import ANGLE_UNITS, LENGTH_UNITS
+from ..util.arrays import distinct, rows_by_value
+from ..util.parallel import Background
+from ..util.units import ANGLE_UNITS, LENGTH_UNITS
 
 __all__ = ["BASE", "POSE", "Coupling", "Measurements", "number_sweeps_by_joint"]
 
@@ -95,7 +95,7 @@ class Measurements:
     base_frame: str | None = None
     units: tuple[str, str] = ("m", "rad")
     version: int = 1
-    digest: "str | Background | None" = field(default=None, repr=False)
+    digest: str | Background | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         kind = np.asarray(self.kind)
@@ -185,7 +185,7 @@ class Measurements:
         """Row indices of the pose (several joints moved) points."""
         return np.flatnonzero(self.kind == POSE)
 
-    def subset(self, rows: np.ndarray) -> "Measurements":
+    def subset(self, rows: np.ndarray) -> Measurements:
         """The rows ``rows`` (indices or boolean mask) as a new value (sweeps renumbered 0..S'-1
         in the same order; targets kept)."""
         sweep = self.sweep[rows]

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..output import atomic_file
+from ..util.output import atomic_file
 from .directives import DIRECTIVE, format_coupling
 from .syntax import HEADER_LINE, HEADER_LINE_V2
 from .value import ANGLE_UNITS, BASE, LENGTH_UNITS, Measurements

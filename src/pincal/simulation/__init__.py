@@ -1,11 +1,11 @@
-"""Synthetic campaigns: a perturbed "real" robot, its measurements, the truth behind them, the KR5 demo."""
+"""Synthetic campaigns: a perturbed "real" robot, its measurements, the truth behind them."""
 
 from .simulate import (
     TARGET_SIDE,
     CampaignPlan,
     Perturbation,
-    base_plane_points,
     SimulatedCampaign,
+    base_plane_points,
     perturb_robot,
     random_configurations,
     random_device_in_root,

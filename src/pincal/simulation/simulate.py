@@ -22,8 +22,8 @@ import pinocchio as pin
 
 from ..measurements import BASE, POSE, Coupling, Measurements
 from ..measurements.value import BASE_FRAMES
-from ..noise import sample_noise
-from ..robots import Robot
+from ..robot.model import Robot
+from ..util.noise import sample_noise
 from .stream import StreamProfile, stream_readings
 
 __all__ = [

@@ -7,12 +7,12 @@ from pathlib import Path
 
 import numpy as np
 
-from ..calibration import Calibration, nominal_axes
-from ..dh import DHChain, extract_chain
-from ..lines import Plane
-from ..output import staged_directory
-from ..robots import Robot
-from ..urdf import write_chain_urdf
+from ..exports.urdf import write_chain_urdf
+from ..geometry.dh import DHChain, extract_chain
+from ..geometry.lines import Plane
+from ..identification.calibration import Calibration
+from ..robot.model import Robot, nominal_axes
+from ..util.output import staged_directory
 from .simulate import Perturbation, SimulatedCampaign
 
 __all__ = ["truth_chain", "truth_points", "write_truth"]

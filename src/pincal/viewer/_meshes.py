@@ -4,16 +4,18 @@ from __future__ import annotations
 
 import io
 import warnings
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 import pinocchio as pin
 from lxml import etree
 
 from ..errors import PincalWarning, RobotModelError
-from ..packages import absolute_mesh_uris
-from ..robots import Robot, parse_urdf_xml
+from ..robot.load import parse_urdf_xml
+from ..robot.model import Robot
+from ..robot.packages import absolute_mesh_uris
+
 
 def robot_geometry(robot: Robot, package_dirs: Sequence[str]) -> pin.GeometryModel:
     """The robot's collision geometry (its visual geometry if it has none)."""

@@ -38,23 +38,25 @@ functions that need it raise ``ImportError`` with the install command.
 from __future__ import annotations
 
 import warnings
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
 
-from .. import colors
 from ..errors import RobotModelError
-from ..geometry import perpendicular_basis, translation
-from ..robots import Robot, load_robot
+from ..geometry.spatial import perpendicular_basis, translation
+from ..reports import colors
+from ..robot.load import load_robot
+from ..robot.model import Robot
 from ._meshes import robot_geometry, visualizer_class
 from ._recorder import SceneRecorder
 from ._server import LocalServer, import_meshcat
 
 if TYPE_CHECKING:
-    from ..calibration import Calibration
+    from ..identification.calibration import Calibration
 
 __all__ = ["CALIBRATED_COLOR", "NOMINAL_COLOR", "SideBySide", "demo_motion", "show_side_by_side"]
 
@@ -103,7 +105,7 @@ class SideBySide:
     calibrated: object
     nominal_robot: Robot
     calibrated_robot: Robot
-    calibration: "Calibration | None"
+    calibration: Calibration | None
     offset: float
     q: np.ndarray
     server: LocalServer | None = None
@@ -216,7 +218,7 @@ def _point_cloud(points: np.ndarray, color: int, size: float):
     return mg.Points(mg.PointsGeometry(points.T.astype(np.float32), colors), mg.PointsMaterial(size=size))
 
 
-def _draw_calibration(viewer, cal: "Calibration") -> None:
+def _draw_calibration(viewer, cal: Calibration) -> None:
     import meshcat.geometry as mg
 
     to_base = np.linalg.inv(cal.base_in_device)
@@ -255,7 +257,7 @@ def show_side_by_side(
     nominal_urdf: str | Path | Robot,
     calibrated_urdf: str | Path | Robot,
     package_dirs: Sequence[str] | None = None,
-    calibration: "Calibration | None" = None,
+    calibration: Calibration | None = None,
     q: Sequence[float] | None = None,
     offset: float = 0.0,
     html: str | Path | None = None,

@@ -1,0 +1,5 @@
+"""``python -m pincal.cli``: the ``pincal`` command."""
+
+from . import run
+
+run()

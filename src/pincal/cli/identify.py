@@ -1,0 +1,96 @@
+"""``pincal identify``: the calibration of a measurement file, and its output folder."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import PincalError
+from .options import (
+    add_robot,
+    couplings_of,
+    floats,
+    load_nominal,
+)
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("identify", help="identify the kinematics from a measurement file",
+                       description="Fit the sweeps' circles, take their axes as dual-vector lines, walk the chain to "
+                       "DH frames, refine the whole model on all points, and write DIR/dh.csv, DIR/report.json and "
+                       "DIR/calibrated.urdf (and DIR/nominal.urdf, the URDF built from --dh).")
+    p.add_argument("measurements", type=Path, metavar="MEAS.csv", help="measurement file (spec v1 or v2)")
+    add_robot(p)
+    p.add_argument("--out", required=True, type=Path, metavar="DIR", help="output directory (must not exist unless --force)")
+    p.add_argument("--method", choices=("sweep", "geometric", "algebraic"), default="sweep",
+                   help="circle fit: sweep (uses the joint readings; default), geometric, or algebraic (the paper's)")
+    p.add_argument("--no-refine", action="store_true", help="the paper's method alone: no joint refinement")
+    p.add_argument("--fixture", type=Path, metavar="FIXTURE.csv",
+                   help="designed positions of the measured targets in the tip link frame (CSV target,x,y,z; "
+                   "'# units: length=mm' allowed): with 3 or more targets, identify the tip frame and write it "
+                   "into calibrated.urdf (default: the tip frame stays nominal relative to the measured point)"),
+    p.add_argument("--noise", type=float, metavar="MM", help="device noise [mm] for the uncertainty (default: from the residuals)")
+    p.add_argument("--noise-kind", choices=("uniform", "gaussian"), default="uniform", help="noise model of --noise")
+    p.add_argument("--reject-outliers", dest="reject_outliers", action="store_true", default=True,
+                   help="find gross errors by a robust residual test and exclude them (default)")
+    p.add_argument("--keep-outliers", dest="reject_outliers", action="store_false", help="use every point")
+    p.add_argument("--lock-tolerance", type=float, default=2e-4, metavar="RAD",
+                   help="largest change of a locked joint's reading within a sweep [rad] (default 2e-4: "
+                   "a few encoder counts; raise it to the encoders' jitter)")
+    p.add_argument("--limit-tolerance", type=float, default=1e-3, metavar="RAD",
+                   help="how far beyond its URDF limit a joint reading may be [rad] (default 1e-3)")
+    p.add_argument("--coupling", action="append", default=[], metavar="'J += K * I'",
+                   help="the model angle of joint J is its reading + K x the reading of joint I "
+                   "(repeatable; as the file's '# coupling:' directive)")
+    p.add_argument("--heading-point", type=floats, metavar="X,Y,Z",
+                   help="measured reference point [m, device frame]: the base x axis points at it "
+                   "(default: the nominal robot's heading at zero readings)")
+    p.add_argument("--plots", action="store_true", help="also write the figures as PNG files")
+    p.add_argument("--force", action="store_true", help="replace an existing output directory")
+
+
+def run(args) -> int:
+    from ..identification.tip_frame import fit_tip_frame, nominal_tip_note, read_fixture, tip_note, tip_urdf_edit
+    from ..measurements import read_measurements
+    from ..pipeline import calibrate, write_outputs
+    from ..reports.report import calibration_notes, refinement_summary, table2
+    from ..util.output import check_writable, staged_directory
+
+    check_writable(args.out, args.force)
+    robot = load_nominal(args)
+    couplings = couplings_of(args, robot)
+    fixture = None if args.fixture is None else read_fixture(args.fixture)
+    try:
+        meas = read_measurements(args.measurements, robot, lock_tolerance=args.lock_tolerance,
+                                 limit_tolerance=args.limit_tolerance, couplings=couplings)
+    except ValueError as e:  # an option's value (read_measurements refuses before reading)
+        raise PincalError(f"--coupling, --lock-tolerance or --limit-tolerance: {e}") from None
+    cal = calibrate(
+        meas, robot, method=args.method, joint_refinement=not args.no_refine,
+        noise=None if args.noise is None else args.noise * 1e-3, noise_kind=args.noise_kind,
+        reject_outliers=args.reject_outliers,
+        heading_point=None if args.heading_point is None else np.array(args.heading_point),
+    )
+    tip = None if fixture is None else fit_tip_frame(cal, fixture)
+    if cal.rejected_lines:
+        lines = ", ".join(str(v) for v in cal.rejected_lines)
+        print(f"rejected {len(cal.rejected_lines)} outlier(s) at {args.measurements} lines {lines}")
+    with staged_directory(args.out, args.force) as tmp:
+        names = [p.name for p in write_outputs(cal, tmp, plots=args.plots, tip=tip)]
+        if args.dh is not None:
+            shutil.copyfile(robot.urdf_path, tmp / "nominal.urdf")
+            names.append("nominal.urdf")
+    std = cal.refinement.parameter_std() if cal.refinement is not None else None
+    print(table2(robot.joint_names, {"nominal": cal.nominal, "identified": cal.identified}, reference="nominal", std=std))
+    if tip is None:
+        print(nominal_tip_note(robot, cal.points_in_last))
+    else:
+        print(tip_note(tip, tip_urdf_edit(robot, cal.chain.placements[-1], {}, tip.tip_in_last)))
+    for note in calibration_notes(cal):
+        print(note)
+    if cal.refinement is not None:
+        print(refinement_summary(cal.refinement))
+    print(f"wrote {args.out}/: {', '.join(names)}")
+    return 0

@@ -1,0 +1,115 @@
+"""``pincal plan``: the accuracy a plan will reach; with --write-joints, the campaign to drive."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import PincalError
+from .options import (
+    add_plan,
+    add_robot,
+    load_nominal,
+    sweep_plan,
+)
+
+
+def _add_campaign(parser: argparse.ArgumentParser) -> None:
+    g = parser.add_argument_group("campaign", "turn the plan into configurations to drive: inside the limits, "
+                                  "free of self-collision and above the floor, in execution order")
+    g.add_argument("--write-joints", type=Path, metavar="JOINTS.csv",
+                   help="write the campaign's joint readings (the layout `pincal join` reads), in execution order")
+    g.add_argument("--angle-unit", choices=("rad", "deg"), default="rad", help="unit of --write-joints (default rad)")
+    g.add_argument("--floor", type=float, default=0.0, metavar="Z",
+                   help="floor height in the robot root frame [m] (default 0: the base plane)")
+    g.add_argument("--margin", type=float, default=2.0, metavar="DEG", help="distance kept from every joint limit [deg] (default 2)")
+    g.add_argument("--fixture-radius", type=float, default=50.0, metavar="MM",
+                   help="ball around the measured point kept above the floor [mm] (default 50)")
+    g.add_argument("--check-step", type=float, default=3.0, metavar="DEG",
+                   help="spacing of the configurations checked along every move [deg] (default 3)")
+    g.add_argument("--target-rms", type=float, metavar="MM", help="also say how many poses reach this predicted RMS error [mm]")
+    g.add_argument("--no-pose-table", dest="pose_table", action="store_false",
+                   help="skip the predictions with 0/10/30/100 added poses (faster)")
+    g.add_argument("--program", choices=("urscript",), help="also write a robot program visiting the campaign (UR arms)")
+    g.add_argument("--program-out", type=Path, metavar="PROG.script", help="the program file (with --program)")
+    g.add_argument("--dwell", type=float, default=1.0, metavar="S", help="wait before each measurement [s] (default 1)")
+    g.add_argument("--force", action="store_true", help="replace existing output files")
+
+
+def _plan_campaign(args, robot, plan) -> int:
+    from ..planning import plan_calibration, predict_campaign
+    from ..planning.campaign import plan_campaign, pose_predictions, pose_table, write_joints
+    from ..planning.collision import build_collision_checker
+    from ..planning.urscript import is_universal_robot, urscript_program
+    from ..reports.report import plan_table
+    from ..util.output import atomic_file, check_writable
+
+    for name, value, ok in (("--margin", args.margin, args.margin >= 0), ("--check-step", args.check_step, args.check_step > 0),
+                            ("--fixture-radius", args.fixture_radius, args.fixture_radius >= 0),
+                            ("--dwell", args.dwell, args.dwell >= 0)):
+        if not ok:
+            raise PincalError(f"{name} {value:g}: must be {'positive' if name == '--check-step' else 'non-negative'}")
+    if args.program is not None:
+        if args.program_out is None:
+            raise PincalError("--program needs --program-out PROG.script")
+        if not is_universal_robot(robot.joint_names):
+            raise PincalError(f"--program urscript: {robot.name} is not a Universal Robots arm")
+        check_writable(args.program_out, args.force)
+    if args.write_joints is not None:
+        check_writable(args.write_joints, args.force)
+    checker = build_collision_checker(robot, args.floor, np.array(plan.fixture), args.fixture_radius * 1e-3)
+    try:
+        campaign = plan_campaign(robot, plan, checker, np.deg2rad(args.margin), np.deg2rad(args.check_step), args.seed)
+    except ValueError as exc:
+        raise PincalError(str(exc)) from None
+    result = predict_campaign(robot, campaign.q, campaign.kind, plan, plan.noise, plan.noise_kind, seed=args.seed)
+    if args.pose_table or args.target_rms is not None:
+        counts = (0, 10, 30, 100) if args.target_rms is None else (0, 5, 10, 20, 30, 50, 100, 200, 500)
+        predictions = pose_predictions(robot, campaign, checker, plan.noise, plan.noise_kind, counts, seed=args.seed)
+    program = urscript_program(campaign, dwell=args.dwell) if args.program is not None else None
+    if args.write_joints is not None:
+        write_joints(args.write_joints, campaign, args.angle_unit)
+    if program is not None:
+        with atomic_file(args.program_out) as tmp:
+            tmp.write_text(program, encoding="utf-8")
+    drawn = plan_calibration(robot, plan, plan.noise, noise_kind=plan.noise_kind, seed=args.seed)
+    print(campaign.summary())
+    if checker.removed_pairs:
+        print("left out of the checks, in contact at zero readings already (mesh artefacts, the mounting): "
+              + "; ".join(f"{a}–{b}" for a, b in checker.removed_pairs))
+    print(f"predicted RMS error: {result.predicted_rms * 1e3:.4g} mm for this campaign; "
+          f"{drawn.predicted_rms * 1e3:.4g} mm for the plan as drawn, ignoring collisions, floor and margin")
+    print("predicted accuracy of this campaign, as written:")
+    print(plan_table(result))
+    if args.pose_table or args.target_rms is not None:
+        print(pose_table(predictions, None if args.target_rms is None else args.target_rms * 1e-3))
+    for path in (args.write_joints, args.program_out if args.program else None):
+        if path is not None:
+            print(f"wrote {path}")
+    return 0
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("plan", help="predict the accuracy a measurement plan will reach",
+                       description="Before measuring: from the plan and the device noise, predict the calibrated "
+                       "robot's position error and name the weakest sweep. With --write-joints (or --program): the "
+                       "configurations to drive, inside the limits, free of self-collision and above the floor, "
+                       "in execution order, and the accuracy of that campaign.")
+    add_robot(p)
+    add_plan(p)
+    _add_campaign(p)
+
+
+def run(args) -> int:
+    from ..planning import plan_calibration
+    from ..reports.report import plan_table
+
+    robot = load_nominal(args)
+    plan = sweep_plan(args, robot)
+    if args.write_joints is None and args.program is None:
+        result = plan_calibration(robot, plan, plan.noise, noise_kind=plan.noise_kind, seed=args.seed)
+        print(plan_table(result))
+        return 0
+    return _plan_campaign(args, robot, plan)

@@ -1,0 +1,92 @@
+"""``pincal view``: nominal and calibrated robots side by side in meshcat."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import TextIO
+
+import numpy as np
+
+from ..errors import PincalError
+from .options import (
+    add_dh_convention,
+    floats,
+    load_nominal,
+)
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("view", help="show nominal and calibrated robots side by side in meshcat",
+                       description="Both robots in one meshcat scene (127.0.0.1 only), or a self-contained HTML page.")
+    p.add_argument("nominal", type=Path, metavar="NOMINAL.urdf", nargs="?", help="nominal URDF (or give --dh)")
+    p.add_argument("calibrated", type=Path, metavar="CALIBRATED.urdf")
+    p.add_argument("--q", type=floats, metavar="DEG,...", help="joint readings to show [deg] (default zero)")
+    p.add_argument("--offset", type=float, default=0.0, metavar="M", help="shift the nominal robot along y [m] (default 0: overlaid)")
+    p.add_argument("--html", type=Path, metavar="OUT.html", help="write a static page instead of serving")
+    p.add_argument("--animate", action="store_true", help="sweep each joint in turn")
+    p.add_argument("--measurements", type=Path, metavar="MEAS.csv",
+                   help="also identify this file against the nominal robot and show its points, circles, axes and DH frames")
+    p.add_argument("--open", action="store_true", help="open the live page in a web browser")
+    p.add_argument("--dh", metavar="TABLE.csv", type=Path, help="the nominal robot's DH table instead of NOMINAL.urdf")
+    add_dh_convention(p)
+
+
+def run(args: argparse.Namespace, out: TextIO | None = None) -> int:
+    """``pincal view``; returns the exit status.
+
+    ``args`` attributes (missing optional ones count as not given):
+        nominal, calibrated: the two URDF paths.
+        q: joint readings [deg] (sequence of n floats), or ``None`` for zero.
+        offset: shift of the nominal robot along y [m].
+        html: write the static page there instead of serving, or ``None``.
+        animate: add the demo motion (each joint swings in turn).
+        measurements: a measurement file; it is calibrated against the
+            nominal robot as ``pincal identify`` does (outliers, refinement)
+            and drawn as the points / circles / axes / frames layers.
+        open: open the live page in the default browser.
+
+    Serving blocks until Ctrl-C.
+    """
+    from ..robot.load import load_robot
+    from ..viewer import demo_motion, show_side_by_side
+
+    out = sys.stdout if out is None else out
+    if (getattr(args, "dh", None) is None) == (args.nominal is None):
+        raise PincalError("give the nominal robot as NOMINAL.urdf or as --dh TABLE.csv (one of the two)")
+    nominal = load_nominal(args) if getattr(args, "dh", None) is not None else load_robot(args.nominal)
+    calibration = None
+    measurements = getattr(args, "measurements", None)
+    if measurements is not None:
+        from ..measurements import read_measurements
+        from ..pipeline import calibrate
+
+        calibration = calibrate(read_measurements(measurements, nominal), nominal)
+    q = getattr(args, "q", None)
+    if q is not None:
+        if len(q) != nominal.n_joints:
+            raise PincalError(f"--q: {len(q)} values for {nominal.n_joints} joints")
+        q = np.deg2rad(np.asarray(q, dtype=float))
+    html = getattr(args, "html", None)
+    view = show_side_by_side(
+        nominal, args.calibrated, calibration=calibration, q=q,
+        offset=float(getattr(args, "offset", 0.0) or 0.0), html=None if html is None else Path(html),
+        open=bool(getattr(args, "open", False)) and html is None,
+    )
+    if getattr(args, "animate", False):
+        view.animate(demo_motion(nominal), dt=1 / 30, repetitions=1)
+        if html is not None:
+            view.save_html(html)  # again, with the animation
+    if html is not None:
+        out.write(f"wrote {html}\n")
+        return 0
+    out.write(f"meshcat: {view.url} (127.0.0.1 only; layers: {', '.join(view.layer_names)}); Ctrl-C to stop\n")
+    out.flush()
+    try:
+        view.server.process.wait()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        view.close()
+    return 0

@@ -1,0 +1,39 @@
+"""Before measuring: the accuracy a campaign will reach, configurations safe to drive, programs that drive them."""
+
+from .campaign import (
+    ANGLE_UNITS,
+    Campaign,
+    DroppedConfiguration,
+    ShiftedConfiguration,
+    plan_campaign,
+    pose_predictions,
+    pose_table,
+    random_free_poses,
+    write_joints,
+)
+from .collision import CollisionChecker, UnsafeConfigurationError, build_collision_checker, interpolate
+from .plan import PlanResult, plan_calibration, predict_campaign
+from .urscript import UR_JOINTS, is_universal_robot, urscript_program, write_urscript
+
+__all__ = [
+    "ANGLE_UNITS",
+    "build_collision_checker",
+    "Campaign",
+    "CollisionChecker",
+    "DroppedConfiguration",
+    "interpolate",
+    "is_universal_robot",
+    "plan_calibration",
+    "plan_campaign",
+    "PlanResult",
+    "pose_predictions",
+    "pose_table",
+    "predict_campaign",
+    "random_free_poses",
+    "ShiftedConfiguration",
+    "UnsafeConfigurationError",
+    "UR_JOINTS",
+    "urscript_program",
+    "write_joints",
+    "write_urscript",
+]

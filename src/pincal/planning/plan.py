@@ -1,0 +1,198 @@
+"""Measurement planning: the accuracy a campaign will reach, before anyone measures.
+
+The covariance of the joint refinement depends on the measurement plan
+(which readings, how many points, where the base points lie) and on the
+device noise, not on the measured values: it is ``σ² (JᵀJ)⁻¹`` with ``J``
+the Jacobian of the residuals, which is known at the nominal robot. So
+``plan_calibration`` simulates the plan noise-free on the nominal robot,
+builds the Fisher information of the refinement there, and predicts from it
+what the calibration will reach: the position error of the calibrated robot
+over its workspace, the standard deviation of every DH parameter, and which
+group of rows (a sweep, the base points, the poses) is the weakest link,
+i.e. the one whose loss of half its information raises the error most.
+
+Everything scales with the device noise: halving it halves every predicted
+error, so ``PlanResult.required_noise`` answers "what device accuracy do I
+need?" directly.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..identification.circle_point import identify
+from ..measurements import BASE, Measurements
+from ..refinement.model import AxisModel
+from ..refinement.solver import FixedParameter, fit_model
+from ..refinement.uncertainty import ErrorPrediction, SweepImpact, Uncertainty
+from ..robot.model import Robot
+from ..simulation import CampaignPlan, base_plane_points, simulate
+from ..util.noise import check_noise_kind
+
+__all__ = ["PlanResult", "plan_calibration", "predict_campaign"]
+
+
+@dataclass(frozen=True, eq=False)
+class PlanResult:
+    """What a measurement plan will reach, predicted from its Fisher information.
+
+    Attributes:
+        robot: Name of the nominal robot.
+        joint_names: (n,) chain joint names.
+        plan: The plan (its own ``noise`` ignored; see ``noise``).
+        noise: Device noise per coordinate [m]: half-width (uniform) or σ (Gaussian).
+        noise_kind: ``"uniform"`` or ``"gaussian"``.
+        sigma: σ per coordinate [m].
+        error: Predicted position error of the calibrated robot at ``n_eval``
+            random configurations inside the limits (base frame).
+        parameter_std: Std of each DH parameter, ``{"b", "theta", "a",
+            "alpha", "beta"}`` → (n + 1,) [m, rad], row 0 the base tilt.
+        impacts: Per group of rows, the predicted RMS error with half its information.
+        unidentified: Parameters the plan cannot determine (empty for a sound plan).
+        rows: Measured rows the plan takes.
+    """
+
+    robot: str
+    joint_names: tuple[str, ...]
+    plan: CampaignPlan
+    noise: float
+    noise_kind: str
+    sigma: float
+    error: ErrorPrediction
+    parameter_std: dict[str, np.ndarray]
+    impacts: tuple[SweepImpact, ...]
+    unidentified: tuple[FixedParameter, ...]
+    rows: int
+
+    @property
+    def predicted_rms(self) -> float:
+        """Predicted RMS position error [m]."""
+        return self.error.rms
+
+    @property
+    def predicted_max(self) -> float:
+        """Expected largest position error over the evaluated configurations [m]."""
+        return self.error.expected_max
+
+    @property
+    def weakest(self) -> SweepImpact:  # a property, as ``Refinement.weakest``
+        """The group whose loss of half its information raises the error most."""
+        return max(self.impacts, key=lambda s: s.increase)
+
+    def required_noise(self, target_rms: float) -> float:
+        """Device noise [m] (same kind as ``noise``) for a predicted RMS error of ``target_rms`` [m]."""
+        if not np.isfinite(self.error.rms) or self.error.rms <= 0:
+            return float("nan")
+        return self.noise * target_rms / self.error.rms
+
+
+def plan_calibration(
+    robot: Robot,
+    plan: CampaignPlan,
+    noise: float,
+    noise_kind: str = "uniform",
+    seed: int | None = 0,
+    n_eval: int = 1000,
+) -> PlanResult:
+    """Predict what calibrating ``robot`` with ``plan`` will reach at device noise ``noise``.
+
+    Args:
+        robot: The nominal robot (the truth is close enough to it for the
+            prediction: the information changes to first order only).
+        plan: What to measure (its ``noise`` is replaced by ``noise``).
+        noise: Device noise per coordinate [m]: half-width (uniform) or σ (Gaussian).
+        noise_kind: ``"uniform"`` or ``"gaussian"``.
+        seed: Seed of the simulated base points, poses and configurations evaluated.
+        n_eval: Random configurations the position error is predicted at.
+
+    Raises:
+        DegenerateSweepError, IdentificationError: the plan cannot identify the robot at all.
+    """
+    _check_noise(noise, noise_kind)
+    clean = dataclasses.replace(plan, noise=0.0, noise_kind=noise_kind)
+    campaign = simulate(robot, clean, seed=seed, device_in_root=np.eye(4))
+    return _predict(robot, campaign.measurements, plan, noise, noise_kind, seed, n_eval)
+
+
+def predict_campaign(
+    robot: Robot,
+    q: np.ndarray,
+    kind: np.ndarray,
+    plan: CampaignPlan,
+    noise: float,
+    noise_kind: str = "uniform",
+    seed: int | None = 0,
+    n_eval: int = 1000,
+) -> PlanResult:
+    """Predict what calibrating ``robot`` from an explicit campaign will reach.
+
+    Like :func:`plan_calibration`, but the robot rows are given, not drawn
+    from the plan: a campaign cleared of collisions, reordered, with poses
+    of its own (``pincal.campaign``). The plan gives the base points (drawn
+    as ``simulate`` draws them), the fixture, and the report's labels.
+
+    Args:
+        robot: The nominal robot.
+        q: (N, n) commanded readings of the measured rows [rad].
+        kind: (N,) row kind: chain joint index of a sweep row, ``POSE`` for a pose row.
+        plan: Base points, base radius and fixture of the campaign.
+        noise: Device noise per coordinate [m]: half-width (uniform) or σ (Gaussian).
+        noise_kind: ``"uniform"`` or ``"gaussian"``.
+        seed: Seed of the base points and of the configurations evaluated.
+        n_eval: Random configurations the position error is predicted at.
+
+    Raises:
+        ValueError: ``q`` and ``kind`` disagree in shape, or bad noise.
+        DegenerateSweepError, IdentificationError: the campaign cannot identify the robot.
+    """
+    _check_noise(noise, noise_kind)
+    q = np.asarray(q, dtype=float)
+    kind = np.asarray(kind, dtype=int)
+    if q.ndim != 2 or q.shape[1] != robot.n_joints or kind.shape != (len(q),):
+        raise ValueError(f"q {q.shape} and kind {kind.shape} do not describe rows of {robot.n_joints} readings")
+    base = base_plane_points(plan, np.random.default_rng(seed))
+    point_in_last = robot.tip_placement().act(np.asarray(plan.fixture, dtype=float))
+    n = robot.n_joints
+    meas = Measurements(
+        joint_names=robot.joint_names,
+        kind=np.concatenate([np.full(plan.base_points, BASE), kind]),
+        q=np.vstack([np.full((plan.base_points, n), np.nan), q]),
+        points=np.vstack([base, robot.chain().points(q, point_in_last)]),
+        source_lines=np.zeros(plan.base_points + len(q), dtype=int),
+    )
+    poses = int(np.sum(kind < 0))
+    return _predict(robot, meas, dataclasses.replace(plan, poses=poses), noise, noise_kind, seed, n_eval)
+
+
+def _check_noise(noise: float, noise_kind: str) -> None:
+    check_noise_kind(noise_kind)
+    if not noise > 0:
+        raise ValueError(f"device noise must be positive, got {noise!r} m")
+
+
+def _predict(
+    robot: Robot, meas: Measurements, plan: CampaignPlan, noise: float, noise_kind: str,
+    seed: int | None, n_eval: int,
+) -> PlanResult:
+    """The prediction from noise-free measurements ``meas`` of the nominal robot (root = device frame)."""
+    cal = identify(meas, robot, method="sweep")
+    fit = fit_model(AxisModel.from_calibration(cal), meas, noise=noise, noise_kind=noise_kind, iterate=False)
+    rng = np.random.default_rng(seed)
+    q_eval = rng.uniform(robot.lower, robot.upper, (n_eval, robot.n_joints))
+    unc = Uncertainty.of(fit, cal, evaluation=q_eval)
+    return PlanResult(
+        robot=robot.name,
+        joint_names=tuple(robot.joint_names),
+        plan=dataclasses.replace(plan, noise=noise, noise_kind=noise_kind),
+        noise=float(noise),
+        noise_kind=noise_kind,
+        sigma=fit.sigma,
+        error=unc.predict_error(),
+        parameter_std=unc.parameter_std(),
+        impacts=unc.impacts(),
+        unidentified=tuple(f for f in fit.fixed if f.kind == "unidentified"),
+        rows=len(meas),
+    )

@@ -1,0 +1,385 @@
+"""Every report: ``dh.csv``, ``report.json``, and the printed tables of a calibration, its refinement and a plan.
+
+SI units in files (m, rad); mm and degrees only in printed tables.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import io
+import json
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from ..geometry.dh import PARALLEL_THRESHOLD, DHChain, DHParameters
+from ..geometry.spatial import wrap_angle
+from ..identification.calibration import Calibration
+from ..identification.outliers import THRESHOLD as OUTLIER_THRESHOLD
+from ..identification.sweep_circles import STREAM_BIN
+from ..util.output import atomic_file
+
+if TYPE_CHECKING:
+    from ..planning import PlanResult
+    from ..refinement import Refinement
+
+__all__ = [
+    "calibration_notes",
+    "dh_csv",
+    "plan_table",
+    "refinement_dict",
+    "refinement_summary",
+    "refinement_table",
+    "report_dict",
+    "std_table",
+    "table2",
+    "write_json",
+]
+
+_PARAMS = ("b", "theta", "a", "alpha", "beta")
+_LENGTHS = ("b", "a")
+
+
+def _rows(params: DHParameters, names: tuple[str, ...]):
+    """(row name, kind, values dict) per row, base tilt first."""
+    yield "base", "tilt", {"b": 0.0, "theta": 0.0, "a": 0.0, "alpha": params.base_tilt[0], "beta": params.base_tilt[1]}
+    for i, name in enumerate(names):
+        yield name, params.kind[i], {p: getattr(params, p)[i] for p in _PARAMS}
+
+
+def dh_csv(cal: Calibration) -> str:
+    """``dh.csv``: identified beside nominal per row, SI units, full precision.
+
+    Rows: ``base`` (tilt of axis 1 on the base plane: α = γ about x, β = δ
+    about y), then one per joint (its reading adds to θ); the last joint's
+    row places the measured point. Columns ``<p>_nominal, <p>`` for p in
+    b, theta, a, alpha, beta, then ``encoder_offset`` (identified minus
+    nominal θ, to add to the controller's zero) and, after refinement,
+    ``<p>_std``.
+    """
+    std = _param_std(cal)
+    header = ["row", "kind"]
+    for p in _PARAMS:
+        header += [f"{p}_nominal", p]
+    header.append("encoder_offset")
+    if std is not None:
+        header += [f"{p}_std" for p in _PARAMS]
+    out = io.StringIO()
+    writer = csv.writer(out, lineterminator="\n")
+    writer.writerow(header)
+    names = cal.robot.joint_names
+    offsets = cal.reading_offsets  # to add to the controller's own readings
+    nominal_rows = list(_rows(cal.nominal.params, names))
+    # The base row's kind says how the base was fixed: measured plane ("tilt"), the device frame, or
+    # nominal values (no base information: tilt, frame 1's height on axis 1 and heading).
+    base_kind = {"plane": "tilt", "device": "device", "none": "nominal"}[cal.measurements.base_frame]
+    for k, (name, kind, values) in enumerate(_rows(cal.identified.params, names)):
+        kind = base_kind if k == 0 else kind
+        nominal = nominal_rows[k][2]
+        row = [name, kind]
+        for p in _PARAMS:
+            row += [repr(float(nominal[p])), repr(float(values[p]))]
+        row.append(repr(float(offsets[k - 1])) if k else "0.0")
+        if std is not None:
+            row += [repr(float(std[p][k])) for p in _PARAMS]
+        writer.writerow(row)
+    return out.getvalue()
+
+
+def _param_std(cal: Calibration) -> dict[str, np.ndarray] | None:
+    """Standard deviations per parameter, (n+1,) each with the base row first, or None."""
+    return None if cal.refinement is None else cal.refinement.parameter_std()
+
+
+def report_dict(cal: Calibration, tip=None) -> dict:
+    """Everything ``report.json`` holds, as plain JSON types (SI units); ``tip``: the tip
+    frame identified from a fixture (``tip_frame.fit_tip_frame``), or ``None`` (nominal)."""
+    names = cal.robot.joint_names
+    meas = cal.measurements
+    sweeps = []
+    scales = cal.joint_scales()
+    circles = iter(zip(cal.circles(), scales))
+    for s in cal.sweeps:
+        rows, kept = cal.thinned.get(s.index, (len(s.rows), len(s.rows)))
+        entry = {
+            "joint": names[s.joint],
+            "points_only": s.points_only,
+            "sense_of_rotation": "from the nominal model (points only)" if s.points_only else "from the readings",
+            "lock_rad": [None if k == s.joint else float(v) for k, v in enumerate(s.lock)],
+            "weighting": (f"streamed: {rows} rows thinned to {kept} (points within {np.rad2deg(STREAM_BIN):g} deg "
+                          "on their circle averaged; every bin weighs one)" if rows != kept
+                          else "every row weighs one"),
+            "circles": [],
+        }
+        for _ in s.circles:
+            (label, _, _, circle), (scale, scale_std) = next(circles)
+            entry["circles"].append({
+                "target": meas.targets[s.targets[len(entry["circles"])]] if meas.targets else None,
+                "points": int(len(circle.residuals)),
+                "arc_deg": float(np.rad2deg(circle.arc)),
+                "radius_m": float(circle.radius),
+                "fit_rms_m": circle.rms,
+                "max_residual_m": circle.max_residual,
+                "joint_scale": _json(scale),
+                "joint_scale_std": _json(scale_std),
+            })
+        sweeps.append(entry)
+    p = cal.identified.params
+    kinds = list(p.kind[:-1])
+    report = {
+        "format": "pincal-report v2",
+        "robot": cal.robot.name,
+        "urdf": str(cal.robot.source_path),
+        "measurements": cal.measurements.source,
+        "circle_fit": cal.method,
+        "sweeps": sweeps,
+        "joints_without_sweep": [n for j, n in enumerate(names) if all(s.joint != j for s in cal.sweeps)],
+        "base_plane": {
+            "source": {"plane": "measured base points", "device": "the device frame (base: device)",
+                       "none": "nominal (no base information)"}[meas.base_frame],
+            "points": int(len(cal.base_residuals)),
+            "rms_m": _json(np.sqrt(np.mean(cal.base_residuals**2))) if len(cal.base_residuals) else None,
+            "max_residual_m": _json(np.max(np.abs(cal.base_residuals))) if len(cal.base_residuals) else None,
+        },
+        "units_in_file": {"length": meas.units[0], "angle": meas.units[1]},
+        "couplings": [f"{names[c.joint]} += {c.factor!r} * {names[c.source]}" for c in meas.couplings],
+        "rejected_outliers": {
+            "test": "robust residual test, threshold %g robust noise scales" % OUTLIER_THRESHOLD,
+            "lines": list(cal.rejected_lines),
+        },
+        "near_parallel_pairs": [
+            [names[i], names[i + 1]] for i, k in enumerate(kinds) if k == "hayati"
+        ],
+        "parallel_threshold_deg": float(np.rad2deg(PARALLEL_THRESHOLD)),
+        "measured_point_in_last_link_m": [float(v) for v in cal.point_in_last],
+        "targets_in_last_link_m": {
+            name or "measured_point": [float(v) for v in p] for name, p in zip(cal.target_names, cal.points_in_last)
+        },
+        "last_link": cal.robot.joint_names[-1],
+        "device_pose_of_base": [[float(v) for v in row] for row in cal.base_in_device],
+        "encoder_offsets_rad": {n: float(v) for n, v in zip(names, cal.reading_offsets)},
+        "encoder_offsets_are": "to add to the controller's own readings" + (
+            " (couplings applied: model offsets mapped back through them)" if meas.couplings else ""),
+        "conventions": {
+            "base_frame": {
+                "plane": "on the base plane at axis 1; heading: as the nominal robot's at zero readings",
+                "device": "the device frame (the device was registered to the robot base)",
+                "none": "no base information: the base tilt, the height of frame 1 on axis 1 and the heading "
+                "keep their nominal values",
+            }[meas.base_frame],
+            "gauge": "joint 1's offset is fixed by the base heading; the last joint's offset is "
+            "relative to the measured point, whose azimuth on the fixture is unknown",
+        },
+    }
+    report["tip_frame"] = {"link": cal.robot.tip_frame, "identified": tip is not None}
+    if tip is not None:
+        shift, turn = tip.shift
+        report["tip_frame"].update({
+            "fixture": tip.fixture,
+            "targets": list(tip.names),
+            "fit_rms_m": tip.rms,
+            "target_errors_m": {n: float(e) for n, e in zip(tip.names, tip.target_errors)},
+            "shift_from_nominal_m": shift,
+            "rotation_from_nominal_rad": turn,
+            "placement_in_last_joint": [[float(v) for v in row] for row in tip.tip_in_last],
+        })
+    else:
+        report["tip_frame"]["note"] = ("stays nominal relative to the measured point: give the designed "
+                                       "target positions (--fixture) of 3 or more measured targets to identify it")
+    if cal.refinement is not None:
+        report["refinement"] = refinement_dict(cal.refinement)
+    return report
+
+
+def _json(value) -> float | None:
+    """A float for JSON: ``None`` for NaN or infinity."""
+    value = float(value)
+    return value if np.isfinite(value) else None
+
+
+def write_json(data: dict, path: str | Path) -> None:
+    """Write ``data`` as indented JSON, atomically."""
+    with atomic_file(path) as tmp:
+        Path(tmp).write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
+
+
+def table2(
+    names: tuple[str, ...],
+    columns: dict[str, DHChain],
+    reference: str | None = None,
+    std: dict[str, np.ndarray] | None = None,
+) -> str:
+    """A Table-2-style comparison: b, θ, a, α (and β on Hayati rows) per joint
+    for each chain in ``columns`` (title -> chain), in mm and degrees; with
+    ``reference``, the difference of the last column from it; with ``std``
+    (``Refinement.parameter_std()``: base row first), the last column's
+    standard deviations."""
+    titles = list(columns)
+    lines = []
+    head = f"{'joint':<22}{'par':>5}" + "".join(f"{t:>14}" for t in titles)
+    if reference:
+        head += f"{'Δ vs ' + reference:>16}"
+    if std is not None:
+        head += f"{'± σ':>12}"
+    lines.append(head)
+    lines.append("-" * len(head))
+    last = columns[titles[-1]].params
+    for i, name in enumerate(names):
+        kind = last.kind[i]
+        pars = ["b", "theta", "a", "alpha"] + (["beta"] if kind == "hayati" else [])
+        for p in pars:
+            vals = [getattr(columns[t].params, p)[i] for t in titles]
+            scale, unit = (1e3, "mm") if p in _LENGTHS else (np.rad2deg(1.0), "°")
+            label = {"theta": "θ", "alpha": "α", "beta": "β"}.get(p, p)
+            row = f"{name if p == 'b' else '':<22}{label + ' ' + unit:>5}"
+            row += "".join(f"{v * scale:>14.4f}" for v in vals)
+            if reference:
+                ref = getattr(columns[reference].params, p)[i]
+                diff = vals[-1] - ref
+                if p not in _LENGTHS:
+                    diff = wrap_angle(diff)
+                row += f"{diff * scale:>16.4f}"
+            if std is not None:
+                row += f"{std[p][i + 1] * scale:>12.4f}"
+            lines.append(row)
+    return "\n".join(lines)
+
+
+def refinement_summary(ref: Refinement, q: np.ndarray | None = None) -> str:
+    """Printable fit statistics, predicted error and unidentified parameters."""
+    pred = ref.predicted_position_error(q)
+    lines = [
+        f"joint refinement: {'converged' if ref.fit.converged else 'NOT converged'} in {ref.fit.iterations} iterations; "
+        f"residual RMS {ref.fit.rms * 1e3:.4g} mm (circle point start {ref.fit.start_rms * 1e3:.4g} mm); "
+        f"noise σ {ref.fit.sigma * 1e3:.4g} mm ({ref.fit.sigma_source})",
+        f"predicted position error over the workspace: RMS {pred.rms * 1e3:.4g} mm, "
+        f"expected max {pred.expected_max * 1e3:.4g} mm",
+    ]
+    lines += [f"UNIDENTIFIED {f.name}: {f.reason}" for f in ref.unidentified]
+    return "\n".join(lines)
+
+
+def refinement_table(ref: Refinement, q: np.ndarray | None = None) -> str:
+    """Printable summary and the std of every DH parameter (mm, deg)."""
+    return "\n".join([refinement_summary(ref, q), *std_table(ref.parameter_std(), ref.joint_names)])
+
+
+def refinement_dict(ref: Refinement, q: np.ndarray | None = None) -> dict:
+    """The refinement in ``report.json``: plain JSON types, SI units."""
+    pred = ref.predicted_position_error(q)
+    std = ref.parameter_std()
+    return {
+        "model": "product of exponentials on the zero-reading axes; 4 parameters per axis, "
+        "measured point, base plane",
+        "converged": bool(ref.fit.converged),
+        "iterations": int(ref.fit.iterations),
+        "residual_rms_m": ref.fit.rms,
+        "start_residual_rms_m": ref.fit.start_rms,
+        "noise_sigma_m": ref.fit.sigma,
+        "noise_sigma_source": ref.fit.sigma_source,
+        "noise_kind": ref.noise_kind,
+        "degrees_of_freedom": int(ref.fit.degrees_of_freedom),
+        "free_parameters": [
+            {"name": n, "std": _json_float(s)} for n, s in zip(ref.free_names, ref.free_std)
+        ],
+        "fixed_parameters": [dataclasses.asdict(f) for f in ref.fit.fixed],
+        "dh_std": {
+            "rows": ["base", *ref.joint_names],
+            **{k: [_json_float(v) for v in vals] for k, vals in std.items()},
+        },
+        "predicted_position_error_m": {
+            "rms": _json_float(pred.rms),
+            "expected_max": _json_float(pred.expected_max),
+            "configurations": int(len(pred.per_pose)),
+        },
+        "sweep_contributions": [
+            {"group": s.group, "rows": s.rows, "rms_halved_m": _json_float(s.rms_halved),
+             "increase": _json_float(s.increase)}
+            for s in ref.sweep_contributions(q)
+        ],
+    }
+
+
+def _json_float(v: float) -> float | None:
+    v = float(v)
+    return v if np.isfinite(v) else None
+
+
+def std_table(std: dict[str, np.ndarray], joint_names: tuple[str, ...]) -> list[str]:
+    """Rows of standard deviations per DH parameter, mm and degrees (base tilt: α = γ, β = δ)."""
+    def fmt(v, scale):
+        return f"{v * scale:>10.4g}" if np.isfinite(v) else f"{'inf':>10}"
+
+    rows = ("base tilt", *joint_names)
+    width = max(len(r) for r in rows) + 2
+    lines = [f"{'std of':<{width}}{'b [mm]':>10}{'θ [deg]':>10}{'a [mm]':>10}{'α [deg]':>10}{'β [deg]':>10}"]
+    for k, row in enumerate(rows):
+        lines.append(
+            f"{row:<{width}}" + fmt(std["b"][k], 1e3) + fmt(std["theta"][k], 180 / np.pi) + fmt(std["a"][k], 1e3)
+            + fmt(std["alpha"][k], 180 / np.pi) + fmt(std["beta"][k], 180 / np.pi)
+        )
+    return lines
+
+
+def plan_table(result: PlanResult) -> str:
+    """A plan's printable report (mm and degrees)."""
+    p = result.plan
+    arc = "the widest arcs the limits allow" if p.arc is None else f"{np.rad2deg(p.arc):.4g} deg arcs"
+    lock = "zero" if p.lock is None else "(" + ", ".join(f"{np.rad2deg(v):.4g}" for v in p.lock) + ") deg"
+    if result.noise_kind == "uniform":
+        kind = f"uniform ±{result.noise * 1e3:.4g} mm"
+    else:
+        kind = f"Gaussian σ {result.noise * 1e3:.4g} mm"
+    lines = [
+        f"pincal plan: {result.robot}: {p.points} points a sweep over {arc}, other joints locked at {lock}; "
+        f"{p.base_points} base points, {p.poses} poses ({result.rows} rows)",
+        f"device noise: {kind} per coordinate (σ {result.sigma * 1e3:.4g} mm)",
+        f"predicted calibrated position error over {len(result.error.per_pose)} random configurations: "
+        f"RMS {result.error.rms * 1e3:.4g} mm, expected max {result.error.expected_max * 1e3:.4g} mm",
+    ]
+    if result.unidentified:
+        for f in result.unidentified:
+            lines.append(f"UNIDENTIFIED {f.name}: {f.reason}")
+    else:
+        w = result.weakest
+        lines.append(
+            f"weakest: {w.group} (half its information raises the RMS error by {w.increase * 100:.1f} %)"
+        )
+        lines.append(f"{'group':<22}{'rows':>6}{'RMS if halved [mm]':>20}{'increase':>10}")
+        for s in result.impacts:
+            lines.append(f"{s.group:<22}{s.rows:>6}{s.rms_halved * 1e3:>20.4g}{s.increase * 100:>9.1f}%")
+        for target in (0.1e-3, 0.05e-3, 0.01e-3):
+            lines.append(
+                f"for a predicted RMS error of {target * 1e3:g} mm: device noise "
+                f"{'±' if result.noise_kind == 'uniform' else 'σ '}{result.required_noise(target) * 1e3:.3g} mm"
+            )
+    lines += std_table(result.parameter_std, result.joint_names)
+    return "\n".join(lines)
+
+
+def calibration_notes(cal: Calibration) -> list[str]:
+    """Printable lines on what the measurements did not fix and how it was fixed instead."""
+    names, meas = cal.robot.joint_names, cal.measurements
+    lines = []
+    if meas.base_frame == "none":
+        lines.append("base: no base rows and no registered device: the base tilt, the height of frame 1 on "
+                     f"{names[0]} and the heading keep their nominal values")
+    elif meas.base_frame == "device":
+        lines.append("base: the device frame is the root frame (base: device); tilt, height and heading identified")
+    only = sorted({names[s.joint] for s in cal.sweeps if s.points_only})
+    if only:
+        lines.append(f"points-only sweeps ({', '.join(only)}): their sense of rotation is the nominal model's")
+    missing = [n for j, n in enumerate(names) if all(s.joint != j for s in cal.sweeps)]
+    if missing:
+        lines.append(f"no sweep of {', '.join(missing)}: identified from the pose rows (started from the nominal axis)")
+    for index, (before, after) in sorted(cal.thinned.items()):
+        sweep = next(s for s in cal.sweeps if s.index == index)
+        lines.append(f"streamed sweep of {names[sweep.joint]}: {before} rows thinned to {after} "
+                     f"(points within {np.rad2deg(STREAM_BIN):g} deg on their circle averaged)")
+    if meas.couplings:
+        lines.append("couplings applied: " + "; ".join(
+            f"{names[c.joint]} += {c.factor:g} * {names[c.source]}" for c in meas.couplings)
+            + "; encoder offsets are those to add to the controller's own readings")
+    return lines

@@ -1,0 +1,284 @@
+"""Load a nominal robot: ``kr5``, an arm by name, a URDF path or a xacro path.
+
+Names are pincal's own table (:data:`ARM_LOADERS`) of serial arms with a
+revolute chain, matched case-insensitively; each maps to an
+example-robot-data loader class checked against its URDF file by the tests
+(the upstream ``ROBOTS`` table is not used: in 5.0.0 it maps ``ur3`` to the
+UR5). Humanoids, quadrupeds and mobile bases are refused by name, since
+their "longest revolute chain" would be a leg; their URDFs still load by path.
+
+A path ending in ``.xacro`` is expanded in-process by the ``xacro`` package
+(:mod:`pincal.xacro_file`), ``$(find pkg)`` resolving from the package
+folders (``package_dirs`` then ``ROS_PACKAGE_PATH``, see :mod:`pincal.packages`).
+The expanded URDF is written to a per-process temporary folder (removed at
+exit), so that ``Robot.urdf_path`` is a plain URDF file for the URDF writer
+and the viewer while ``Robot.source_path`` keeps the xacro file. A ``.urdf``
+that still holds xacro is refused with a hint.
+
+The calibrated chain is the revolute joints from the root to the tip link;
+other branches (fingers, sensors) stay in the model but out of the chain.
+URDF files are parsed by lxml with entity expansion and network access off
+before Pinocchio sees them.
+"""
+
+from __future__ import annotations
+
+import difflib
+from dataclasses import dataclass
+from pathlib import Path
+
+import pinocchio as pin
+from lxml import etree
+
+from ..errors import RobotModelError
+from ..geometry.kinematics import REVOLUTE_AXES as _REVOLUTE_AXES
+from .model import Robot
+from .packages import mesh_package_dirs, resolve_package_uri
+from .xacro import XACRO_HINT, check_not_xacro, expand_xacro, expanded_urdf_file
+
+__all__ = [
+    "ARM_LOADERS", "expand_xacro", "load_robot", "parse_urdf_xml", "resolve_package_uri", "robot_names",
+]
+
+#: URDFs shipped with pincal (a link to the repository's top-level ``urdf/``).
+_PINCAL_URDF_DIR = Path(__file__).resolve().parent.parent / "urdf"
+
+
+def _rtb_data_kuka_dir() -> str | None:
+    """Folder holding the ``kuka_kr5`` mesh package of the installed rtb-data."""
+    try:
+        import rtbdata
+    except ImportError:
+        return None
+    folder = Path(rtbdata.__file__).resolve().parent / "xacro" / "kuka_description"
+    return str(folder) if (folder / "kuka_kr5").is_dir() else None
+
+
+#: pincal's robot names: arm name -> (example-robot-data loader class, default tip link
+#: or ``None`` for the end of the longest revolute chain). Serial arms only; grippers'
+#: joints are left out of the chain by the default tip. ``kr5`` is pincal's own URDF.
+ARM_LOADERS: dict[str, tuple[str, str | None]] = {
+    "panda": ("PandaLoader", None),
+    "panda_collision": ("PandaLoaderCollision", None),
+    "so100": ("SO100Loader", "gripper"),
+    "so101": ("SO101Loader", "gripper_link"),
+    "ur3": ("UR3Loader", None),
+    "ur3_gripper": ("UR3GripperLoader", None),
+    "ur3_limited": ("UR3LimitedLoader", None),
+    "ur5": ("UR5Loader", None),
+    "ur5_gripper": ("UR5GripperLoader", None),
+    "ur5_limited": ("UR5LimitedLoader", None),
+    "ur10": ("UR10Loader", None),
+    "ur10_limited": ("UR10LimitedLoader", None),
+    "xarm7": ("xArm7Loader", None),
+    "z1": ("Z1Loader", "link06"),
+}
+
+
+def robot_names() -> list[str]:
+    """Names ``load_robot`` accepts besides paths (lower case; matched case-insensitively)."""
+    return sorted({"kr5", *ARM_LOADERS})
+
+
+def parse_urdf_xml(path: str | Path) -> etree._ElementTree:
+    """Parse a URDF safely: no entity expansion, no network, no DTD loading.
+
+    Raises:
+        RobotModelError: missing file or malformed XML.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise RobotModelError(path, "no such URDF file")
+    parser = etree.XMLParser(
+        resolve_entities=False, no_network=True, load_dtd=False,
+        dtd_validation=False, huge_tree=False, remove_blank_text=False,
+    )
+    try:
+        tree = etree.parse(str(path), parser)
+    except etree.XMLSyntaxError as exc:
+        raise RobotModelError(path, f"malformed XML: {exc}") from None
+    except OSError as exc:
+        raise RobotModelError(path, f"cannot read: {exc}") from None
+    if tree.docinfo.internalDTD is not None and tree.docinfo.internalDTD.entities():
+        raise RobotModelError(path, "XML entity declarations are not allowed in a URDF")
+    root = tree.getroot()
+    if root.tag != "robot":
+        raise RobotModelError(path, f"root element is <{root.tag}>, expected <robot>")
+    return tree
+
+
+@dataclass(frozen=True)
+class _Source:
+    """Where a robot comes from: its URDF, package folders, default tip, xacro file if any."""
+
+    name: str
+    urdf: Path
+    package_dirs: tuple[str, ...]
+    tip: str | None = None
+    xacro: Path | None = None
+
+
+def _looks_like_path(text: str) -> bool:
+    """A URDF/xacro suffix, a folder in it, or an existing file: a path, not a name."""
+    suffix = Path(text).suffix.lower()
+    return suffix in (".urdf", ".xml", ".xacro") or "/" in text or Path(text).is_file()
+
+
+def _resolve_source(source: str | Path, package_dirs: tuple[str, ...]) -> _Source:
+    """Name, URDF path, package dirs and default tip of a robot name or a path."""
+    text = str(source)
+    if isinstance(source, Path) or _looks_like_path(text):
+        path = Path(text)
+        # package:// URIs resolve from the given folders, the file's parents and the usual places.
+        dirs = [*package_dirs, *(str(p) for p in path.resolve().parents[:4])]
+        kuka = _rtb_data_kuka_dir()
+        if kuka:
+            dirs.append(kuka)
+        dirs.append(_example_robot_data_share())
+        if path.suffix.lower() == ".xacro":
+            stem = path.name[: -len(".xacro")]
+            stem = stem[: -len(".urdf")] if stem.lower().endswith(".urdf") else stem
+            urdf = expanded_urdf_file(stem, expand_xacro(path, package_dirs))
+            return _Source(stem, urdf, mesh_package_dirs(dirs), xacro=path)
+        return _Source(path.stem, path, mesh_package_dirs(dirs))
+    key = text.lower()
+    if key == "kr5":
+        kuka = _rtb_data_kuka_dir()
+        dirs = [*package_dirs, *([kuka] if kuka else [])]
+        return _Source("kr5", _PINCAL_URDF_DIR / "kr5_arc.urdf", mesh_package_dirs(dirs))
+    if key not in ARM_LOADERS:
+        raise RobotModelError(text, _unknown_name_reason(key))
+    import example_robot_data.robots_loader as erd
+
+    loader_name, tip = ARM_LOADERS[key]
+    loader = getattr(erd, loader_name)
+    share = _example_robot_data_share()
+    robots_dir = Path(share) / "example-robot-data" / "robots"
+    urdf = robots_dir / loader.path / loader.urdf_subpath / loader.urdf_filename
+    return _Source(key, urdf, mesh_package_dirs([*package_dirs, share]), tip=tip)
+
+
+def _unknown_name_reason(key: str) -> str:
+    """Why a name is refused, with the closest arm names (difflib)."""
+    names = robot_names()
+    close = difflib.get_close_matches(key, names, n=3, cutoff=0.5)
+    hint = f"did you mean {', '.join(close)}?" if close else f"the arms are {', '.join(names)}."
+    from example_robot_data.robots_loader import ROBOTS
+
+    if key in {k.lower() for k in ROBOTS}:
+        return (
+            "not among the arms pincal loads by name (example-robot-data has it, but humanoids, "
+            f"legged and mobile robots are left out); {hint} Or give its URDF (--urdf) and the chain's --tip"
+        )
+    return f"unknown robot; {hint} Or give a URDF path (--urdf)"
+
+
+def _example_robot_data_share() -> str:
+    from example_robot_data.robots_loader import getModelPath
+
+    robots = Path(getModelPath("ur_description/urdf/ur5_robot.urdf")).resolve()
+    return str(robots.parent.parent)
+
+
+def _default_tip(model: pin.Model) -> int:
+    """Joint id ending the longest chain of revolute joints from the root."""
+    best, best_depth = 0, 0
+    for jid in range(1, model.njoints):
+        depth, j = 0, jid
+        while j > 0 and model.joints[j].shortname() in _REVOLUTE_AXES:
+            depth += 1
+            j = model.parents[j]
+        if j == 0 and depth > best_depth:
+            best, best_depth = jid, depth
+    return best
+
+
+def load_robot(
+    source: str | Path, tip: str | None = None, package_dirs: tuple[str | Path, ...] | list[str | Path] = ()
+) -> Robot:
+    """Load a nominal robot and find its calibrated chain.
+
+    Args:
+        source: ``"kr5"``, an arm name of :func:`robot_names` (any case:
+            ``"UR5"``, ``"panda"``...), a URDF path, or a xacro path (ending
+            in ``.xacro``; expanded by :func:`expand_xacro`).
+        tip: Tip link of the chain; default: the arm's table entry, else the
+            child link of the last joint of the longest revolute chain from the root.
+        package_dirs: Folders where ``$(find pkg)`` and ``package://pkg``
+            resolve, searched before ``ROS_PACKAGE_PATH``'s.
+
+    Raises:
+        RobotModelError: unknown name (with the closest names), unreadable
+            URDF, xacro error, URDF holding xacro macros, unsupported joint
+            in the chain, tip link not in the model.
+        PackageNotFoundError: a ``$(find pkg)`` names a package in no folder.
+    """
+    resolved = _resolve_source(source, tuple(str(d) for d in package_dirs))
+    name, urdf, package_dirs = resolved.name, resolved.urdf, resolved.package_dirs
+    tip = tip if tip is not None else resolved.tip
+    try:
+        tree = parse_urdf_xml(urdf)
+    except RobotModelError as exc:
+        if resolved.xacro is None and "Namespace prefix xacro" in exc.reason:
+            raise RobotModelError(urdf, f"{exc.reason}: {XACRO_HINT}") from None
+        raise
+    if resolved.xacro is None:
+        check_not_xacro(tree, urdf)
+    xml = etree.tostring(tree, encoding="unicode")
+    try:
+        model = pin.buildModelFromXML(xml)
+    except (RuntimeError, ValueError) as exc:
+        raise RobotModelError(urdf, f"Pinocchio cannot build the model: {exc}") from None
+    if tip is None:
+        last = _default_tip(model)
+        if last == 0:
+            raise RobotModelError(urdf, "no revolute joint attached to the root")
+        tip = _child_link(tree, model.names[last], urdf)
+    if not model.existFrame(tip, pin.FrameType.BODY):
+        raise RobotModelError(urdf, f"tip link {tip!r} is not in the model")
+    frame = model.frames[model.getFrameId(tip, pin.FrameType.BODY)]
+    chain = []
+    jid = frame.parentJoint
+    while jid > 0:
+        chain.append(jid)
+        jid = model.parents[jid]
+    chain.reverse()
+    if not chain:
+        raise RobotModelError(urdf, f"tip link {tip!r} is fixed to the root: no joint to calibrate")
+    kinds = _joint_types(tree)
+    for jid in chain:
+        jname = model.names[jid]
+        kind = kinds.get(jname, "?")
+        if kind != "revolute" or model.joints[jid].shortname() not in _REVOLUTE_AXES:
+            raise RobotModelError(
+                urdf,
+                f"joint {jname!r} on the chain to {tip!r} is {kind}; pincal calibrates "
+                "chains of revolute joints with limits (type=\"revolute\") only",
+            )
+    idx = [model.joints[j].idx_q for j in chain]
+    return Robot(
+        name=name,
+        urdf_path=Path(urdf),
+        package_dirs=package_dirs,
+        model=model,
+        joint_names=tuple(model.names[j] for j in chain),
+        joint_ids=tuple(chain),
+        tip_frame=tip,
+        lower=model.lowerPositionLimit[idx].copy(),
+        upper=model.upperPositionLimit[idx].copy(),
+        source_path=resolved.xacro if resolved.xacro is not None else Path(urdf),
+    )
+
+
+def _joint_types(tree: etree._ElementTree) -> dict[str, str]:
+    """Type of each top-level URDF joint (``<transmission><joint>`` excluded)."""
+    return {j.get("name"): j.get("type", "?") for j in tree.getroot().findall("joint")}
+
+
+def _child_link(tree: etree._ElementTree, joint: str, urdf: Path) -> str:
+    for j in tree.getroot().findall("joint"):
+        if j.get("name") == joint:
+            child = j.find("child")
+            if child is not None and child.get("link"):
+                return child.get("link")
+    raise RobotModelError(urdf, f"joint {joint!r} has no child link")
