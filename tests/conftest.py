@@ -1,60 +1,48 @@
-"""Shared fixtures: robots loaded once, random DH chains as URDFs, Pinocchio oracles."""
+"""Fixtures and hooks: random DH chains as URDFs, the simulated campaigns tests in several folders
+share, the notebook marker on nbmake's items, and ``--quick``.
+
+The helper functions (robots loaded once, Pinocchio oracles, the reader's fast paths) are in
+``helpers`` (tests/helpers/), imported as ``from helpers import ...``.
+"""
 
 from __future__ import annotations
 
-import functools
 import warnings
-from contextlib import contextmanager
-from unittest import mock
 
 import numpy as np
-import pinocchio as pin
 import pytest
 
-from pincal.measurements import _fast, syntax
-from pincal.measurements import read as reader
+from helpers import dh_urdf, random_dh_params, robot
+from pincal.exports.urdf import write_calibrated_urdf
+from pincal.identification.circle_point import identify
 from pincal.robot.load import Robot, load_robot
+from pincal.simulation import CampaignPlan, perturb_robot, simulate
 
 warnings.filterwarnings("ignore", category=DeprecationWarning, module="zmq")
 
-
-@functools.cache
-def robot(name: str) -> Robot:
-    """A nominal robot, loaded once per test session."""
-    return load_robot(name)
+#: What ``--quick`` leaves out: tests marked with these markers (declared in pyproject.toml).
+QUICK_DESELECTS = ("slow", "browser", "notebook")
 
 
-def dh_urdf(params: np.ndarray, name: str = "random_dh") -> str:
-    """URDF text of a revolute chain from classic DH rows (d, θ, a, α) [m, rad]:
-    joint i's frame is previous · Rz(θ) Tz(d) Tx(a) Rx(α), axis z."""
-    links = ["<link name='link_0'/>"]
-    joints = []
-    for i, (d, theta, a, alpha) in enumerate(params):
-        m = pin.SE3(pin.utils.rotate("z", theta), np.array([0, 0, d])) * pin.SE3(
-            pin.utils.rotate("x", alpha), np.array([a, 0, 0])
-        ) if i else pin.SE3(pin.utils.rotate("z", theta), np.array([0, 0, d]))
-        rpy = pin.rpy.matrixToRpy(m.rotation)
-        xyz = m.translation
-        links.append(f"<link name='link_{i + 1}'/>")
-        joints.append(
-            f"<joint name='j{i + 1}' type='revolute'><parent link='link_{i}'/><child link='link_{i + 1}'/>"
-            f"<origin xyz='{' '.join(repr(float(v)) for v in xyz)}' rpy='{' '.join(repr(float(v)) for v in rpy)}'/>"
-            "<axis xyz='0 0 1'/><limit lower='-3.1' upper='3.1' effort='1' velocity='1'/></joint>"
-        )
-    return f"<?xml version='1.0'?>\n<robot name='{name}'>\n" + "\n".join(links + joints) + "\n</robot>\n"
+def pytest_addoption(parser):
+    parser.addoption("--quick", action="store_true",
+                     help="deselect the slow, browser and notebook tests (a developer's quick run; CI runs all)")
 
 
-def random_dh_params(rng: np.random.Generator, n: int = 6) -> np.ndarray:
-    """(n, 4) DH rows mixing parallel (α = 0), intersecting (a = 0) and skew pairs."""
-    rows = []
-    for i in range(n):
-        kind = ("parallel", "intersecting", "skew")[i % 3] if i else "skew"
-        d = rng.uniform(-0.3, 0.3)
-        theta = rng.uniform(-np.pi, np.pi)
-        a = 0.0 if kind == "intersecting" else rng.uniform(0.1, 0.5)
-        alpha = 0.0 if kind == "parallel" else rng.choice([-1, 1]) * rng.uniform(0.3, 2.8)
-        rows.append((d if i else 0.3, theta, a, alpha))
-    return np.array(rows)
+def pytest_collection_modifyitems(config, items):
+    """Mark nbmake's notebook items ``notebook``; with ``--quick``, deselect the slow, browser and notebook tests."""
+    for item in items:
+        if item.path.suffix == ".ipynb":
+            item.add_marker(pytest.mark.notebook)
+    if not config.getoption("--quick"):
+        return
+    kept, deselected = [], []
+    for item in items:
+        marked = any(item.get_closest_marker(name) for name in QUICK_DESELECTS)
+        (deselected if marked else kept).append(item)
+    if deselected:
+        config.hook.pytest_deselected(items=deselected)
+        items[:] = kept
 
 
 @pytest.fixture
@@ -69,71 +57,13 @@ def random_chain(tmp_path):
     return make
 
 
-def pinocchio_points(robot: Robot, q: np.ndarray, point_in_last: np.ndarray) -> np.ndarray:
-    """(N, 3) root-frame measured point from Pinocchio's forward kinematics (the oracle)."""
-    model = robot.model
-    data = model.createData()
-    out = []
-    for qi in np.atleast_2d(q):
-        pin.forwardKinematics(model, data, robot.full_configuration(qi))
-        out.append(data.oMi[robot.joint_ids[-1]].act(point_in_last))
-    return np.array(out)
-
-
-def urdf_measured_points(path, joint_names, q: np.ndarray) -> np.ndarray:
-    """(N, 3) the frame ``measured_point`` of a written URDF at readings ``q`` (N, n) of
-    ``joint_names``, by Pinocchio's own URDF parser and forward kinematics (the oracle)."""
-    from pincal.exports.urdf import MEASURED_POINT
-
-    model = pin.buildModelFromUrdf(str(path))
-    data = model.createData()
-    fid = model.getFrameId(MEASURED_POINT)
-    idx = [model.joints[model.getJointId(n)].idx_q for n in joint_names]
-    out = []
-    for qi in q:
-        full = pin.neutral(model)
-        full[idx] = qi
-        pin.framesForwardKinematics(model, data, full)
-        out.append(data.oMf[fid].translation.copy())
-    return np.array(out)
-
-
-def pinocchio_axes(robot: Robot, q: np.ndarray | None = None):
-    """Joint axes (directions (n, 3), points (n, 3)) from Pinocchio's joint Jacobian (world frame)."""
-    model = robot.model
-    data = model.createData()
-    qi = np.zeros(robot.n_joints) if q is None else q
-    full = robot.full_configuration(qi)
-    pin.computeJointJacobians(model, data, full)
-    jac = pin.getJointJacobian(model, data, robot.joint_ids[-1], pin.ReferenceFrame.WORLD)
-    dirs, points = [], []
-    for jid in robot.joint_ids:
-        col = jac[:, model.joints[jid].idx_v]
-        w, v = col[3:], col[:3]
-        # World-frame twist of a revolute joint: v = -w x p = p x w; closest point p = w x v / |w|^2.
-        dirs.append(w / np.linalg.norm(w))
-        points.append(np.cross(w, v) / (w @ w))
-    return np.array(dirs), np.array(points)
-
-
-# --------------------------------------------------------------------------- the reader's fast paths
-
-#: The fast paths: the byte scan with numpy's loadtxt always; if pyarrow is installed, the byte
-#: scan with pyarrow's numbers ("pyarrow") and the Arrow-first parser of big files ("arrow").
-BACKENDS = ["loadtxt", *(["pyarrow", "arrow"] if _fast._pyarrow() is not None else [])]
-
-
-@contextmanager
-def numbers_by(backend: str):
-    """Make the fast path be ``backend`` (``BACKENDS``) whatever the file size; with "arrow", the
-    Arrow-first parser is tried first and the byte scan with pyarrow's numbers is its fallback."""
-    if backend == "loadtxt":
-        with mock.patch.object(_fast, "_pyarrow", return_value=None):
-            yield
-    elif backend == "pyarrow":
-        with mock.patch.object(_fast, "_PYARROW_MIN_BYTES", 0), \
-                mock.patch.object(reader, "parse_arrow", side_effect=syntax._Fallback):
-            yield
-    else:
-        with mock.patch.object(_fast, "_PYARROW_MIN_BYTES", 0):
-            yield
+@pytest.fixture(scope="module")
+def kr5_case(tmp_path_factory):
+    """(nominal robot, calibration, calibrated URDF path) of a perturbed KR5 (tests/viewer/, tests/cli/test_view.py)."""
+    nominal = robot("kr5")
+    real, _ = perturb_robot(nominal, seed=4)
+    campaign = simulate(real, CampaignPlan(points=24, noise=1e-5), seed=5)
+    cal = identify(campaign.measurements, nominal)
+    path = tmp_path_factory.mktemp("view") / "kr5_calibrated.urdf"
+    write_calibrated_urdf(cal, path)
+    return nominal, cal, path

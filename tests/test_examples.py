@@ -9,7 +9,9 @@ from pathlib import Path
 
 import pinocchio as pin
 
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+from helpers import ROOT
+
+EXAMPLES = ROOT / "examples"
 
 
 def run(script: str, *args: str, cwd: Path) -> str:

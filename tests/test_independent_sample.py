@@ -8,17 +8,16 @@ random configurations inside the limits.
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pinocchio as pin
 import pytest
 
-from conftest import robot
+from helpers import DATA as TESTS_DATA
+from helpers import robot
 from pincal.measurements import read_measurements
 from pincal.pipeline import calibrate
 
-DATA = Path(__file__).parent / "data" / "independent"
+DATA = TESTS_DATA / "independent"
 
 
 def _aligned_error(ours: np.ndarray, truth: np.ndarray) -> np.ndarray:

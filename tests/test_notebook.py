@@ -1,4 +1,4 @@
-"""The notebook on a measurement file, as a user runs it: its one parameter cell edited.
+"""The notebook: stored clean, and run on a measurement file as a user runs it (its one parameter cell edited).
 
 nbmake runs ``notebooks/calibrate_kr5.ipynb`` as committed (a simulated
 campaign, held-out poses); here it runs on a file without ``pose`` rows, where
@@ -8,20 +8,22 @@ it validates on held-out sweep points instead.
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import nbformat
 import numpy as np
+import pytest
 from nbclient import NotebookClient
 
-from conftest import robot
+from helpers import DATA, ROOT, robot
 from pincal import read_measurements
 
-ROOT = Path(__file__).resolve().parents[1]
 NOTEBOOK = ROOT / "notebooks" / "calibrate_kr5.ipynb"
-GOOD = ROOT / "tests" / "data" / "good" / "kr5_sweeps.csv"
+GOOD = DATA / "good" / "kr5_sweeps.csv"
 #: The file's device noise: Gaussian, σ 20 µm per coordinate (tests/data/make_bad_corpus.py).
 FILE_SIGMA = 20e-6
+
+#: Every test here is about the notebook (one runs it): ``--quick`` leaves them out.
+pytestmark = pytest.mark.notebook
 
 
 def _parameter_cell(nb) -> nbformat.NotebookNode:
@@ -37,6 +39,17 @@ def test_committed_notebook_has_one_parameter_cell_and_no_outputs():
         assert line in source
     assert all(not c.get("outputs") and c.get("execution_count") is None for c in nb.cells if c.cell_type == "code")
     assert NOTEBOOK.stat().st_size < 40_000
+
+
+def test_notebook_is_stored_without_outputs():
+    """The notebook stays small in the repository: no outputs, no execution counts."""
+    nb = json.loads(NOTEBOOK.read_text(encoding="utf-8"))
+    code = [c for c in nb["cells"] if c["cell_type"] == "code"]
+    assert code, "the notebook has no code cells"
+    assert all(not c["outputs"] and c["execution_count"] is None for c in code)
+    assert NOTEBOOK.stat().st_size < 50_000
+    text = "".join("".join(c["source"]) for c in code)
+    assert "assert " in text  # its cells check the key results
 
 
 def test_notebook_runs_on_a_file_without_pose_rows(tmp_path):

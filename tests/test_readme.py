@@ -7,9 +7,11 @@ import re
 import shlex
 import subprocess
 import sys
-from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+import pytest
+
+from helpers import ROOT
+
 README = (ROOT / "README.md").read_text(encoding="utf-8")
 
 
@@ -25,6 +27,7 @@ def _section_commands(title: str) -> list[str]:
     return [line.strip() for line in block.splitlines() if line.strip()]
 
 
+@pytest.mark.slow  # five commands in fresh interpreters: about 5 s
 def test_using_it_on_your_robot_runs_as_printed(tmp_path):
     """The workflow block, command by command, in a fresh folder beside the repository's urdf/."""
     venv_pincal = ".venv/bin/pincal"

@@ -1,4 +1,4 @@
-"""Rebuild the measurement-file corpus of ``tests/test_measurements.py``.
+"""Rebuild the corpus of the measurement-file tests (``tests/measurements/``).
 
     python tests/data/make_bad_corpus.py
 

@@ -1,4 +1,4 @@
-"""Rebuild the ``pincal join`` corpus of ``tests/test_join.py``.
+"""Rebuild the ``pincal join`` corpus of ``tests/measurements/test_join.py``.
 
     python tests/data/make_bad_join.py
 
@@ -114,7 +114,8 @@ def main() -> None:
                           "joints.csv", 9, "'joint_a7' is neither"),
         "base_row_with_joint": (_edit(good_j, 3, "base,10.0,,,,,"), good_p, UNITS, "joints.csv", 3,
                                 "base row with a joint value"),
-        "empty_locked_cell": (_edit(good_j, 9, _cell(good_j[8], 3, "")), good_p, UNITS, "joints.csv", 9, "joint_a3 is empty"),
+        "empty_locked_cell": (_edit(good_j, 9, _cell(good_j[8], 3, "")), good_p, UNITS, "joints.csv", 9,
+                              "joint_a3 is empty"),
         "wrong_cell_count": (_edit(good_j, 9, good_j[8] + ",0.0"), good_p, UNITS, "joints.csv", 9,
                              "8 cells, the header has 7"),
         "unknown_column": (_edit(good_j, 1, good_j[0].replace("joint_a6", "joint_6")), good_p, UNITS,
