@@ -354,9 +354,10 @@ def _report(sweeps: list[dict], poses: dict, small: dict, micro_result: dict, im
         )
     if len(sweeps) >= 2:
         r0, r1 = sweeps[0], sweeps[-1]
-        slope = np.log(r1["job"] / r0["job"]) / np.log(r1["rows"] / r0["rows"])
+        growth = np.log(r1["rows"] / r0["rows"])
+        slope = np.log(r1["job"] / r0["job"]) / growth
         lines.append(f"sweeps: (c) grows as rows^{slope:.2f} from {r0['rows']} to {r1['rows']} rows "
-                     f"(the baseline as rows^{np.log(r1['baseline'] / r0['baseline']) / np.log(r1['rows'] / r0['rows']):.2f}).")
+                     f"(the baseline as rows^{np.log(r1['baseline'] / r0['baseline']) / growth:.2f}).")
 
     groups = imports["imports"]
     total = sum(groups.values())
@@ -368,7 +369,8 @@ def _report(sweeps: list[dict], poses: dict, small: dict, micro_result: dict, im
     for key, value in sorted(groups.items(), key=lambda kv: -kv[1]):
         lines.append(f"  {key:<28} {value * 1e3:6.0f} ms")
 
-    lines += ["", f"in process, {micro_result['rows']} rows ({MICRO_POINTS} points a sweep), median (best) of many runs:"]
+    lines += ["", f"in process, {micro_result['rows']} rows ({MICRO_POINTS} points a sweep), "
+                  "median (best) of many runs:"]
     med, best = micro_result["identify"]
     lines.append(f"  identify (circle point analysis)   {med * 1e3:7.2f} ms ({best * 1e3:.2f})")
     med, best = micro_result["refine"]

@@ -57,7 +57,7 @@ def test_quickstart_has_two_commands_and_ci_runs_the_second():
 
 def test_layout_lists_every_module():
     package = ROOT / "src" / "pincal"
-    modules = {p.name for p in package.glob("*.py")} - {"__init__.py"}
+    modules = {p.name for p in package.glob("*.py")}
     modules |= {p.parent.name + "/" for p in package.glob("*/__init__.py")}
     listed = set(re.findall(r"^\s+(\w+\.py|\w+/)\s", README, re.M))
     assert modules == listed

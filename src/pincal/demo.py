@@ -48,7 +48,7 @@ def run_demo(points: int = 360, seed: int = 0, out: Path | None = None, force: b
         "other joints locked at zero, 36 base-plane points, device at a random pose 2-4 m away.",
         "Identified = circle point analysis (joint-aware circle fits) + joint refinement.",
         "Errors are against the truth; the paper's Table 2 at ±0.1 mm: "
-        "|Δb| <= %.3f mm, |Δa| <= %.3f mm, |Δα| <= %.3f°." % PAPER_TABLE2_01MM,
+        "|Δb| <= {:.3f} mm, |Δa| <= {:.3f} mm, |Δα| <= {:.3f}°.".format(*PAPER_TABLE2_01MM),
     ]
     for truth_name, truth in (("as specified", robot), ("perturbed", perturbed)):
         for noise in (1e-5, 1e-4):
@@ -70,7 +70,7 @@ def run_demo(points: int = 360, seed: int = 0, out: Path | None = None, force: b
                        reference="truth", std=cal.refinement.parameter_std()),
                 f"largest errors: |Δb| {db:.4f} mm, |Δa| {da:.4f} mm, |Δα| {dal:.4f}°"
                 + (
-                    "  (paper: %.3f mm, %.3f mm, %.3f°)" % PAPER_TABLE2_01MM if noise == 1e-4 else ""
+                    "  (paper: {:.3f} mm, {:.3f} mm, {:.3f}°)".format(*PAPER_TABLE2_01MM) if noise == 1e-4 else ""
                 ),
                 f"position error at 1000 held-out poses: nominal RMS {_rms(nominal) * 1e3:.3f} mm, "
                 f"calibrated RMS {_rms(calibrated) * 1e3:.4f} mm (max {calibrated.max() * 1e3:.4f} mm); "

@@ -12,6 +12,7 @@ every output file.
 
 from __future__ import annotations
 
+import functools
 import warnings
 from pathlib import Path
 
@@ -59,20 +60,13 @@ def calibrate(
     # Streams thinned first: hundreds of dwell points would make the moving ones look like outliers.
     meas, thinned = thin_streams(meas)
     rejected = find_outliers(meas) if reject_outliers else np.zeros(0, dtype=int)
-    cal = _identify_without(meas, rejected, robot, method, heading_point, thinned)
+    identify_without = functools.partial(_identify_without, meas, robot=robot, method=method,
+                                         heading_point=heading_point, thinned=thinned)
     if not joint_refinement:
-        if reject_outliers:  # pose rows against the circle point model
-            pose_rows = np.flatnonzero(meas.kind == POSE)
-            pose_rows = pose_rows[~np.isin(pose_rows, rejected)]
-            used = meas.subset(pose_rows)
-            poses = find_pose_outliers(used, cal.predict_device(np.nan_to_num(used.q), used.target))
-            if len(poses):
-                rejected = np.union1d(rejected, pose_rows[poses])
-                cal = _identify_without(meas, rejected, robot, method, heading_point, thinned)
-        _check(cal)
-        return cal
+        return _circle_point_only(meas, rejected, identify_without, reject_outliers)
     from .refinement import refine  # lazy: the refinement's imports are not needed without it
 
+    cal = identify_without(rejected)
     with warnings.catch_warnings(record=True) as caught:  # shown once, by the refinement kept
         warnings.simplefilter("always")
         refined = refine(cal, noise=noise, noise_kind=noise_kind)
@@ -83,8 +77,7 @@ def calibrate(
         poses = find_pose_outliers(used, used.points - refined.refinement.fit.residuals)
         if len(poses):
             kept = np.setdiff1d(np.arange(len(meas)), rejected)  # the rows of ``used`` in ``meas``
-            rejected = np.union1d(rejected, kept[poses])
-            cal = _identify_without(meas, rejected, robot, method, heading_point, thinned)
+            cal = identify_without(np.union1d(rejected, kept[poses]))
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always")
                 refined = refine(cal, noise=noise, noise_kind=noise_kind)
@@ -94,13 +87,28 @@ def calibrate(
     return refined
 
 
+def _circle_point_only(meas: Measurements, rejected: np.ndarray, identify_without, reject_outliers: bool
+                       ) -> Calibration:
+    """The paper's circle point analysis alone, pose rows tested against its model."""
+    cal = identify_without(rejected)
+    if reject_outliers:
+        pose_rows = np.flatnonzero(meas.kind == POSE)
+        pose_rows = pose_rows[~np.isin(pose_rows, rejected)]
+        used = meas.subset(pose_rows)
+        poses = find_pose_outliers(used, cal.predict_device(np.nan_to_num(used.q), used.target))
+        if len(poses):
+            cal = identify_without(np.union1d(rejected, pose_rows[poses]))
+    _check(cal)
+    return cal
+
+
 def _check(cal: Calibration) -> None:
     """Warn of ill-conditioned data and of a model too far from nominal (circle point result)."""
     check_conditioning(cal)
     check_model(cal)
 
 
-def _identify_without(meas: Measurements, rejected: np.ndarray, robot: Robot, method: str,
+def _identify_without(meas: Measurements, rejected: np.ndarray, *, robot: Robot, method: str,
                       heading_point: np.ndarray | None, thinned: dict) -> Calibration:
     """Circle point analysis of ``meas`` less the ``rejected`` rows (recorded by file line);
     ``thinned`` records how its streamed sweeps were thinned."""

@@ -19,7 +19,8 @@ import pinocchio as pin
 from pincal.measurements import _fast, syntax
 from pincal.measurements import read as reader
 from pincal.pipeline import calibrate
-from pincal.robot.load import Robot, load_robot
+from pincal.robot.load import load_robot
+from pincal.robot.model import Robot
 from pincal.simulation import CampaignPlan, perturb_robot, simulate
 
 #: The repository (README.md, examples/, notebooks/, src/).
@@ -78,14 +79,12 @@ def pinocchio_points(robot: Robot, q: np.ndarray, point_in_last: np.ndarray) -> 
     return np.array(out)
 
 
-def urdf_measured_points(path, joint_names, q: np.ndarray) -> np.ndarray:
-    """(N, 3) the frame ``measured_point`` of a written URDF at readings ``q`` (N, n) of
-    ``joint_names``, by Pinocchio's own URDF parser and forward kinematics (the oracle)."""
-    from pincal.exports.urdf import MEASURED_POINT
-
+def urdf_measured_points(path, joint_names, q: np.ndarray, frame: str = "measured_point") -> np.ndarray:
+    """(N, 3) the origin of ``frame`` (default ``measured_point``) of a written URDF at readings ``q``
+    (N, n) of ``joint_names``, by Pinocchio's own URDF parser and forward kinematics (the oracle)."""
     model = pin.buildModelFromUrdf(str(path))
     data = model.createData()
-    fid = model.getFrameId(MEASURED_POINT)
+    fid = model.getFrameId(frame)
     idx = [model.joints[model.getJointId(n)].idx_q for n in joint_names]
     out = []
     for qi in q:
@@ -118,7 +117,7 @@ def pinocchio_axes(robot: Robot, q: np.ndarray | None = None):
 
 #: The fast paths: the byte scan with numpy's loadtxt always; if pyarrow is installed, the byte
 #: scan with pyarrow's numbers ("pyarrow") and the Arrow-first parser of big files ("arrow").
-BACKENDS = ["loadtxt", *(["pyarrow", "arrow"] if _fast._pyarrow() is not None else [])]
+BACKENDS = ["loadtxt", *(["pyarrow", "arrow"] if _fast.pyarrow_module() is not None else [])]
 
 
 @contextmanager
@@ -126,14 +125,14 @@ def numbers_by(backend: str):
     """Make the fast path be ``backend`` (``BACKENDS``) whatever the file size; with "arrow", the
     Arrow-first parser is tried first and the byte scan with pyarrow's numbers is its fallback."""
     if backend == "loadtxt":
-        with mock.patch.object(_fast, "_pyarrow", return_value=None):
+        with mock.patch.object(_fast, "pyarrow_module", return_value=None):
             yield
     elif backend == "pyarrow":
-        with mock.patch.object(_fast, "_PYARROW_MIN_BYTES", 0), \
-                mock.patch.object(reader, "parse_arrow", side_effect=syntax._Fallback):
+        with mock.patch.object(_fast, "PYARROW_MIN_BYTES", 0), \
+                mock.patch.object(reader, "parse_arrow", side_effect=syntax.Fallback):
             yield
     else:
-        with mock.patch.object(_fast, "_PYARROW_MIN_BYTES", 0):
+        with mock.patch.object(_fast, "PYARROW_MIN_BYTES", 0):
             yield
 
 

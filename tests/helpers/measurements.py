@@ -110,7 +110,7 @@ def read(path: Path, **kwargs) -> Measurements:
 @contextmanager
 def slow_path_only():
     """Make the fast parsers give up on every file."""
-    with parse_fast_patched(syntax._Fallback), mock.patch.object(reader, "parse_arrow", side_effect=syntax._Fallback):
+    with parse_fast_patched(syntax.Fallback), mock.patch.object(reader, "parse_arrow", side_effect=syntax.Fallback):
         yield
 
 

@@ -49,15 +49,15 @@ def arrow_must_read():
     def must(*args):
         try:
             return real(*args)
-        except syntax._Fallback as e:
+        except syntax.Fallback as e:
             raise AssertionError(f"the Arrow parser gave up: {e.__cause__!r}") from e
 
-    with mock.patch.object(_fast, "_PYARROW_MIN_BYTES", 0), mock.patch.object(reader, "parse_arrow", must), \
+    with mock.patch.object(_fast, "PYARROW_MIN_BYTES", 0), mock.patch.object(reader, "parse_arrow", must), \
             fast_path_only():
         yield
 
 
-@pytest.mark.skipif(_fast._pyarrow() is None, reason="pyarrow not installed")
+@pytest.mark.skipif(_fast.pyarrow_module() is None, reason="pyarrow not installed")
 @pytest.mark.parametrize("name", sorted(p.name for p in (DATA / "good").glob("*.csv")
                                         if "comments" not in p.name))
 def test_arrow_parser_reads_good_files_itself(name):
@@ -69,7 +69,7 @@ def test_arrow_parser_reads_good_files_itself(name):
         assert_same_rows(fast, read(DATA / "good" / name))
 
 
-@pytest.mark.skipif(_fast._pyarrow() is None, reason="pyarrow not installed")
+@pytest.mark.skipif(_fast.pyarrow_module() is None, reason="pyarrow not installed")
 def _with_cell(row: bytes, k: int, text: bytes) -> bytes:
     cells = row.split(b",")
     cells[k] = text
@@ -100,7 +100,7 @@ def test_arrow_parser_gives_up_where_the_spec_differs_from_pyarrow(tmp_path, edi
     def watched(*args):
         try:
             return real(*args)
-        except syntax._Fallback:
+        except syntax.Fallback:
             gave_up.append(True)
             raise
 
@@ -115,7 +115,7 @@ def test_arrow_parser_gives_up_where_the_spec_differs_from_pyarrow(tmp_path, edi
         assert fast == slow and word in fast[2]
 
 
-@pytest.mark.skipif(_fast._pyarrow() is None, reason="pyarrow not installed")
+@pytest.mark.skipif(_fast.pyarrow_module() is None, reason="pyarrow not installed")
 def test_arrow_parser_reads_a_line_exactly_at_the_length_limit(tmp_path):
     """The limit is the spec's (10 000 characters): a line that long is read by the Arrow parser
     itself, as the slow path reads it; one character more and it gives up (and the file is refused)."""
@@ -186,8 +186,8 @@ def test_blocks_read_good_files_alike(name):
     def not_the_whole_file(data, start, first_line, layout):
         calls.append(len(data))
         if len(calls) == 1:
-            raise syntax._Fallback
-        if isinstance(layout, syntax._Layout):
+            raise syntax.Fallback
+        if isinstance(layout, syntax.Layout):
             return _fast2.parse_fast_v2(data, start, first_line, layout)
         return _fast.parse_fast(data, start, first_line, layout)
 

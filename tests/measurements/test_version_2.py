@@ -129,8 +129,8 @@ def test_rich_file_against_the_generator():
 def test_v2_fast_path_equals_slow_path(name, backend):
     with numbers_by(backend), mock.patch.object(_slow, "_parse_slow", side_effect=AssertionError("slow path ran")):
         fast = read(GOOD / name)
-    with mock.patch("pincal.measurements.read.parse_fast_v2", side_effect=_fast2._Fallback), \
-            mock.patch.object(_slow, "parse_fast_v2", side_effect=_fast2._Fallback):
+    with mock.patch("pincal.measurements.read.parse_fast_v2", side_effect=_fast2.Fallback), \
+            mock.patch.object(_slow, "parse_fast_v2", side_effect=_fast2.Fallback):
         slow = read(GOOD / name)
     assert_same(fast, slow)
     np.testing.assert_array_equal(fast.source_lines, slow.source_lines)

@@ -7,7 +7,8 @@ from pathlib import Path
 
 def add_parser(sub) -> None:
     p = sub.add_parser("demo", help="the KUKA KR5 case of the paper's Table 2, end to end",
-                       description="Simulate the KR5 (as specified, and perturbed) at ±0.01 mm and ±0.1 mm, identify it "
+                       description="Simulate the KR5 (as specified, and perturbed) at ±0.01 mm and ±0.1 mm, "
+                       "identify it "
                        "and print specification / truth / identified side by side.")
     p.add_argument("--points", type=int, default=360, help="points per sweep (default 360)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")

@@ -23,7 +23,8 @@ def add_parser(sub) -> None:
                        "DIR/calibrated.urdf (and DIR/nominal.urdf, the URDF built from --dh).")
     p.add_argument("measurements", type=Path, metavar="MEAS.csv", help="measurement file (spec v1 or v2)")
     add_robot(p)
-    p.add_argument("--out", required=True, type=Path, metavar="DIR", help="output directory (must not exist unless --force)")
+    p.add_argument("--out", required=True, type=Path, metavar="DIR",
+                   help="output directory (must not exist unless --force)")
     p.add_argument("--method", choices=("sweep", "geometric", "algebraic"), default="sweep",
                    help="circle fit: sweep (uses the joint readings; default), geometric, or algebraic (the paper's)")
     p.add_argument("--no-refine", action="store_true", help="the paper's method alone: no joint refinement")
@@ -31,7 +32,8 @@ def add_parser(sub) -> None:
                    help="designed positions of the measured targets in the tip link frame (CSV target,x,y,z; "
                    "'# units: length=mm' allowed): with 3 or more targets, identify the tip frame and write it "
                    "into calibrated.urdf (default: the tip frame stays nominal relative to the measured point)"),
-    p.add_argument("--noise", type=float, metavar="MM", help="device noise [mm] for the uncertainty (default: from the residuals)")
+    p.add_argument("--noise", type=float, metavar="MM",
+                   help="device noise [mm] for the uncertainty (default: from the residuals)")
     p.add_argument("--noise-kind", choices=("uniform", "gaussian"), default="uniform", help="noise model of --noise")
     p.add_argument("--reject-outliers", dest="reject_outliers", action="store_true", default=True,
                    help="find gross errors by a robust residual test and exclude them (default)")
@@ -83,7 +85,8 @@ def run(args) -> int:
             shutil.copyfile(robot.urdf_path, tmp / "nominal.urdf")
             names.append("nominal.urdf")
     std = cal.refinement.parameter_std() if cal.refinement is not None else None
-    print(table2(robot.joint_names, {"nominal": cal.nominal, "identified": cal.identified}, reference="nominal", std=std))
+    print(table2(robot.joint_names, {"nominal": cal.nominal, "identified": cal.identified}, reference="nominal",
+                 std=std))
     if tip is None:
         print(nominal_tip_note(robot, cal.points_in_last))
     else:

@@ -41,12 +41,14 @@ def add_dh_convention(parser: argparse.ArgumentParser) -> None:
 
 def add_plan(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--points", type=int, default=36, help="points per sweep (default 36)")
-    parser.add_argument("--arc", type=float, metavar="DEG", help="arc of every sweep [deg] (default: widest the limits allow)")
+    parser.add_argument("--arc", type=float, metavar="DEG",
+                        help="arc of every sweep [deg] (default: widest the limits allow)")
     parser.add_argument(
         "--lock", default="zero", metavar="zero|random|DEG,...",
         help="readings of the locked joints: zero, random (valid, seeded) or one value per joint [deg]",
     )
-    parser.add_argument("--noise", type=float, default=0.01, metavar="MM", help="device noise per coordinate [mm] (default 0.01)")
+    parser.add_argument("--noise", type=float, default=0.01, metavar="MM",
+                        help="device noise per coordinate [mm] (default 0.01)")
     parser.add_argument("--noise-kind", choices=("uniform", "gaussian"), default="uniform",
                         help="uniform ±noise (as in the paper; default) or Gaussian σ = noise")
     parser.add_argument("--base-points", type=int, default=36, help="points on the base plane (default 36)")

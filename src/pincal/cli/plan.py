@@ -24,15 +24,18 @@ def _add_campaign(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--angle-unit", choices=("rad", "deg"), default="rad", help="unit of --write-joints (default rad)")
     g.add_argument("--floor", type=float, default=0.0, metavar="Z",
                    help="floor height in the robot root frame [m] (default 0: the base plane)")
-    g.add_argument("--margin", type=float, default=2.0, metavar="DEG", help="distance kept from every joint limit [deg] (default 2)")
+    g.add_argument("--margin", type=float, default=2.0, metavar="DEG",
+                   help="distance kept from every joint limit [deg] (default 2)")
     g.add_argument("--fixture-radius", type=float, default=50.0, metavar="MM",
                    help="ball around the measured point kept above the floor [mm] (default 50)")
     g.add_argument("--check-step", type=float, default=3.0, metavar="DEG",
                    help="spacing of the configurations checked along every move [deg] (default 3)")
-    g.add_argument("--target-rms", type=float, metavar="MM", help="also say how many poses reach this predicted RMS error [mm]")
+    g.add_argument("--target-rms", type=float, metavar="MM",
+                   help="also say how many poses reach this predicted RMS error [mm]")
     g.add_argument("--no-pose-table", dest="pose_table", action="store_false",
                    help="skip the predictions with 0/10/30/100 added poses (faster)")
-    g.add_argument("--program", choices=("urscript",), help="also write a robot program visiting the campaign (UR arms)")
+    g.add_argument("--program", choices=("urscript",),
+                   help="also write a robot program visiting the campaign (UR arms)")
     g.add_argument("--program-out", type=Path, metavar="PROG.script", help="the program file (with --program)")
     g.add_argument("--dwell", type=float, default=1.0, metavar="S", help="wait before each measurement [s] (default 1)")
     g.add_argument("--force", action="store_true", help="replace existing output files")
@@ -42,11 +45,13 @@ def _plan_campaign(args, robot, plan) -> int:
     from ..planning import plan_calibration, predict_campaign
     from ..planning.campaign import plan_campaign, pose_predictions, pose_table, write_joints
     from ..planning.collision import build_collision_checker
-    from ..planning.urscript import is_universal_robot, urscript_program
+    from ..planning.urscript import urscript_program
     from ..reports.report import plan_table
+    from ..robot.model import is_universal_robot
     from ..util.output import atomic_file, check_writable
 
-    for name, value, ok in (("--margin", args.margin, args.margin >= 0), ("--check-step", args.check_step, args.check_step > 0),
+    for name, value, ok in (("--margin", args.margin, args.margin >= 0),
+                            ("--check-step", args.check_step, args.check_step > 0),
                             ("--fixture-radius", args.fixture_radius, args.fixture_radius >= 0),
                             ("--dwell", args.dwell, args.dwell >= 0)):
         if not ok:

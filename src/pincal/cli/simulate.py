@@ -19,7 +19,8 @@ from .options import (
 
 def _add_variants(parser: argparse.ArgumentParser) -> None:
     g = parser.add_argument_group(
-        "campaign variants", "what real campaigns bring (spec v2; JOINT: a chain joint's URDF name or its 1-based index)")
+        "campaign variants",
+        "what real campaigns bring (spec v2; JOINT: a chain joint's URDF name or its 1-based index)")
     g.add_argument("--targets", type=int, default=1, metavar="N",
                    help="N targets on the fixture (a triangle of side 60 mm around --fixture for 3), "
                    "named smr1..smrN, each measured at every configuration (default 1)")
@@ -69,13 +70,17 @@ def add_parser(sub) -> None:
     p = sub.add_parser("simulate", help="simulate a perturbed robot and write its measurement file",
                        description="Perturb the nominal robot (every chain joint placement moved by a random SE(3)), "
                        "measure one sweep per joint, base-plane points and optional poses from a device placed "
-                       "anywhere, and write the measurement CSV (spec v1; v2 for the campaign variants and units other than SI).")
+                       "anywhere, and write the measurement CSV (spec v1; v2 for the campaign variants and units "
+                       "other than SI).")
     add_robot(p)
     p.add_argument("--out", required=True, type=Path, metavar="MEAS.csv", help="measurement file to write")
     add_plan(p)
-    p.add_argument("--perturb-mm", type=float, default=1.0, help="joint placement translation error per axis [mm] (default 1)")
-    p.add_argument("--perturb-deg", type=float, default=0.1, help="joint placement rotation error per axis [deg] (default 0.1)")
-    p.add_argument("--truth", type=Path, metavar="DIR", help="also write the truth: DIR/truth.urdf and DIR/perturbation.json")
+    p.add_argument("--perturb-mm", type=float, default=1.0,
+                   help="joint placement translation error per axis [mm] (default 1)")
+    p.add_argument("--perturb-deg", type=float, default=0.1,
+                   help="joint placement rotation error per axis [deg] (default 0.1)")
+    p.add_argument("--truth", type=Path, metavar="DIR",
+                   help="also write the truth: DIR/truth.urdf and DIR/perturbation.json")
     _add_variants(p)
     p.add_argument("--force", action="store_true", help="replace existing outputs")
 

@@ -23,11 +23,13 @@ def add_parser(sub) -> None:
     p.add_argument("nominal", type=Path, metavar="NOMINAL.urdf", nargs="?", help="nominal URDF (or give --dh)")
     p.add_argument("calibrated", type=Path, metavar="CALIBRATED.urdf")
     p.add_argument("--q", type=floats, metavar="DEG,...", help="joint readings to show [deg] (default zero)")
-    p.add_argument("--offset", type=float, default=0.0, metavar="M", help="shift the nominal robot along y [m] (default 0: overlaid)")
+    p.add_argument("--offset", type=float, default=0.0, metavar="M",
+                   help="shift the nominal robot along y [m] (default 0: overlaid)")
     p.add_argument("--html", type=Path, metavar="OUT.html", help="write a static page instead of serving")
     p.add_argument("--animate", action="store_true", help="sweep each joint in turn")
     p.add_argument("--measurements", type=Path, metavar="MEAS.csv",
-                   help="also identify this file against the nominal robot and show its points, circles, axes and DH frames")
+                   help="also identify this file against the nominal robot and show its points, circles, axes "
+                   "and DH frames")
     p.add_argument("--open", action="store_true", help="open the live page in a web browser")
     p.add_argument("--dh", metavar="TABLE.csv", type=Path, help="the nominal robot's DH table instead of NOMINAL.urdf")
     add_dh_convention(p)

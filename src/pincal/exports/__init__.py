@@ -10,8 +10,8 @@ are also values (``standard_dh_table``, ``modified_dh_table``,
 """
 
 from .dh_tables import (
-    DHTable,
     ModifiedDHTable,
+    StandardDHTable,
     dh_forward,
     modified_dh_forward,
     modified_dh_table,
@@ -26,19 +26,21 @@ from .files import (
     ur_kinematics_yaml,
     write_exports,
 )
-from .ur import UR_ENTRIES, UR_JOINTS, URKinematics, is_ur_robot, ur_forward, ur_kinematics
+from .result_dir import CalibrationResult, ResultDirectoryError, load_result
+from .ur import UR_ENTRIES, URKinematics, ur_forward, ur_kinematics
 
 __all__ = [
-    "DHTable",
+    "CalibrationResult",
+    "ResultDirectoryError",
+    "load_result",
+    "StandardDHTable",
     "DH_MODIFIED_FILE",
     "DH_STANDARD_FILE",
     "ModifiedDHTable",
     "URKinematics",
     "UR_ENTRIES",
-    "UR_JOINTS",
     "UR_KINEMATICS_FILE",
     "dh_forward",
-    "is_ur_robot",
     "modified_dh_csv",
     "modified_dh_forward",
     "modified_dh_table",

@@ -42,7 +42,7 @@ from ..robot.model import Robot, nominal_axes
 from ._frames import read_only, root_link, tool_frames
 
 __all__ = [
-    "DHTable",
+    "StandardDHTable",
     "ModifiedDHTable",
     "dh_forward",
     "modified_dh_forward",
@@ -52,7 +52,7 @@ __all__ = [
 
 
 @dataclass(frozen=True, eq=False)
-class DHTable:
+class StandardDHTable:
     """Standard DH table of a chain (see the module docstring).
 
     Attributes:
@@ -95,7 +95,7 @@ class ModifiedDHTable:
         theta, d: (n,) θ_i [rad], d_i [m].
         root: Name of the root link ``base`` is given in.
         base: (4, 4) frame 0 in the root link [m].
-        tool_names: (k,) as in ``DHTable``.
+        tool_names: (k,) as in ``StandardDHTable``.
         tools: (k, 4, 4) each of those frames in frame n [m].
     """
 
@@ -141,7 +141,7 @@ def _last_row(frame_n: np.ndarray, tip: np.ndarray) -> tuple[float, float, float
     return d, 0.0, 0.0
 
 
-def standard_dh_table(robot: Robot) -> DHTable:
+def standard_dh_table(robot: Robot) -> StandardDHTable:
     """The robot's chain (its model as loaded) as a standard DH table."""
     axes = nominal_axes(robot)[0]
     n = len(axes)
@@ -166,7 +166,7 @@ def standard_dh_table(robot: Robot) -> DHTable:
     frame_end = frames[-1] @ link_transform("dh", d_n, theta_n, a_n, 0.0, 0.0)
     tools = [np.linalg.inv(frame_end) @ joint_n @ t for t in tools_in_joint]
     col = lambda values, last_value: read_only(list(values[: n - 1]) + [last_value])  # noqa: E731
-    return DHTable(
+    return StandardDHTable(
         joints=tuple(robot.joint_names),
         kind=tuple(kinds) + ("dh",),
         d=col(p.b, d_n), theta=col(p.theta, theta_n), a=col(p.a, a_n),
@@ -176,9 +176,9 @@ def standard_dh_table(robot: Robot) -> DHTable:
     )
 
 
-def modified_dh_table(robot_or_table: Robot | DHTable) -> ModifiedDHTable:
+def modified_dh_table(robot_or_table: Robot | StandardDHTable) -> ModifiedDHTable:
     """The chain as a modified (Craig) DH table, rewritten exactly from the standard one."""
-    t = robot_or_table if isinstance(robot_or_table, DHTable) else standard_dh_table(robot_or_table)
+    t = robot_or_table if isinstance(robot_or_table, StandardDHTable) else standard_dh_table(robot_or_table)
     n = len(t.joints)
     shift = lambda v: read_only(np.concatenate([[0.0], v[:-1]]))  # noqa: E731
     # Standard frame n+1 = Craig frame n · Tx(a_n) Rx(α_n).
@@ -200,7 +200,7 @@ def _as_configurations(q, n: int) -> np.ndarray:
     return q
 
 
-def dh_forward(table: DHTable, q: np.ndarray) -> np.ndarray:
+def dh_forward(table: StandardDHTable, q: np.ndarray) -> np.ndarray:
     """(N, k, 4, 4) tool frames in the root link of a standard DH table at ``q`` (N, n) [rad]."""
     q = _as_configurations(q, len(table.joints))
     out = np.empty((len(q), len(table.tools), 4, 4))

@@ -31,11 +31,11 @@ import csv
 import io
 from pathlib import Path
 
-from ..robot.model import Robot
+from ..robot.model import Robot, is_universal_robot
 from ..util.output import atomic_file
 from ._frames import fmt, pose_to_xyzrpy
-from .dh_tables import DHTable, ModifiedDHTable, modified_dh_table, standard_dh_table
-from .ur import POSE_KEYS, UR_ENTRIES, URKinematics, is_ur_robot, ur_kinematics
+from .dh_tables import ModifiedDHTable, StandardDHTable, modified_dh_table, standard_dh_table
+from .ur import POSE_KEYS, UR_ENTRIES, URKinematics, ur_kinematics
 
 __all__ = [
     "DH_MODIFIED_FILE",
@@ -72,7 +72,7 @@ def _table(header: list[str], comments: list[str], base_row, joint_rows, tool_ro
     return out.getvalue()
 
 
-def standard_dh_csv(table: DHTable, source: str = "") -> str:
+def standard_dh_csv(table: StandardDHTable, source: str = "") -> str:
     """Text of ``dh_standard.csv`` (layout in the module docstring)."""
     comments = [
         f"# pincal standard DH table{' of ' + source if source else ''}; units m, rad",
@@ -167,6 +167,6 @@ def write_exports(robot: Robot, directory: str | Path) -> list[Path]:
         _write(directory / DH_STANDARD_FILE, standard_dh_csv(standard, source)),
         _write(directory / DH_MODIFIED_FILE, modified_dh_csv(modified_dh_table(standard), source)),
     ]
-    if is_ur_robot(robot):
+    if is_universal_robot(robot.joint_names):
         written.append(_write(directory / UR_KINEMATICS_FILE, ur_kinematics_yaml(ur_kinematics(robot), source)))
     return written

@@ -43,27 +43,17 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import RobotModelError
-from ..robot.model import Robot
+from ..robot.model import UR_JOINTS, Robot, is_universal_robot
 from ._frames import pose_to_xyzrpy, read_only, root_link, tool_frames, xyzrpy_to_pose
 
-__all__ = ["UR_ENTRIES", "UR_JOINTS", "URKinematics", "is_ur_robot", "ur_forward", "ur_kinematics"]
+__all__ = ["UR_ENTRIES", "URKinematics", "ur_forward", "ur_kinematics"]
 
-#: Chain joint names of a UR arm, base to tip.
-UR_JOINTS = (
-    "shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint",
-    "wrist_1_joint", "wrist_2_joint", "wrist_3_joint",
-)
 #: Their entries in ``default_kinematics.yaml``.
 UR_ENTRIES = ("shoulder", "upper_arm", "forearm", "wrist_1", "wrist_2", "wrist_3")
 #: Keys of one entry, in file order.
 POSE_KEYS = ("x", "y", "z", "roll", "pitch", "yaw")
 
 _RZ_PI = np.array([[-1.0, 0, 0, 0], [0, -1.0, 0, 0], [0, 0, 1.0, 0], [0, 0, 0, 1.0]])
-
-
-def is_ur_robot(robot: Robot) -> bool:
-    """Whether the chain is a UR arm (recognised by its six joint names)."""
-    return tuple(robot.joint_names) == UR_JOINTS
 
 
 @dataclass(frozen=True, eq=False)
@@ -141,9 +131,9 @@ def ur_kinematics(robot: Robot) -> URKinematics:
     """ur_description kinematics of a UR arm's chain (its model as loaded).
 
     Raises:
-        RobotModelError: the chain is not a UR arm (``is_ur_robot``).
+        RobotModelError: the chain is not a UR arm (``robot.model.is_universal_robot``).
     """
-    if not is_ur_robot(robot):
+    if not is_universal_robot(robot.joint_names):
         raise RobotModelError(
             robot.urdf_path, f"chain joints {', '.join(robot.joint_names)} are not a UR arm's {', '.join(UR_JOINTS)}"
         )

@@ -285,8 +285,39 @@ def extract_chains(
     base planes as (K, 3) normals and (K,) offsets, (K, 3) measured points; ``x_base`` (K, 3)
     or one ``heading_angle`` for all. Raises as ``extract_chain`` does if any chain would."""
     n = directions.shape[1]
-    z_b = normals
     axis_points = _cross(directions.reshape(-1, 3), moments.reshape(-1, 3)).reshape(directions.shape)
+    base, frame1 = _base_and_first_frame(directions, moments, normals, offsets, points, kinds, axis_points,
+                                         x_base, heading_angle)
+    # Frame 1 = B · Rx(γ) Ry(δ): z_1 in B is (sin δ, -sin γ cos δ, cos γ cos δ).
+    z_in_base = [_dot(base[:, :3, c], directions[:, 0]) for c in range(3)]
+    tilts = np.stack([np.arctan2(-z_in_base[1], z_in_base[2]), np.arcsin(np.clip(z_in_base[0], -1, 1))], axis=1)
+    frames, rows = [frame1], []
+    for i in range(1, n):
+        frame, row = _next_frame(frames[-1], directions[:, i], moments[:, i], kinds[i - 1], axis_points[:, i])
+        frames.append(frame)
+        rows.append(row)
+    # Last row: the measured point.
+    last = frames[-1]
+    o_n, x_n, z_n = last[:, :3, 3], last[:, :3, 0], last[:, :3, 2]
+    foot = _project(directions[:, -1], axis_points[:, -1], points)
+    radius = np.sqrt(_dot(points - foot, points - foot))
+    if np.any(radius < 1e-9):
+        raise IdentificationError("the measured point lies on the last joint axis")
+    x_p = (points - foot) / radius[:, None]
+    b = _dot(foot - o_n, z_n)
+    theta = _signed_angle(x_n, x_p, z_n)
+    zero = np.zeros(len(points))
+    frames.append(last @ link_transform("dh", b, theta, radius, zero, zero))
+    rows.append(np.array([b, theta, radius, zero, zero]))
+    return ChainBatch(base, np.stack(frames, axis=1), np.moveaxis(np.stack(rows, axis=-1), 1, 0), tilts)
+
+
+def _base_and_first_frame(directions, moments, normals, offsets, points, kinds, axis_points,
+                          x_base: np.ndarray | None, heading_angle: float | None) -> tuple[np.ndarray, np.ndarray]:
+    """(K, 4, 4) base frames B and frames 1 of ``extract_chains``' K chains: B at axis 1's foot on
+    the base plane, x_B along ``x_base`` or turned so that x_2 makes ``heading_angle`` with it."""
+    n = directions.shape[1]
+    z_b = normals
     try:
         origin = _meet_plane(directions[:, 0], moments[:, 0], normals, offsets)
     except ValueError:
@@ -309,30 +340,7 @@ def extract_chains(
         x_b = c * x_b + s * _cross(z_b, x_b)
         x_1 = _unit(x_b - _dot(x_b, z_1)[:, None] * z_1)
         frame1 = _frame(origin, x_1, z_1)
-    base = _frame(origin, x_b, z_b)
-    # Frame 1 = B · Rx(γ) Ry(δ): z_1 in B is (sin δ, -sin γ cos δ, cos γ cos δ).
-    z_in_base = [_dot(base[:, :3, c], z_1) for c in range(3)]
-    tilts = np.stack([np.arctan2(-z_in_base[1], z_in_base[2]), np.arcsin(np.clip(z_in_base[0], -1, 1))], axis=1)
-
-    frames, rows = [frame1], []
-    for i in range(1, n):
-        frame, row = _next_frame(frames[-1], directions[:, i], moments[:, i], kinds[i - 1], axis_points[:, i])
-        frames.append(frame)
-        rows.append(row)
-    # Last row: the measured point.
-    last = frames[-1]
-    o_n, x_n, z_n = last[:, :3, 3], last[:, :3, 0], last[:, :3, 2]
-    foot = _project(directions[:, -1], axis_points[:, -1], points)
-    radius = np.sqrt(_dot(points - foot, points - foot))
-    if np.any(radius < 1e-9):
-        raise IdentificationError("the measured point lies on the last joint axis")
-    x_p = (points - foot) / radius[:, None]
-    b = _dot(foot - o_n, z_n)
-    theta = _signed_angle(x_n, x_p, z_n)
-    zero = np.zeros(len(points))
-    frames.append(last @ link_transform("dh", b, theta, radius, zero, zero))
-    rows.append(np.array([b, theta, radius, zero, zero]))
-    return ChainBatch(base, np.stack(frames, axis=1), np.moveaxis(np.stack(rows, axis=-1), 1, 0), tilts)
+    return _frame(origin, x_b, z_b), frame1
 
 
 def extract_chain(

@@ -91,7 +91,8 @@ class SerialChain:
         v = np.repeat(np.asarray(point, dtype=float)[:, None], q.shape[0], axis=1)  # (3, N)
         for i in reversed(range(self.n_joints)):
             m = self.placements[i]
-            v = np.ascontiguousarray(m[:3, :3]) @ turn_columns(self.axes[i], np.cos(q[:, i]), np.sin(q[:, i]), v) + m[:3, 3:]
+            turned = turn_columns(self.axes[i], np.cos(q[:, i]), np.sin(q[:, i]), v)
+            v = np.ascontiguousarray(m[:3, :3]) @ turned + m[:3, 3:]
         return v.T.copy()
 
 

@@ -1,4 +1,5 @@
-"""Circle point analysis: each sweep's circles, axes at zero readings, the Calibration value, outliers, checks, the tip frame."""
+"""Circle point analysis: each sweep's circles, axes at zero readings, the Calibration value,
+outliers, checks, the tip frame."""
 
 from .calibration import Calibration, RefinementResult, calibration_from_axes
 from .circle_point import device_from_root, identify, zero_configuration_axes

@@ -186,19 +186,14 @@ def calibration_from_axes(
 ) -> Calibration:
     """A Calibration from zero-reading axes, base plane and points, all in the device frame.
 
-    The one map from a model of the robot (circle point result or refined)
-    to DH frames and the corrected chain: pair kinds (DH or Hayati, from the
-    nominal and these axes), DH frames under the base frame convention
-    (``heading_point`` as in ``identify.identify``; the device's own x-y
-    plane and x axis for ``base: device``; with no base information, the
-    plane's height set so that frame 1 keeps its nominal height on axis 1),
-    then each nominal link frame's offset from its DH frame carried onto the
-    identified DH frames.
+    The one map from a model of the robot (circle point result or refined) to DH
+    frames and the corrected chain: pair kinds (DH or Hayati, from the nominal and
+    these axes), DH frames under the base frame convention (``dh_frames``), then each
+    nominal link frame's offset from its DH frame carried onto the identified ones.
 
     Args:
-        robot: The nominal robot.
-        meas: The rows used (the base residuals are those of its base rows).
-        sweeps: The sweeps' circles (device frame).
+        robot, meas, sweeps: The nominal robot, the rows used (the base residuals are
+            those of its base rows), the sweeps' circles (device frame).
         axes: (n,) joint axes at zero readings (device frame).
         plane: The base plane (device frame), normal towards the robot.
         points: (T, 3) each target's point at zero readings (device frame) [m];
@@ -206,9 +201,8 @@ def calibration_from_axes(
         method: Circle fit used.
         parallel_threshold: Pairs closer to parallel than this [rad] use Hayati's parameters.
         heading_point: (3,) device-frame point the base x axis points at, or ``None``.
-        rejected_lines: File lines of rows excluded as gross outliers (recorded).
-        thinned: Streamed sweeps thinned (recorded).
-        refinement: The refinement these axes come from, or ``None``.
+        rejected_lines, thinned, refinement: Recorded in the result (outlier rows' file
+            lines, streamed sweeps thinned, the refinement these axes come from).
     """
     points = np.atleast_2d(np.asarray(points, dtype=float))
     nom_axes, nom_frames = nominal_axes(robot)
@@ -224,8 +218,23 @@ def calibration_from_axes(
         heading_point = np.asarray(heading_point, dtype=float)
     identified, root = dh_frames(axes, plane, points[0], kinds, meas.base_frame, nominal, heading_point)
     plane = identified.base_plane
+    chain, points_in_last = _corrected_chain(robot, nom_frames, nominal, identified, root, points)
+    nominal_point = nom_frames[-1][:3, :3] @ points_in_last[0] + nom_frames[-1][:3, 3]
+    nominal = extract_chain(nom_axes, root_plane, nominal_point, kinds, x_base=np.array([1.0, 0.0, 0.0]))
+    return Calibration(
+        robot=robot, measurements=meas, sweeps=tuple(sweeps), axes=tuple(axes),
+        base_plane=plane, base_residuals=plane.signed_distance(meas.points[meas.base_rows()]),
+        identified=identified, nominal=nominal, chain=chain, points_in_last=points_in_last, method=method,
+        refinement=refinement, rejected_lines=tuple(rejected_lines), heading_point=heading_point,
+        thinned=dict(thinned or {}),
+    )
 
-    # Corrected link frames, in the root frame: the identified base frame B, or the device frame.
+
+def _corrected_chain(robot: Robot, nom_frames: np.ndarray, nominal: DHChain, identified: DHChain,
+                     root: np.ndarray, points: np.ndarray) -> tuple[SerialChain, np.ndarray]:
+    """The corrected chain in the root frame (the identified base frame B, or the device frame
+    ``root`` (4, 4)) and each target's point (T, 3) in the last link [m]: each nominal link frame's
+    offset from its DH frame carried onto the identified DH frames."""
     to_base = np.linalg.inv(root)
     links = []
     for i in range(robot.n_joints):
@@ -236,17 +245,7 @@ def calibration_from_axes(
     chain = SerialChain(np.array(placements), robot.chain().axes)
     points_base = points @ to_base[:3, :3].T + to_base[:3, 3]
     last_inv = np.linalg.inv(links[-1])
-    points_in_last = points_base @ last_inv[:3, :3].T + last_inv[:3, 3]
-
-    nominal_point = nom_frames[-1][:3, :3] @ points_in_last[0] + nom_frames[-1][:3, 3]
-    nominal = extract_chain(nom_axes, root_plane, nominal_point, kinds, x_base=np.array([1.0, 0.0, 0.0]))
-    return Calibration(
-        robot=robot, measurements=meas, sweeps=tuple(sweeps), axes=tuple(axes),
-        base_plane=plane, base_residuals=plane.signed_distance(meas.points[meas.base_rows()]),
-        identified=identified, nominal=nominal, chain=chain, points_in_last=points_in_last, method=method,
-        refinement=refinement, rejected_lines=tuple(rejected_lines), heading_point=heading_point,
-        thinned=dict(thinned or {}),
-    )
+    return chain, points_base @ last_inv[:3, :3].T + last_inv[:3, 3]
 
 
 def dh_frames(axes: list[Line], plane: Plane, point: np.ndarray, kinds: list[str], base_frame: str,

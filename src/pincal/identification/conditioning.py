@@ -12,7 +12,8 @@ import numpy as np
 from ..errors import PincalWarning
 from .calibration import Calibration
 
-__all__ = ["MIN_ARC_DEG", "MIN_POINT_RADIUS", "MIN_SCALE_ERROR", "SCALE_SIGMAS", "WELL_DETERMINED_POINTS", "check_conditioning"]
+__all__ = ["MIN_ARC_DEG", "MIN_POINT_RADIUS", "MIN_SCALE_ERROR", "SCALE_SIGMAS", "WELL_DETERMINED_POINTS",
+           "check_conditioning"]
 
 #: A sweep shorter than this arc [deg] determines its axis poorly.
 MIN_ARC_DEG = 30.0
@@ -33,17 +34,19 @@ def check_conditioning(cal: Calibration) -> list[str]:
     for name, _, _, circle in cal.circles():
         arc = np.rad2deg(circle.arc)
         if arc < MIN_ARC_DEG:
-            messages.append(f"sweep {name!r} covers {arc:.1f} deg (< {MIN_ARC_DEG:g} deg): its axis is poorly determined")
+            messages.append(f"sweep {name!r} covers {arc:.1f} deg (< {MIN_ARC_DEG:g} deg): "
+                            "its axis is poorly determined")
         n = len(circle.residuals)
         if n < WELL_DETERMINED_POINTS:
-            messages.append(f"sweep {name!r} has {n} points (< {WELL_DETERMINED_POINTS}): its axis is weakly determined")
+            messages.append(f"sweep {name!r} has {n} points (< {WELL_DETERMINED_POINTS}): "
+                            "its axis is weakly determined")
         if circle.radius < MIN_POINT_RADIUS:
             messages.append(
                 f"sweep {name!r} traces a circle of radius {circle.radius * 1e3:.2f} mm "
                 f"(< {MIN_POINT_RADIUS * 1e3:g} mm): the point is almost on that axis "
                 "(near-singular lock configuration or fixture)"
             )
-    for (name, _, _, circle), (scale, std) in zip(cal.circles(), cal.joint_scales()):
+    for (name, _, _, _circle), (scale, std) in zip(cal.circles(), cal.joint_scales()):
         if abs(scale - 1.0) > max(SCALE_SIGMAS * std, MIN_SCALE_ERROR):
             messages.append(
                 f"joint {name!r} turns {scale:.5f} times its reading (± {std:.1e}): "

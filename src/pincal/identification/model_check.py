@@ -59,7 +59,8 @@ MAX_ANGLE_DEG = 20.0
 #: is named as such: the readings run opposite, or are offset by a quarter turn.
 ANGLE_CLASS_DEG = 20.0
 
-_LABEL = {"b": "b", "a": "a", "theta": "θ", "alpha": "α", "beta": "β", "tilt_x": "axis-1 tilt γ", "tilt_y": "axis-1 tilt δ"}
+_LABEL = {"b": "b", "a": "a", "theta": "θ", "alpha": "α", "beta": "β", "tilt_x": "axis-1 tilt γ",
+          "tilt_y": "axis-1 tilt δ"}
 
 
 def check_model(cal: Calibration) -> list[str]:

@@ -3,7 +3,8 @@
 Each sweep and target is fitted with the joint-aware circle model
 ``p_k = c + cos(q_k) A + sin(q_k) B`` (linear least squares), or, for a
 sweep recorded as points only, with a plane and a circle in it (its
-residuals are the distances to that circle); each base set with a plane. The noise scale σ is estimated robustly from all residuals at
+residuals are the distances to that circle); each base set with a plane. The noise scale σ is
+estimated robustly from all residuals at
 once (a median, so a few gross errors do not inflate it); the point with the
 largest residual is removed while that residual exceeds ``THRESHOLD`` σ, and
 its sweep refitted (one at a time, so that one gross error cannot hide
@@ -36,7 +37,7 @@ _FLOOR = 1e-9
 _MAX_SHARE = 0.2
 
 
-class _SweepFit:
+class _RemovableCircleFit:
     """The linear joint-aware circle fit of one sweep, held as its moments so that a point
     can be removed in O(1).
 
@@ -112,7 +113,7 @@ def _prune(residual_fn, rows: np.ndarray, sigma: float, threshold: float, minimu
     return removed
 
 
-def _prune_sweep(fit: _SweepFit, rows: np.ndarray, residuals: np.ndarray, sigma: float,
+def _prune_sweep(fit: _RemovableCircleFit, rows: np.ndarray, residuals: np.ndarray, sigma: float,
                  threshold: float, minimum: int) -> list[int]:
     """``_prune`` of one sweep (the same rows removed, in the same order) without
     refitting and re-evaluating the whole sweep per removed point.
@@ -164,7 +165,7 @@ def find_outliers(meas: Measurements, threshold: float = THRESHOLD) -> np.ndarra
     base = meas.base_rows()
     removed: list[int] = []
     if groups:
-        fits = [_SweepFit(*_sweep_data(meas, j, rows)) if j is not None else None for rows, j in groups]
+        fits = [_RemovableCircleFit(*_sweep_data(meas, j, rows)) if j is not None else None for rows, j in groups]
         residuals = [fit.residuals() if fit is not None else _circle_residuals(meas.points[rows])
                      for fit, (rows, _) in zip(fits, groups)]
         sigma = max(median(np.concatenate(residuals)) / _CHI3_MEDIAN, _FLOOR)

@@ -176,45 +176,10 @@ def thin_streams(meas: Measurements, bin_width: float = STREAM_BIN) -> tuple[Mea
         thinned bin keeps the file line of its first row.
     """
     drop = np.zeros(len(meas), dtype=bool)
-
-    def sweep(s: int) -> tuple[int, list[np.ndarray], list[np.ndarray], list[np.ndarray]]:
-        """Sweep ``s`` thinned: (rows merged away, and of each merged bin its first row and means)."""
-        rows = meas.rows_of_sweep(s)
-        merged, firsts, point_means, q_means = 0, [], [], []
-        j = int(meas.kind[rows[0]]) if len(rows) else 0
-        for mine in _per_target(meas, rows):
-            if len(mine) < 2 * MIN_CIRCLE_POINTS:
-                continue
-            # One run of rows (as devices write them): slices, no index copies.
-            at = slice(mine[0], mine[-1] + 1) if mine[-1] - mine[0] + 1 == len(mine) else mine
-            points, q = meas.points[at], meas.q[at]
-            angle = q[:, j]
-            if np.isnan(angle[0]):  # points only
-                bins = _angle_bins(points, bin_width)
-            else:
-                bins = np.floor((angle - angle.min()) / bin_width).astype(np.int64)
-            step = bins[1:] != bins[:-1]
-            if 1 + np.count_nonzero(step) != np.count_nonzero(np.bincount(bins)):  # a bin visited twice
-                # Its points together, in file order within it.
-                order = np.argsort(bins, kind="stable")
-                mine, bins, points, q = mine[order], bins[order], points[order], q[order]
-                step = bins[1:] != bins[:-1]
-            starts = np.flatnonzero(np.concatenate(([True], step)))
-            if len(starts) == len(mine):
-                continue  # one point a bin: nothing to thin
-            counts = np.diff(np.append(starts, len(mine)))
-            several = counts > 1
-            firsts.append(mine[starts[several]])
-            point_means.append(np.add.reduceat(points, starts)[several] / counts[several, None])
-            q_means.append(np.add.reduceat(q, starts)[several] / counts[several, None])
-            drop[mine] = True  # the sweeps' rows are disjoint: each thread writes its own
-            drop[mine[starts]] = False
-            merged += len(mine) - len(starts)
-        return merged, firsts, point_means, q_means
-
     firsts, point_means, q_means = [], [], []  # each merged bin: its first row and its means
     report: dict[int, tuple[int, int]] = {}
-    for s, (merged, f, p, q) in enumerate(map_blocks(sweep, meas.n_sweeps)):  # sweeps on every core
+    sweeps = map_blocks(lambda s: _thin_sweep(meas, s, bin_width, drop), meas.n_sweeps)  # on every core
+    for s, (merged, f, p, q) in enumerate(sweeps):
         firsts += f
         point_means += p
         q_means += q
@@ -229,6 +194,45 @@ def thin_streams(meas: Measurements, bin_width: float = STREAM_BIN) -> tuple[Mea
     points, q = np.array(thinned.points), np.array(thinned.q)
     points[at], q[at] = np.concatenate(point_means), np.concatenate(q_means)
     return dataclasses.replace(thinned, points=points, q=q), report
+
+
+def _thin_sweep(meas: Measurements, s: int, bin_width: float, drop: np.ndarray
+                ) -> tuple[int, list[np.ndarray], list[np.ndarray], list[np.ndarray]]:
+    """Sweep ``s`` thinned: (rows merged away, and of each merged bin its first row and means);
+    the rows merged away are set in ``drop`` (N,) (the sweeps' rows are disjoint: each thread
+    writes its own)."""
+    rows = meas.rows_of_sweep(s)
+    merged, firsts, point_means, q_means = 0, [], [], []
+    j = int(meas.kind[rows[0]]) if len(rows) else 0
+    for mine in _per_target(meas, rows):
+        if len(mine) < 2 * MIN_CIRCLE_POINTS:
+            continue
+        # One run of rows (as devices write them): slices, no index copies.
+        at = slice(mine[0], mine[-1] + 1) if mine[-1] - mine[0] + 1 == len(mine) else mine
+        points, q = meas.points[at], meas.q[at]
+        angle = q[:, j]
+        if np.isnan(angle[0]):  # points only
+            bins = _angle_bins(points, bin_width)
+        else:
+            bins = np.floor((angle - angle.min()) / bin_width).astype(np.int64)
+        step = bins[1:] != bins[:-1]
+        if 1 + np.count_nonzero(step) != np.count_nonzero(np.bincount(bins)):  # a bin visited twice
+            # Its points together, in file order within it.
+            order = np.argsort(bins, kind="stable")
+            mine, bins, points, q = mine[order], bins[order], points[order], q[order]
+            step = bins[1:] != bins[:-1]
+        starts = np.flatnonzero(np.concatenate(([True], step)))
+        if len(starts) == len(mine):
+            continue  # one point a bin: nothing to thin
+        counts = np.diff(np.append(starts, len(mine)))
+        several = counts > 1
+        firsts.append(mine[starts[several]])
+        point_means.append(np.add.reduceat(points, starts)[several] / counts[several, None])
+        q_means.append(np.add.reduceat(q, starts)[several] / counts[several, None])
+        drop[mine] = True  # the sweeps' rows are disjoint: each thread writes its own
+        drop[mine[starts]] = False
+        merged += len(mine) - len(starts)
+    return merged, firsts, point_means, q_means
 
 
 def _per_target(meas: Measurements, rows: np.ndarray) -> list[np.ndarray]:

@@ -117,7 +117,8 @@ def read_fixture(path: str | Path) -> Fixture:
     try:
         text = Path(path).read_text(encoding="utf-8-sig")
     except (OSError, UnicodeDecodeError) as exc:
-        raise FixtureFileError(path, None, f"cannot read the fixture file: {getattr(exc, 'strerror', None) or exc}") from None
+        reason = getattr(exc, "strerror", None) or exc
+        raise FixtureFileError(path, None, f"cannot read the fixture file: {reason}") from None
     scale, units_line, header = 1.0, None, None
     names, points, lines = [], [], []
     for number, raw in enumerate(text.splitlines(), start=1):
@@ -146,7 +147,8 @@ def read_fixture(path: str | Path) -> Fixture:
         if not _NAME.match(name):
             raise FixtureFileError(path, number, f"target name {name!r}: use letters, digits, '_' and '-'")
         if name in names:
-            raise FixtureFileError(path, number, f"target {name!r} given twice (first on line {lines[names.index(name)]})")
+            raise FixtureFileError(path, number,
+                                   f"target {name!r} given twice (first on line {lines[names.index(name)]})")
         names.append(name)
         points.append([_number(c, path, number, f"{k} of {name!r}") for k, c in zip("xyz", cells[1:])])
         lines.append(number)
@@ -249,7 +251,8 @@ def fit_tip_frame(cal, fixture: Fixture) -> TipFrameFit:
     if edit.dropped_tilt > OFF_AXIS_WARNING[0] or edit.dropped_offset > OFF_AXIS_WARNING[1]:
         warnings.warn(PincalWarning(
             f"{fixture.source}: the tip link {fit.tip_frame} is the last joint's frame, but the fixture places it "
-            f"{math.degrees(edit.dropped_tilt):.3f} deg tilted from the joint axis and {edit.dropped_offset * 1e3:.3f} mm "
+            f"{math.degrees(edit.dropped_tilt):.3f} deg tilted from the joint axis and "
+            f"{edit.dropped_offset * 1e3:.3f} mm "
             "off it: are the designed positions in that link's frame? Only a screw along the axis is written"),
             stacklevel=2)
     return fit
@@ -312,7 +315,8 @@ def tip_urdf_edit(robot: Robot, last_placement: np.ndarray, points: dict, tip_in
         tilt = float(np.linalg.norm(pin.log3(screw[:3, :3].T @ tip_in_last[:3, :3])))
         offset = float(np.linalg.norm(tip_in_last[:3, 3] - screw[:3, 3]))
         return TipUrdfEdit(np.asarray(last_placement) @ screw, moved, None, None, tilt, offset)
-    fixed = [j for j in joints.values() if j.find("child") is not None and j.find("child").get("link") == robot.tip_frame]
+    fixed = [j for j in joints.values()
+             if j.find("child") is not None and j.find("child").get("link") == robot.tip_frame]
     if not fixed or fixed[0].find("parent") is None:
         raise RobotModelError(robot.urdf_path, f"the tip link {robot.tip_frame!r} is the child of no top-level joint")
     parent = fixed[0].find("parent").get("link")

@@ -1,6 +1,6 @@
 """The Arrow-first parser of big files: pyarrow's CSV reader parses every column (labels and
 targets dictionary-encoded, never Python strings), then a few vectorised checks of the parsed
-columns; gives up (``_Fallback``) at any doubt, as the byte-scanning fast paths do.
+columns; gives up (``Fallback``) at any doubt, as the byte-scanning fast paths do.
 
 What lets the parsed table stand for the file line for line: no lone ``\\r``
 (pyarrow would split a line there), and every other odd line is refused by
@@ -22,7 +22,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..util.parallel import Background, map_blocks
-from .syntax import MAX_LINE_CHARS, TARGET_NAME, _Fallback, _Layout, _Parsed
+from .syntax import MAX_LINE_CHARS, TARGET_NAME, Fallback, Layout, Parsed
 from .value import BASE, POSE
 
 
@@ -33,12 +33,12 @@ class Targets(NamedTuple):
     names: tuple[str, ...]  # in order of first appearance
 
 
-def parse_arrow(pa, data: bytes, start: int, first_line: int, layout: _Layout) -> _Parsed:
+def parse_arrow(pa, data: bytes, start: int, first_line: int, layout: Layout) -> Parsed:
     """The data rows of ``data[start:]`` by pyarrow (``pa``, its ``csv`` module loaded); raise
-    ``_Fallback`` at any doubt. ``first_line``: the 1-based number of the line at ``start``."""
+    ``Fallback`` at any doubt. ``first_line``: the 1-based number of the line at ``start``."""
     stop = _body_end(data, start)
     if stop <= start:
-        raise _Fallback
+        raise Fallback
     breaks = Background(_check_line_breaks, data, start, stop)  # while pyarrow parses
     try:
         table = _read_table(pa, data, start, stop, layout)
@@ -51,7 +51,7 @@ def parse_arrow(pa, data: bytes, start: int, first_line: int, layout: _Layout) -
     q, points, nulls, nan = _floats(table, 1 + t, n)
     _check_nulls(q, nulls, nan, kind, layout.version)
     lines = np.arange(first_line, first_line + len(kind), dtype=np.int64)
-    return _Parsed(kind, q, points, lines, (), targets)
+    return Parsed(kind, q, points, lines, (), targets)
 
 
 def _body_end(data: bytes, start: int) -> int:
@@ -64,7 +64,7 @@ def _body_end(data: bytes, start: int) -> int:
 
 
 def _check_line_breaks(data: bytes, start: int, stop: int) -> None:
-    """``_Fallback`` on a lone ``\\r`` or a line longer than ``MAX_LINE_CHARS`` bytes.
+    """``Fallback`` on a lone ``\\r`` or a line longer than ``MAX_LINE_CHARS`` bytes.
 
     From a line's start, the last newline within the next ``MAX_LINE_CHARS + 1``
     bytes ends a run of lines none of which is too long, and the next run
@@ -72,18 +72,18 @@ def _check_line_breaks(data: bytes, start: int, stop: int) -> None:
     newline nearest the window's end.
     """
     if data.find(b"\r", start, stop) >= 0 and data.count(b"\r", start, stop) != data.count(b"\r\n", start, stop):
-        raise _Fallback
+        raise Fallback
     rfind, at = data.rfind, start
     while stop - at > MAX_LINE_CHARS:
         end = rfind(b"\n", at, at + MAX_LINE_CHARS + 1)
         if end < 0:
-            raise _Fallback
+            raise Fallback
         at = end + 1
 
 
-def _read_table(pa, data: bytes, start: int, stop: int, layout: _Layout):
+def _read_table(pa, data: bytes, start: int, stop: int, layout: Layout):
     """The body as a pyarrow Table: the label (and target) dictionary-encoded, the rest float64
-    (null where empty); ``_Fallback`` on any refusal (a wrong cell count, a cell not a number)."""
+    (null where empty); ``Fallback`` on any refusal (a wrong cell count, a cell not a number)."""
     columns = [f"c{k}" for k in range(layout.n_cells)]
     words = 1 + int(layout.target)
     types = {c: (pa.dictionary(pa.int32(), pa.binary()) if k < words else pa.float64())
@@ -99,7 +99,7 @@ def _read_table(pa, data: bytes, start: int, stop: int, layout: _Layout):
                                                   strings_can_be_null=False, check_utf8=False),
         )
     except Exception as e:  # any refusal: the byte-scanning path, then the slow one, say why
-        raise _Fallback from e
+        raise Fallback from e
 
 
 def _dictionary_chunks(column):
@@ -114,19 +114,19 @@ def _dictionary_chunks(column):
 
 
 def _codes(column, lookup: dict[str, int]) -> np.ndarray:
-    """(N,) ``lookup`` of each cell of a dictionary-encoded column; ``_Fallback`` on a word not in it."""
+    """(N,) ``lookup`` of each cell of a dictionary-encoded column; ``Fallback`` on a word not in it."""
     known = {k.encode("utf-8"): v for k, v in lookup.items()}
     out = np.empty(len(column), dtype=np.int64)
     for at, words, indices, present in _dictionary_chunks(column):
         if any(present[k] and w not in known for k, w in enumerate(words)):
-            raise _Fallback
+            raise Fallback
         table = np.array([known.get(w, POSE - 1) for w in words], dtype=np.int64)
         out[at:at + len(indices)] = table[indices]
     return out
 
 
 def _targets(column, kind: np.ndarray) -> Targets:
-    """The target column indexed by name in order of first appearance; ``_Fallback`` on a
+    """The target column indexed by name in order of first appearance; ``Fallback`` on a
     malformed name, a missing one, or one on a base row."""
     order: dict[bytes, int] = {b"": -1}
     codes = np.empty(len(column), dtype=np.int64)
@@ -135,12 +135,12 @@ def _targets(column, kind: np.ndarray) -> Targets:
         for k in sorted(new, key=lambda k: int(np.argmax(indices == k))):  # first appearance
             word = words[k]
             if not (word.isascii() and TARGET_NAME.fullmatch(word.decode("ascii"))):
-                raise _Fallback
+                raise Fallback
             order[word] = len(order) - 1
         table = np.array([order.get(w, -2) for w in words], dtype=np.int64)  # -2: words never used
         codes[at:at + len(indices)] = table[indices]
     if ((codes == -1) != (kind == BASE)).any():
-        raise _Fallback
+        raise Fallback
     return Targets(codes, tuple(w.decode("ascii") for w in order if w))
 
 
@@ -150,7 +150,7 @@ _CHUNKS_PER_BLOCK = 8
 
 def _floats(table, first: int, n: int) -> tuple[np.ndarray, np.ndarray, int, int]:
     """((N, n) joint values and (N, 3) x, y, z: the float columns from ``first`` on, NaN where
-    null; their number of nulls, and of NaN in the joint values); ``_Fallback`` on a value not
+    null; their number of nulls, and of NaN in the joint values); ``Fallback`` on a value not
     finite where it is not null (a literal ``inf``, an overflow) or a NaN among x, y, z.
 
     The arrays are column-major (each column contiguous, as Arrow holds it: a copy of its
@@ -161,7 +161,7 @@ def _floats(table, first: int, n: int) -> tuple[np.ndarray, np.ndarray, int, int
     columns = [table.column(first + k).chunks for k in range(n + 3)]
     sizes = [len(chunk) for chunk in columns[0]]
     if any([len(chunk) for chunk in column] != sizes for column in columns) or sum(sizes) != table.num_rows:
-        raise _Fallback  # not the reader's layout: nothing is assumed
+        raise Fallback  # not the reader's layout: nothing is assumed
     starts = np.concatenate(([0], np.cumsum(sizes)))
 
     def block(b: int) -> tuple[int, int, bool]:
@@ -185,7 +185,7 @@ def _floats(table, first: int, n: int) -> tuple[np.ndarray, np.ndarray, int, int
 
     results = map_blocks(block, -(-len(sizes) // _CHUNKS_PER_BLOCK))
     if not all(finite for _, _, finite in results):
-        raise _Fallback
+        raise Fallback
     return q_columns.T, p_columns.T, sum(r[0] for r in results), sum(r[1] for r in results)
 
 
@@ -194,13 +194,13 @@ def _check_nulls(q: np.ndarray, nulls: int, n_nan: int, kind: np.ndarray, versio
     every joint cell of a base row, and in version 2 the swept joint's cell of a sweep row.
     ``n_nan``: the NaN in ``q``, all of them (``_floats`` found the rest finite)."""
     if n_nan != nulls:
-        raise _Fallback
+        raise Fallback
     base = kind == BASE
     if not np.isnan(q[base]).all():
-        raise _Fallback
+        raise Fallback
     expected = q.shape[1] * np.count_nonzero(base)
     if version >= 2 and n_nan > expected:
         sweep = np.flatnonzero(kind >= 0)
         expected += int(np.count_nonzero(np.isnan(q[sweep, kind[sweep]])))
     if n_nan != expected:
-        raise _Fallback
+        raise Fallback

@@ -1,4 +1,4 @@
-"""The fast parser: a well-formed file read in a few vectorised passes; gives up (``_Fallback``) at any doubt."""
+"""The fast parser: a well-formed file read in a few vectorised passes; gives up (``Fallback``) at any doubt."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from collections.abc import Iterator
 import numpy as np
 
 from ..util.parallel import Background
-from .syntax import MAX_LINE_CHARS, _comment_text, _Fallback, _Parsed
+from .syntax import MAX_LINE_CHARS, Fallback, Parsed, comment_text
 from .value import BASE, POSE
 
 # --------------------------------------------------------------------------- fast path
@@ -19,8 +19,8 @@ from .value import BASE, POSE
 _CHUNK = 1 << 20
 
 
-def parse_fast(data: bytes, start: int, first_line: int, names: tuple[str, ...]) -> _Parsed:
-    """The data rows of ``data[start:]``, vectorised; raise ``_Fallback`` at any doubt.
+def parse_fast(data: bytes, start: int, first_line: int, names: tuple[str, ...]) -> Parsed:
+    """The data rows of ``data[start:]``, vectorised; raise ``Fallback`` at any doubt.
 
     ``start`` is the offset of a line start, and ``first_line`` that line's
     1-based number in the file.
@@ -31,9 +31,9 @@ def parse_fast(data: bytes, start: int, first_line: int, names: tuple[str, ...])
     files when pyarrow is installed).
     """
     if data.find(b"\r", start) >= 0:
-        data, start = _without_crlf(data, start)
+        data, start = without_crlf(data, start)
     u = np.frombuffer(data, dtype=np.uint8)
-    arrow = _pyarrow() if u.size - start >= _PYARROW_MIN_BYTES else None
+    arrow = pyarrow_module() if u.size - start >= PYARROW_MIN_BYTES else None
     n = len(names)
     # pyarrow parses the body (as if it had no comment lines) while numpy checks it.
     early = None if arrow is None else Background(_numbers_pyarrow, arrow, data, start, [], n)
@@ -45,20 +45,20 @@ def parse_fast(data: bytes, start: int, first_line: int, names: tuple[str, ...])
 
 
 def _parse_checked(data: bytes, u: np.ndarray, start: int, first_line: int, names: tuple[str, ...],
-                   arrow, early: Background | None) -> _Parsed:
+                   arrow, early: Background | None) -> Parsed:
     """``parse_fast`` once the parser is chosen: ``early``, pyarrow's numbers of the whole body,
     is used if the body has no comment line."""
     # pyarrow refuses a row of the wrong cell count itself: the commas are counted for loadtxt only.
     starts, ends, comment, rows, commas = body_lines(data, u, start, count_commas=arrow is None)
     n = len(names)
-    kind = _label_codes(data, starts[rows], names)
+    kind = label_codes(data, starts[rows], names)
     base = kind == BASE
     _check_base_cells(u, starts[rows[base]], n)
     comment_spans = list(zip(starts[comment].tolist(), ends[comment].tolist()))
     if arrow is None:
         commas -= sum(data.count(b",", s, e) for s, e in comment_spans)
         if commas != (n + 3) * rows.size:
-            raise _Fallback  # with the parser's check that no row is short, every row has n + 4 cells
+            raise Fallback  # with the parser's check that no row is short, every row has n + 4 cells
     lines_before = data.count(b"\n", 0, start)
     if arrow is None:
         values = _numbers_loadtxt(_row_lines(data, starts, ends, rows, base, lines_before, n), n)
@@ -70,24 +70,24 @@ def _parse_checked(data: bytes, u: np.ndarray, start: int, first_line: int, name
     n_nan = n * np.count_nonzero(base)
     finite = np.count_nonzero(np.isfinite(values))
     if values.shape != (rows.size, n + 3) or finite != values.size - n_nan:
-        raise _Fallback
-    comments = tuple(_comment_text(data[s:e].decode("ascii")) for s, e in comment_spans)
-    return _Parsed(kind, values[:, :n], values[:, n:], rows + first_line, comments)
+        raise Fallback
+    comments = tuple(comment_text(data[s:e].decode("ascii")) for s, e in comment_spans)
+    return Parsed(kind, values[:, :n], values[:, n:], rows + first_line, comments)
 
 
 def body_lines(data: bytes, u: np.ndarray, start: int, count_commas: bool):
     """The lines of the body ``data[start:]`` (``u`` its bytes as uint8): (starts (L,), ends (L,),
-    comment (L,) bool, rows (R,) the data lines' indices, commas counted or 0); ``_Fallback``
+    comment (L,) bool, rows (R,) the data lines' indices, commas counted or 0); ``Fallback``
     if a line is too long or no line holds data."""
     newlines, commas = _scan_body(u, start, ascii_known=data.isascii(), count_commas=count_commas)
     starts, ends = _line_spans(newlines, start, u.size)
     if starts.size == 0 or (ends - starts).max() > MAX_LINE_CHARS:
-        raise _Fallback
+        raise Fallback
     blank = ends == starts
     comment = ~blank & (u[np.minimum(starts, u.size - 1)] == ord("#"))
     rows = np.flatnonzero(~blank & ~comment)  # body line index of each data row
     if rows.size == 0:
-        raise _Fallback
+        raise Fallback
     return starts, ends, comment, rows, commas
 
 
@@ -124,17 +124,17 @@ def _numbers_loadtxt(lines: Iterator[bytes], n: int) -> np.ndarray:
         return np.loadtxt(lines, delimiter=",", comments=None, quotechar=None,
                           usecols=range(1, n + 4), dtype=np.float64, ndmin=2)
     except Exception as e:  # any refusal: the slow path says why
-        raise _Fallback from e
+        raise Fallback from e
 
 
 #: Bodies at least this big go to pyarrow when it is installed [bytes]. It parses full-precision
 #: numbers about 2.5x (1 thread) to 4x (2 threads) faster than loadtxt (benchmarks/parse_choice.py);
 #: below this, loadtxt takes less time than importing pyarrow.
-_PYARROW_MIN_BYTES = 8 << 20
+PYARROW_MIN_BYTES = 8 << 20
 
 
 @functools.lru_cache(maxsize=1)
-def _pyarrow():
+def pyarrow_module():
     """The ``pyarrow`` module with its ``csv`` reader loaded, or None if not installed."""
     try:
         import pyarrow
@@ -163,7 +163,7 @@ def _numbers_pyarrow(pa, data: bytes, start: int, comment_spans: list[tuple[int,
 
 def float_columns(pa, buffer, cells: int, skip: int) -> np.ndarray:
     """(R, cells - skip) the numbers of a comma-separated ``buffer`` of ``cells`` cells a row, the
-    first ``skip`` left out, by pyarrow's CSV reader (NaN where empty); ``_Fallback`` on any refusal."""
+    first ``skip`` left out, by pyarrow's CSV reader (NaN where empty); ``Fallback`` on any refusal."""
     columns = [f"c{k}" for k in range(cells)]
     numeric = columns[skip:]
     try:
@@ -180,21 +180,21 @@ def float_columns(pa, buffer, cells: int, skip: int) -> np.ndarray:
         for k in range(len(numeric)):
             values[:, k] = table.column(k).to_numpy()
     except Exception as e:  # any refusal: the slow path says why
-        raise _Fallback from e
+        raise Fallback from e
     return values
 
 
-def _without_crlf(data: bytes, start: int) -> tuple[bytes, int]:
+def without_crlf(data: bytes, start: int) -> tuple[bytes, int]:
     """``data`` with every ``\r\n`` made ``\n`` (line numbers unchanged), and ``start`` moved."""
     if data.count(b"\r", start) != data.count(b"\r\n", start):
-        raise _Fallback
+        raise Fallback
     return data.replace(b"\r\n", b"\n"), start - data.count(b"\r\n", 0, start)
 
 
 def _scan_body(u: np.ndarray, start: int, ascii_known: bool, count_commas: bool = True) -> tuple[np.ndarray, int]:
     """(offsets of the ``\n`` from ``start`` on, number of commas there (0 unless ``count_commas``)).
 
-    ``_Fallback`` on a byte that is not ASCII or a control character other
+    ``Fallback`` on a byte that is not ASCII or a control character other
     than ``\n`` (numpy's float parser strips some, such as ``\x1c``, as
     whitespace: the slow path refuses them).
     """
@@ -202,10 +202,10 @@ def _scan_body(u: np.ndarray, start: int, ascii_known: bool, count_commas: bool 
     for i in range(start, u.size, _CHUNK):
         chunk = u[i:i + _CHUNK]
         if not ascii_known and chunk.max() >= 0x80:
-            raise _Fallback
+            raise Fallback
         found = np.flatnonzero(chunk < 0x20)
         if not (chunk[found] == ord("\n")).all():
-            raise _Fallback
+            raise Fallback
         newlines.append(found + i)
         if count_commas:
             commas += int(np.count_nonzero(chunk == ord(",")))
@@ -225,7 +225,7 @@ def _line_spans(newlines: np.ndarray, start: int, size: int) -> tuple[np.ndarray
     return starts, ends
 
 
-def _label_codes(data: bytes, starts: np.ndarray, names: tuple[str, ...]) -> np.ndarray:
+def label_codes(data: bytes, starts: np.ndarray, names: tuple[str, ...]) -> np.ndarray:
     """(R,) row kind of the data lines beginning at ``starts``: which ``label,`` each begins with.
 
     Each line's first bytes are read as 64-bit words and compared with each
@@ -245,7 +245,7 @@ def _label_codes(data: bytes, starts: np.ndarray, names: tuple[str, ...]) -> np.
             hit &= (words[:, w] & mask[w]) == value[w]
         kind[hit] = code
     if (kind < POSE).any():
-        raise _Fallback
+        raise Fallback
     return kind
 
 
@@ -269,6 +269,6 @@ def _check_base_cells(u: np.ndarray, starts: np.ndarray, n: int) -> None:
         return
     grid = u[np.minimum(starts[:, None] + np.arange(4, 4 + n + 2), u.size - 1)]
     if not ((grid[:, :-1] == ord(",")).all() and (grid[:, -1] != ord(",")).all()):
-        raise _Fallback
+        raise Fallback
 
 

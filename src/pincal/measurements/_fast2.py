@@ -1,5 +1,5 @@
 """The vectorised parser of version 2 files (target column, empty swept cells); gives up
-(``_Fallback``) at any doubt, as the version 1 fast path does.
+(``Fallback``) at any doubt, as the version 1 fast path does.
 
 Simpler than the version 1 path (which stays as it is): the data lines are
 joined without the comment lines, empty cells become ``nan`` by two byte
@@ -18,8 +18,8 @@ import numpy as np
 
 from ..util.parallel import Background
 from . import _fast
-from ._fast import _label_codes, _without_crlf, body_lines, float_columns
-from .syntax import _comment_text, _Fallback, _Layout, _Parsed
+from ._fast import body_lines, float_columns, label_codes, without_crlf
+from .syntax import Fallback, Layout, Parsed, comment_text
 from .value import BASE, POSE
 
 #: Longest target name the vectorised path reads (longer ones go to the slow path) [bytes].
@@ -29,15 +29,15 @@ _TARGET_BYTES[np.frombuffer(b"abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWX
                             dtype=np.uint8)] = True
 
 
-def parse_fast_v2(data: bytes, start: int, first_line: int, layout: _Layout) -> _Parsed:
-    """The data rows of ``data[start:]`` of a version 2 file; raise ``_Fallback`` at any doubt."""
+def parse_fast_v2(data: bytes, start: int, first_line: int, layout: Layout) -> Parsed:
+    """The data rows of ``data[start:]`` of a version 2 file; raise ``Fallback`` at any doubt."""
     if data.find(b"\r", start) >= 0:
-        data, start = _without_crlf(data, start)
+        data, start = without_crlf(data, start)
     n, t = len(layout.names), int(layout.target)
     u = np.frombuffer(data, dtype=np.uint8)
     # pyarrow (for a body this big) refuses a row of the wrong cell count itself: the commas are
     # counted for loadtxt only.
-    may_arrow = _fast._pyarrow() if u.size - start >= _fast._PYARROW_MIN_BYTES else None
+    may_arrow = _fast.pyarrow_module() if u.size - start >= _fast.PYARROW_MIN_BYTES else None
     # pyarrow parses the body (as if it had no comment lines) while numpy checks it.
     early = None if may_arrow is None else Background(_numbers_pyarrow, may_arrow, memoryview(data)[start:], n, t)
     try:
@@ -47,26 +47,26 @@ def parse_fast_v2(data: bytes, start: int, first_line: int, layout: _Layout) -> 
             early.join()
 
 
-def _parse_checked(data: bytes, u: np.ndarray, start: int, first_line: int, layout: _Layout, may_arrow,
-                   early: Background | None) -> _Parsed:
+def _parse_checked(data: bytes, u: np.ndarray, start: int, first_line: int, layout: Layout, may_arrow,
+                   early: Background | None) -> Parsed:
     """``parse_fast_v2`` once the parser may be pyarrow: ``early``, pyarrow's numbers of the whole
     body, is used if the body has no comment line."""
     names, n, t = layout.names, len(layout.names), int(layout.target)
     starts, ends, comment, rows, commas = body_lines(data, u, start, count_commas=may_arrow is None)
-    kind = _label_codes(data, starts[rows], names)
+    kind = label_codes(data, starts[rows], names)
     comment_spans = list(zip(starts[comment].tolist(), ends[comment].tolist()))
     if may_arrow is None:
         commas -= sum(data.count(b",", s, e) for s, e in comment_spans)
         if commas != (layout.n_cells - 1) * rows.size:
-            raise _Fallback
+            raise Fallback
     targets = _targets(u, starts[rows], kind, names) if t else None
     body = _without_comments(data, start, comment_spans)
     b = np.frombuffer(body, dtype=np.uint8)
     empty = int(np.count_nonzero((b[:-1] == ord(",")) & (b[1:] == ord(","))))
     empty -= int(np.count_nonzero(kind == BASE)) * t  # base rows' empty target cells
-    arrow = may_arrow if len(body) >= _fast._PYARROW_MIN_BYTES else None
+    arrow = may_arrow if len(body) >= _fast.PYARROW_MIN_BYTES else None
     if arrow is None and may_arrow is not None and body.count(b",") != (layout.n_cells - 1) * rows.size:
-        raise _Fallback  # the comment lines made the body small: loadtxt's count, not done by the scan
+        raise Fallback  # the comment lines made the body small: loadtxt's count, not done by the scan
     if arrow is None:
         values = _numbers_loadtxt(body, n, t)
     elif early is not None and not comment_spans:
@@ -76,10 +76,10 @@ def _parse_checked(data: bytes, u: np.ndarray, start: int, first_line: int, layo
     nan = np.isnan(values)
     if (values.shape != (rows.size, n + 3) or np.count_nonzero(nan) != empty
             or np.count_nonzero(np.isfinite(values)) != values.size - empty):
-        raise _Fallback
+        raise Fallback
     _check_empty_cells(nan, kind, n)
-    comments = tuple(_comment_text(data[s:e].decode("ascii")) for s, e in comment_spans)
-    return _Parsed(kind, values[:, :n], values[:, n:], rows + first_line, comments, targets)
+    comments = tuple(comment_text(data[s:e].decode("ascii")) for s, e in comment_spans)
+    return Parsed(kind, values[:, :n], values[:, n:], rows + first_line, comments, targets)
 
 
 def _without_comments(data: bytes, start: int, comment_spans: list[tuple[int, int]]) -> bytes:
@@ -93,18 +93,18 @@ def _without_comments(data: bytes, start: int, comment_spans: list[tuple[int, in
 
 
 def _targets(u: np.ndarray, starts: np.ndarray, kind: np.ndarray, names: tuple[str, ...]) -> np.ndarray:
-    """(R,) target name of each row as bytes (``b''`` on base rows); ``_Fallback`` on an empty,
+    """(R,) target name of each row as bytes (``b''`` on base rows); ``Fallback`` on an empty,
     malformed or long name, or a name on a base row."""
     label_len = np.array([len(s.encode()) + 1 for s in ("pose", "base", *names)])
     at = starts + label_len[kind - POSE]
     grid = u[np.minimum(at[:, None] + np.arange(_TARGET_WIDTH + 1), u.size - 1)].copy()
     comma = grid == ord(",")
     if not comma.any(axis=1).all():
-        raise _Fallback
+        raise Fallback
     length = comma.argmax(axis=1)
     inside = np.arange(_TARGET_WIDTH + 1) < length[:, None]
     if not _TARGET_BYTES[grid[inside]].all() or ((length == 0) != (kind == BASE)).any():
-        raise _Fallback
+        raise Fallback
     grid[~inside] = 0
     return np.ascontiguousarray(grid[:, :_TARGET_WIDTH]).view(f"S{_TARGET_WIDTH}").ravel()
 
@@ -116,7 +116,7 @@ def _numbers_loadtxt(body: bytes, n: int, t: int) -> np.ndarray:
         return np.loadtxt(io.BytesIO(filled), delimiter=",", comments=None, quotechar=None,
                           usecols=range(1 + t, n + 4 + t), dtype=np.float64, ndmin=2)
     except Exception as e:  # any refusal: the slow path says why
-        raise _Fallback from e
+        raise Fallback from e
 
 
 def _numbers_pyarrow(pa, body: bytes, n: int, t: int) -> np.ndarray:
@@ -126,11 +126,11 @@ def _numbers_pyarrow(pa, body: bytes, n: int, t: int) -> np.ndarray:
 
 def _check_empty_cells(nan: np.ndarray, kind: np.ndarray, n: int) -> None:
     """Empty cells only where version 2 allows them: every joint cell of a base row, the swept
-    joint's cell of a sweep row; ``_Fallback`` otherwise."""
+    joint's cell of a sweep row; ``Fallback`` otherwise."""
     allowed = np.zeros_like(nan)
     base = kind == BASE
     allowed[base, :n] = True
     sweep = np.flatnonzero(kind >= 0)
     allowed[sweep, kind[sweep]] = True
     if (nan & ~allowed).any() or not nan[base, :n].all():
-        raise _Fallback
+        raise Fallback

@@ -13,16 +13,16 @@ from ..errors import MeasurementFileError
 from ._fast import parse_fast
 from ._fast2 import parse_fast_v2
 from .syntax import (
-    _COMMA_DECIMAL,
-    _NON_FINITE,
-    _NUMBER,
+    COMMA_DECIMAL_PATTERN,
+    NON_FINITE_PATTERN,
+    NUMBER_PATTERN,
     TARGET_NAME,
-    _comment_text,
-    _Fallback,
-    _Layout,
-    _next_line,
-    _Parsed,
-    _RowError,
+    Fallback,
+    Layout,
+    Parsed,
+    RowError,
+    comment_text,
+    next_line,
     semicolon_problem,
 )
 from .value import BASE, POSE
@@ -34,8 +34,8 @@ from .value import BASE, POSE
 _BLOCK_LINES = 8192
 
 
-def parse_blocks(data: bytes, start: int, first_line: int, layout: _Layout,
-                 path: str | Path) -> _Parsed:
+def parse_blocks(data: bytes, start: int, first_line: int, layout: Layout,
+                 path: str | Path) -> Parsed:
     """The data rows of ``data[start:]`` block by block, in order; the first bad line raises.
 
     Each block of ``_BLOCK_LINES`` lines goes to the fast path (of the file's
@@ -54,12 +54,12 @@ def parse_blocks(data: bytes, start: int, first_line: int, layout: _Layout,
                 parts.append(parse_fast(data[a:b], 0, line, layout.names))
             else:
                 parts.append(parse_fast_v2(data[a:b], 0, line, layout))
-        except _Fallback:
+        except Fallback:
             parts.append(_parse_slow(data, a, b, line, layout, path))
         line += data.count(b"\n", a, b)
     if not parts:
         return _parse_slow(data, start, start, first_line, layout, path)
-    return _Parsed(
+    return Parsed(
         np.concatenate([p.kind for p in parts]), np.concatenate([p.q for p in parts]),
         np.concatenate([p.points for p in parts]), np.concatenate([p.lines for p in parts]),
         tuple(itertools.chain.from_iterable(p.comments for p in parts)),
@@ -67,8 +67,8 @@ def parse_blocks(data: bytes, start: int, first_line: int, layout: _Layout,
     )
 
 
-def _parse_slow(data: bytes, start: int, stop: int, first_line: int, layout: _Layout,
-                path: str | Path) -> _Parsed:
+def _parse_slow(data: bytes, start: int, stop: int, first_line: int, layout: Layout,
+                path: str | Path) -> Parsed:
     """The data rows of the lines in ``data[start:stop]``, one at a time; the first bad line
     raises with its cause (``first_line``: the 1-based number of the line at ``start``)."""
     names = layout.names
@@ -76,17 +76,17 @@ def _parse_slow(data: bytes, start: int, stop: int, first_line: int, layout: _La
     kinds, targets, qs, points, lines, comments = [], [], [], [], [], []
     pos, line = start, first_line - 1
     while pos < stop:
-        end, text = _next_line(data, pos, line + 1, path)
+        end, text = next_line(data, pos, line + 1, path)
         line += 1
         pos = end + 1
         if text.startswith("#"):
-            comments.append(_comment_text(text))
+            comments.append(comment_text(text))
             continue
         if not text.strip():
             continue
         try:
             kind, target, q, p = _parse_row(text, layout, lookup, truncated=end == len(data))
-        except _RowError as e:
+        except RowError as e:
             raise MeasurementFileError(path, line, str(e)) from None
         kinds.append(kind)
         targets.append(target)
@@ -94,7 +94,7 @@ def _parse_slow(data: bytes, start: int, stop: int, first_line: int, layout: _La
         points.append(p)
         lines.append(line)
     n = len(names)
-    return _Parsed(
+    return Parsed(
         np.array(kinds, dtype=np.int64), np.array(qs, dtype=np.float64).reshape(-1, n),
         np.array(points, dtype=np.float64).reshape(-1, 3), np.array(lines, dtype=np.int64),
         tuple(comments),
@@ -102,10 +102,10 @@ def _parse_slow(data: bytes, start: int, stop: int, first_line: int, layout: _La
     )
 
 
-def _parse_row(text: str, layout: _Layout, lookup: dict[str, int],
+def _parse_row(text: str, layout: Layout, lookup: dict[str, int],
                truncated: bool) -> tuple[int, str, list[float], list[float]]:
     """(kind, target ('' if none), q (n,) [file units], point (3,) [file units]) of one data
-    line; ``_RowError`` if it is bad.
+    line; ``RowError`` if it is bad.
 
     ``truncated``: the line is the last and has no newline. In version 2 the
     swept joint's cell of a sweep row may be empty (NaN: a points-only sweep).
@@ -116,12 +116,12 @@ def _parse_row(text: str, layout: _Layout, lookup: dict[str, int],
     target = ""
     try:
         if len(cells) != layout.n_cells:
-            raise _RowError(_cell_count_problem(text, len(cells), layout, truncated))
+            raise RowError(_cell_count_problem(text, len(cells), layout, truncated))
         label = cells[0]
         if label not in lookup:
             if label == "sweep":
-                raise _RowError("a second header line")
-            raise _RowError("empty sweep cell" if not label.strip() else
+                raise RowError("a second header line")
+            raise RowError("empty sweep cell" if not label.strip() else
                             f"joint {label!r} is not in the chain: {', '.join(names)}")
         kind = lookup[label]
         if t:
@@ -130,34 +130,34 @@ def _parse_row(text: str, layout: _Layout, lookup: dict[str, int],
         if kind == BASE:
             for name, cell in zip(names, joint_cells):
                 if cell:
-                    raise _RowError(f"base row with a value in joint column {name!r} ({cell!r}): "
+                    raise RowError(f"base row with a value in joint column {name!r} ({cell!r}): "
                                     "joint cells must be empty on base rows")
             q = [math.nan] * n
         else:
             q = [math.nan if (layout.version >= 2 and j == kind and not cell) else
                  _number(cell, name, label) for j, (name, cell) in enumerate(zip(names, joint_cells))]
         p = [_number(cell, axis, label) for axis, cell in zip("xyz", cells[n + 1 + t:])]
-    except _RowError as e:
+    except RowError as e:
         if truncated and len(cells) == layout.n_cells:
-            raise _RowError(f"{e}; the last line has no newline: is the file truncated?") from None
+            raise RowError(f"{e}; the last line has no newline: is the file truncated?") from None
         raise
     return kind, target, q, p
 
 
 def _target(cell: str, kind: int) -> str:
-    """The target name in ``cell`` of a row of ``kind``; ``_RowError`` if it is not allowed."""
+    """The target name in ``cell`` of a row of ``kind``; ``RowError`` if it is not allowed."""
     if kind == BASE:
         if cell:
-            raise _RowError(f"target {cell!r} on a base row: the target cell must be empty on base rows")
+            raise RowError(f"target {cell!r} on a base row: the target cell must be empty on base rows")
         return ""
     if not cell:
-        raise _RowError("missing target: the target cell is required on every row but base rows")
+        raise RowError("missing target: the target cell is required on every row but base rows")
     if not TARGET_NAME.fullmatch(cell):
-        raise _RowError(f"malformed target name {cell!r}: letters, digits, '_' and '-' only")
+        raise RowError(f"malformed target name {cell!r}: letters, digits, '_' and '-' only")
     return cell
 
 
-def _cell_count_problem(text: str, count: int, layout: _Layout, truncated: bool) -> str:
+def _cell_count_problem(text: str, count: int, layout: Layout, truncated: bool) -> str:
     """Why a line with ``count`` cells (not ``layout.n_cells``) is refused."""
     n, expected = len(layout.names), layout.n_cells
     columns = "sweep, target," if layout.target else "sweep,"
@@ -166,30 +166,30 @@ def _cell_count_problem(text: str, count: int, layout: _Layout, truncated: bool)
         return f"{what}: {semicolon_problem(text)}"
     if truncated and count < expected:
         return f"truncated line: {what}, and no newline at the end of the file"
-    if count > expected and _COMMA_DECIMAL.search(text) and "." not in text:
+    if count > expected and COMMA_DECIMAL_PATTERN.search(text) and "." not in text:
         return (f"{what}: the values look like comma decimals ('0,5' for 0.5); "
                 "pincal files use '.' for decimals")
     return f"wrong number of cells: {what}"
 
 
 def _number(cell: str, column: str, label: str) -> float:
-    """The finite float in ``cell`` of ``column``; ``_RowError`` naming the column if none."""
-    if _NUMBER.fullmatch(cell):
+    """The finite float in ``cell`` of ``column``; ``RowError`` naming the column if none."""
+    if NUMBER_PATTERN.fullmatch(cell):
         value = float(cell)
         if math.isfinite(value):
             return value
-        raise _RowError(f"non-finite value {cell!r} in column {column!r} (overflows a float)")
-    if _NON_FINITE.fullmatch(cell):
-        raise _RowError(f"non-finite value {cell!r} in column {column!r}")
+        raise RowError(f"non-finite value {cell!r} in column {column!r} (overflows a float)")
+    if NON_FINITE_PATTERN.fullmatch(cell):
+        raise RowError(f"non-finite value {cell!r} in column {column!r}")
     if not cell.strip():
         _refuse_empty(column, label)
-    raise _RowError(f"non-numeric value {cell!r} in column {column!r}")
+    raise RowError(f"non-numeric value {cell!r} in column {column!r}")
 
 
 def _refuse_empty(column: str, label: str) -> NoReturn:
     if column in ("x", "y", "z"):
-        raise _RowError(f"empty cell in column {column!r}: every row needs x, y, z")
+        raise RowError(f"empty cell in column {column!r}: every row needs x, y, z")
     kind = "pose" if label == "pose" else "sweep"
-    raise _RowError(f"empty cell in joint column {column!r}: a {kind} row needs every joint value")
+    raise RowError(f"empty cell in joint column {column!r}: a {kind} row needs every joint value")
 
 

@@ -39,7 +39,7 @@ MIN_SINGULAR_RATIO = 1e-6
 # --------------------------------------------------------------------------- checks
 
 
-class _Group(NamedTuple):
+class RowGroup(NamedTuple):
     """The rows of one kind and their per-column extremes (NaN on base rows' joints)."""
 
     kind: int
@@ -51,23 +51,23 @@ class _Group(NamedTuple):
     p_max: np.ndarray  # (3,) [m]
 
 
-def _groups(meas: Measurements) -> dict[int, _Group]:
+def row_groups(meas: Measurements) -> dict[int, RowGroup]:
     """The rows of each kind present, with column extremes, by kind.
 
     Rows of one kind that are adjacent in the file are taken as slices (no
     copy); otherwise as sorted index arrays (``arrays.rows_by_value``).
     Extremes by ``column_extremes``, a group a core.
     """
-    out: dict[int, _Group] = {}
+    out: dict[int, RowGroup] = {}
     items = list(rows_by_value(meas.kind).items())
 
-    def group(g: int) -> _Group:
+    def group(g: int) -> RowGroup:
         k, rows = items[g]
         nan = np.full(meas.n_joints, np.nan)
         q_min, q_max = (nan, nan) if k == BASE else column_extremes(meas.q[rows])
         p_min, p_max = column_extremes(meas.points[rows])
         first = rows.start if isinstance(rows, slice) else int(rows[0])
-        return _Group(k, rows, first, q_min, q_max, p_min, p_max)
+        return RowGroup(k, rows, first, q_min, q_max, p_min, p_max)
 
     for g in map_blocks(group, len(items)):  # groups on every core
         out[g.kind] = g
@@ -130,38 +130,38 @@ def check_units(meas: Measurements, *, lower: np.ndarray | None = None,
         MeasurementUnitsError: Naming the first row at fault.
         ValueError: ``lower``, ``upper`` or ``reach`` are not usable.
     """
-    _check_limit_tolerance(limit_tolerance)
-    _check_units(meas, _groups(meas), lower, upper, reach, limit_tolerance)
+    check_limit_tolerance(limit_tolerance)
+    check_group_units(meas, row_groups(meas), lower, upper, reach, limit_tolerance)
 
 
-def _check_units(meas: Measurements, groups: dict[int, _Group], lower: np.ndarray | None,
+def check_group_units(meas: Measurements, groups: dict[int, RowGroup], lower: np.ndarray | None,
                  upper: np.ndarray | None, reach: float | None,
                  limit_tolerance: float = LIMIT_TOLERANCE) -> None:
-    lo = _limit(lower, meas.n_joints, -2 * np.pi, "lower")
-    hi = _limit(upper, meas.n_joints, 2 * np.pi, "upper")
-    _check_reach(reach)
+    lo = joint_limits(lower, meas.n_joints, -2 * np.pi, "lower")
+    hi = joint_limits(upper, meas.n_joints, 2 * np.pi, "upper")
+    check_reach(reach)
     _check_degrees(meas, groups, lo, hi, limit_tolerance)
     _check_metres(meas, groups, reach)
 
 
-def _check_reach(reach: float | None) -> None:
+def check_reach(reach: float | None) -> None:
     if reach is not None and not (np.isfinite(reach) and reach > 0):
         raise ValueError(f"reach must be a positive length [m], got {reach!r}")
 
 
-def _check_limit_tolerance(limit_tolerance: float) -> None:
+def check_limit_tolerance(limit_tolerance: float) -> None:
     if not (np.isfinite(limit_tolerance) and limit_tolerance >= 0):
         raise ValueError(
             f"limit_tolerance must be a non-negative angle [rad], got {limit_tolerance!r}")
 
 
-def _check_lock_tolerance(lock_tolerance: float) -> None:
+def check_lock_tolerance(lock_tolerance: float) -> None:
     if not (np.isfinite(lock_tolerance) and lock_tolerance >= 0):
         raise ValueError(
             f"lock_tolerance must be a non-negative angle [rad], got {lock_tolerance!r}")
 
 
-def _limit(limit: np.ndarray | None, n: int, default: float, what: str) -> np.ndarray:
+def joint_limits(limit: np.ndarray | None, n: int, default: float, what: str) -> np.ndarray:
     """(n,) limits [rad], ``default`` where none is given (None or NaN)."""
     if limit is None:
         return np.full(n, default)
@@ -171,7 +171,7 @@ def _limit(limit: np.ndarray | None, n: int, default: float, what: str) -> np.nd
     return np.where(np.isnan(out), default, out)
 
 
-def _check_degrees(meas: Measurements, groups: dict[int, _Group], lo: np.ndarray,
+def _check_degrees(meas: Measurements, groups: dict[int, RowGroup], lo: np.ndarray,
                    hi: np.ndarray, tol: float) -> None:
     """Refuse the first row with a joint value beyond its limits (group extremes tell whether)."""
     if all((g.q_min >= lo - tol).all() and (g.q_max <= hi + tol).all()
@@ -204,7 +204,7 @@ def _check_degrees(meas: Measurements, groups: dict[int, _Group], lo: np.ndarray
     )
 
 
-def _check_metres(meas: Measurements, groups: dict[int, _Group], reach: float | None) -> None:
+def _check_metres(meas: Measurements, groups: dict[int, RowGroup], reach: float | None) -> None:
     """Refuse a point cloud far wider than a robot: the farthest point from its centre is named."""
     if not groups:
         return
@@ -253,11 +253,11 @@ def check_degenerate(meas: Measurements, *, lock_tolerance: float = LOCK_TOLERAN
         MeasurementFileError: Naming the joint and a line of the sweep at fault
             (``line`` None for a missing sweep, or for rows made in memory).
     """
-    _check_degenerate(meas, _groups(meas), lock_tolerance)
+    check_group_geometry(meas, row_groups(meas), lock_tolerance)
 
 
-def _check_degenerate(meas: Measurements, groups: dict[int, _Group], lock_tolerance: float) -> None:
-    _check_lock_tolerance(lock_tolerance)
+def check_group_geometry(meas: Measurements, groups: dict[int, RowGroup], lock_tolerance: float) -> None:
+    check_lock_tolerance(lock_tolerance)
     if meas.version >= 2:
         _check_degenerate_v2(meas, groups, lock_tolerance)
         return
@@ -275,7 +275,7 @@ def _check_degenerate(meas: Measurements, groups: dict[int, _Group], lock_tolera
     _check_base(meas, groups.get(BASE))
 
 
-def _check_base(meas: Measurements, base: _Group | None) -> None:
+def _check_base(meas: Measurements, base: RowGroup | None) -> None:
     n_base = 0 if base is None else _row_indices(base.rows).size
     if n_base < MIN_POINTS:
         raise MeasurementFileError(
@@ -286,15 +286,15 @@ def _check_base(meas: Measurements, base: _Group | None) -> None:
     _check_spread(meas, base, "the base points")
 
 
-def _group_of(meas: Measurements, kind: int, rows: np.ndarray) -> _Group:
+def _group_of(meas: Measurements, kind: int, rows: np.ndarray) -> RowGroup:
     """The group of the ascending ``rows``; one run of rows is taken as a slice (no copies)."""
     first = int(rows[0])
     if rows[-1] - first + 1 == len(rows):
         rows = slice(first, int(rows[-1]) + 1)
-    return _Group(kind, rows, first, *column_extremes(meas.q[rows]), *column_extremes(meas.points[rows]))
+    return RowGroup(kind, rows, first, *column_extremes(meas.q[rows]), *column_extremes(meas.points[rows]))
 
 
-def _check_degenerate_v2(meas: Measurements, groups: dict[int, _Group], tol: float) -> None:
+def _check_degenerate_v2(meas: Measurements, groups: dict[int, RowGroup], tol: float) -> None:
     def sweep(s: int) -> None:
         rows = meas.rows_of_sweep(s)
         if rows.size == 0:
@@ -321,7 +321,7 @@ def _check_degenerate_v2(meas: Measurements, groups: dict[int, _Group], tol: flo
         _check_base(meas, groups[BASE])
 
 
-def _check_sweep(meas: Measurements, group: _Group, lock_tolerance: float, what: str,
+def _check_sweep(meas: Measurements, group: RowGroup, lock_tolerance: float, what: str,
                  points_only: bool = False) -> None:
     j = group.kind
     rows = _row_indices(group.rows)
@@ -366,7 +366,7 @@ def _check_sweep(meas: Measurements, group: _Group, lock_tolerance: float, what:
         )
 
 
-def _check_spread(meas: Measurements, group: _Group, what: str) -> None:
+def _check_spread(meas: Measurements, group: RowGroup, what: str) -> None:
     """Refuse the group's points if they are coincident or collinear."""
     span = float(np.linalg.norm(group.p_max - group.p_min))
     if span < MIN_SPAN:

@@ -29,7 +29,7 @@ __all__ = ["JointLog", "PointExport", "SourceFile", "read_joint_log", "read_poin
 
 _SEPARATORS = (";", "\t", ",")
 _SEPARATOR_WORDS = {";": "';'", "\t": "tabs", ",": "','", " ": "spaces"}
-_COMMA_DECIMAL = re.compile(r"[+-]?[0-9]*,[0-9]+(?:[eE][+-]?[0-9]+)?")
+COMMA_DECIMAL_PATTERN = re.compile(r"[+-]?[0-9]*,[0-9]+(?:[eE][+-]?[0-9]+)?")
 _TARGET = re.compile(r"[A-Za-z0-9_-]+")
 
 
@@ -102,11 +102,11 @@ class PointExport:
 
 
 
-def _printable(text: str) -> str:
+def printable(text: str) -> str:
     return text if text.isprintable() else repr(text)
 
 
-def _read_only(a: np.ndarray) -> np.ndarray:
+def read_only(a: np.ndarray) -> np.ndarray:
     a.setflags(write=False)
     return a
 
@@ -141,7 +141,7 @@ def _number(cell: str, path: str, line: int, what: str) -> float:
         return parse_number(cell)
     except ValueError as exc:
         reason = (f"{what} = {cell!r} has a comma decimal separator: export with '.' decimals"
-                  if _COMMA_DECIMAL.fullmatch(cell) else f"{what} = {exc}")
+                  if COMMA_DECIMAL_PATTERN.fullmatch(cell) else f"{what} = {exc}")
     raise MeasurementFileError(path, line, reason)
 
 
@@ -178,26 +178,11 @@ def read_joint_log(path: str | Path, joint_names: Sequence[str]) -> JointLog:
     sweeps, targets, row_names, cells, angles, numbers = [], [], [], [], [], []
     seen: dict[str, int] = {}
     for line, text in lines[1:]:
-        row = [c.strip() for c in text.split(",")]
-        if len(row) != len(columns):
-            raise MeasurementFileError(where, line, f"{len(row)} cells, the header has {len(columns)}")
-        sweep = row[col["sweep"]]
-        if sweep not in labels:
-            raise MeasurementFileError(
-                where, line, f"sweep {sweep!r} is neither 'base', 'pose' nor a joint of the chain "
-                f"({', '.join(names)})")
-        joint_cells = tuple(row[col[j]] for j in names)
-        _check_joint_cells(sweep, joint_cells, names, where, line)
+        sweep, joint_cells, target, name = _log_row(text, line, columns, col, names, labels, where, seen)
         angles.append([_number(c, where, line, j) if c else math.nan for c, j in zip(joint_cells, names)])
-        if "target" in col:
-            targets.append(_target(row[col["target"]], sweep, where, line))
-        if "name" in col:
-            name = row[col["name"]]
-            if not name:
-                raise MeasurementFileError(where, line, "empty name: with a 'name' column every row names its point")
-            if name in seen:
-                raise MeasurementFileError(where, line, f"name {name!r} repeats line {seen[name]}")
-            seen[name] = line
+        if target is not None:
+            targets.append(target)
+        if name is not None:
             row_names.append(name)
         sweeps.append(sweep)
         cells.append(joint_cells)
@@ -205,9 +190,35 @@ def read_joint_log(path: str | Path, joint_names: Sequence[str]) -> JointLog:
     return JointLog(
         source, names, tuple(sweeps), tuple(targets) if "target" in col else None,
         tuple(row_names) if "name" in col else None, tuple(cells),
-        _read_only(np.array(angles, dtype=float).reshape(len(sweeps), len(names))),
-        _read_only(np.array(numbers, dtype=int)),
+        read_only(np.array(angles, dtype=float).reshape(len(sweeps), len(names))),
+        read_only(np.array(numbers, dtype=int)),
     )
+
+
+def _log_row(text: str, line: int, columns: list[str], col: dict[str, int], names: tuple[str, ...],
+             labels: set[str], where: str, seen: dict[str, int]) -> tuple[str, tuple[str, ...], str | None, str | None]:
+    """One row of a joint log: (sweep label, joint cells, target or None, name or None), checked;
+    ``seen`` ({name: line}) gains the row's name."""
+    row = [c.strip() for c in text.split(",")]
+    if len(row) != len(columns):
+        raise MeasurementFileError(where, line, f"{len(row)} cells, the header has {len(columns)}")
+    sweep = row[col["sweep"]]
+    if sweep not in labels:
+        raise MeasurementFileError(
+            where, line, f"sweep {sweep!r} is neither 'base', 'pose' nor a joint of the chain "
+            f"({', '.join(names)})")
+    joint_cells = tuple(row[col[j]] for j in names)
+    _check_joint_cells(sweep, joint_cells, names, where, line)
+    target = _target(row[col["target"]], sweep, where, line) if "target" in col else None
+    name = None
+    if "name" in col:
+        name = row[col["name"]]
+        if not name:
+            raise MeasurementFileError(where, line, "empty name: with a 'name' column every row names its point")
+        if name in seen:
+            raise MeasurementFileError(where, line, f"name {name!r} repeats line {seen[name]}")
+        seen[name] = line
+    return sweep, joint_cells, target, name
 
 
 def _log_columns(columns: list[str], names: tuple[str, ...], path: str, line: int) -> dict[str, int]:
@@ -286,8 +297,8 @@ def read_point_export(path: str | Path) -> PointExport:
         names.append(fields[0])
         cells.append(tuple(fields[1:]))
     return PointExport(
-        source, sep, tuple(names), tuple(cells), _read_only(np.array(coords, dtype=float)),
-        _read_only(np.array([line for line, _ in lines], dtype=int)),
+        source, sep, tuple(names), tuple(cells), read_only(np.array(coords, dtype=float)),
+        read_only(np.array([line for line, _ in lines], dtype=int)),
     )
 
 

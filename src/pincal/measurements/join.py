@@ -48,8 +48,8 @@ from .._version import __version__
 from ..errors import MeasurementFileError, MeasurementUnitsError, PincalError
 from ..util.output import atomic_file, check_writable
 from ..util.units import ANGLE_UNITS, LENGTH_UNITS
-from .checks import _limit
-from .device_files import JointLog, PointExport, SourceFile, _printable, _read_only, read_joint_log, read_point_export
+from .checks import joint_limits
+from .device_files import JointLog, PointExport, SourceFile, printable, read_joint_log, read_only, read_point_export
 from .directives import format_coupling
 from .value import Coupling
 
@@ -125,8 +125,8 @@ class JoinedMeasurements:
             f"# units: length={self.length_unit} angle={self.angle_unit}",
             *(f"# coupling: {c}" for c in self.couplings),
             *(f"# {c}" for c in self.comments),
-            f"# source: joint readings {_printable(log.path)} (sha256 {log.sha256})",
-            f"# source: points {_printable(points.path)} (sha256 {points.sha256})",
+            f"# source: joint readings {printable(log.path)} (sha256 {log.sha256})",
+            f"# source: points {printable(points.path)} (sha256 {points.sha256})",
             f"# joined by {'name' if self.by_name else 'order'} (pincal {__version__} join)",
             self.header(),
             *self.rows,
@@ -164,14 +164,12 @@ def join_exports(
         The file, rows in the log's order.
 
     Raises:
-        MeasurementFileError: By order, the counts differ (the first row or
-            point without a partner is named); by name, a row's name is not
-            among the points, a point name repeats, or points are named by no
-            row (all listed).
-        MeasurementUnitsError: A joint value beyond its limits by more than
-            ``LIMIT_SLACK``, or a cloud spanning more than ``MAX_SPAN_REACHES``
-            or less than ``MIN_SPAN_REACHES`` reaches; the message says
-            which unit would fit.
+        MeasurementFileError: By order, the counts differ (the first row or point without a
+            partner is named); by name, a row's name is not among the points, a point name
+            repeats, or points are named by no row (all listed).
+        MeasurementUnitsError: A joint value beyond its limits by more than ``LIMIT_SLACK``, or a
+            cloud spanning more than ``MAX_SPAN_REACHES`` or less than ``MIN_SPAN_REACHES``
+            reaches; the message says which unit would fit.
         ValueError: An unknown unit or a comment with a line break.
     """
     if length_unit not in LENGTH_UNITS or angle_unit not in ANGLE_UNITS:
@@ -182,10 +180,7 @@ def join_exports(
     order = _pair_by_name(log, points) if log.names is not None else _pair_by_order(log, points)
     q = log.angles * ANGLE_UNITS[angle_unit]
     p = points.coordinates[order] * LENGTH_UNITS[length_unit]
-    model = np.array(log.angles, dtype=float)
-    for c in couplings:  # the model's angle = reading + K * reading of the source
-        model[:, c.joint] = log.angles[:, c.joint] + c.factor * log.angles[:, c.source]
-    _check_angles(dataclasses.replace(log, angles=model), angle_unit, lower, upper)
+    _check_angles(dataclasses.replace(log, angles=_model_angles(log.angles, couplings)), angle_unit, lower, upper)
     if reach is not None:
         _check_span(points, order, length_unit, float(reach))
     rows = tuple(
@@ -195,9 +190,17 @@ def join_exports(
     )
     return JoinedMeasurements(
         log.joint_names, length_unit, angle_unit, log.names is not None, log.targets is not None,
-        (log.source, points.source), rows, _read_only(q), _read_only(p), tuple(comments),
+        (log.source, points.source), rows, read_only(q), read_only(p), tuple(comments),
         tuple(format_coupling(c, log.joint_names) for c in couplings),
     )
+
+
+def _model_angles(readings: np.ndarray, couplings: Sequence[Coupling]) -> np.ndarray:
+    """(N, n) the model's angles of the controller's ``readings``: J's = reading + K * reading of I."""
+    model = np.array(readings, dtype=float)
+    for c in couplings:
+        model[:, c.joint] = readings[:, c.joint] + c.factor * readings[:, c.source]
+    return model
 
 
 def _pair_by_order(log: JointLog, points: PointExport) -> np.ndarray:
@@ -242,7 +245,7 @@ def _outside(q: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
 def _check_angles(log: JointLog, unit: str, lower: np.ndarray | None, upper: np.ndarray | None) -> None:
     """Refuse the first joint value beyond its limits, saying whether the other unit fits."""
     n = len(log.joint_names)
-    lo, hi = _limit(lower, n, -2 * math.pi, "lower"), _limit(upper, n, 2 * math.pi, "upper")
+    lo, hi = joint_limits(lower, n, -2 * math.pi, "lower"), joint_limits(upper, n, 2 * math.pi, "upper")
     out = _outside(log.angles * ANGLE_UNITS[unit], lo, hi)
     if not out.any():
         return
@@ -331,7 +334,7 @@ def join_files(
     export = read_point_export(points)
     joined = join_exports(
         log, export, length_unit=length_unit, angle_unit=angle_unit, lower=robot.lower,
-        upper=robot.upper, reach=robot.reach, comments=(f"robot: {_printable(robot.name)}",),
+        upper=robot.upper, reach=robot.reach, comments=(f"robot: {printable(robot.name)}",),
         couplings=couplings,
     )
     write_joined(out, joined)

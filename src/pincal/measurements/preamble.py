@@ -9,7 +9,7 @@ from typing import NamedTuple
 
 from ..errors import MeasurementFileError
 from .directives import DIRECTIVE, Directives, parse_directive
-from .syntax import _RESERVED, _VERSION, _comment_text, _next_line, semicolon_problem
+from .syntax import RESERVED_WORDS, VERSION_PATTERN, comment_text, next_line, semicolon_problem
 
 #: Versions this reader reads.
 VERSIONS = ("v1", "v2")
@@ -38,7 +38,7 @@ def check_joint_names(joint_names: Sequence[str]) -> tuple[str, ...]:
         raise ValueError(f"joint_names has duplicates: {names}")
     for name in names:
         unusable = not name or name != name.strip() or any(c in name for c in ",#\n\r")
-        if name in _RESERVED or unusable:
+        if name in RESERVED_WORDS or unusable:
             raise ValueError(f"joint name {name!r} cannot be a column of a measurement file")
     return names
 
@@ -53,14 +53,14 @@ def read_preamble(data: bytes, names: tuple[str, ...], path: str | Path) -> Prea
     pos = 3 if data.startswith(b"\xef\xbb\xbf") else 0  # a UTF-8 byte-order mark says nothing
     line, comments, seen_comment, version, found = 0, [], False, 1, Directives()
     while pos <= len(data) - 1:
-        end, text = _next_line(data, pos, line + 1, path)
+        end, text = next_line(data, pos, line + 1, path)
         line += 1
         if text.startswith("#"):
             directive = DIRECTIVE.match(text) if version == 2 else None
             if directive is not None:
                 found = parse_directive(directive.group(1), directive.group(2), found, names, path, line)
             elif seen_comment or (v := _version_of(text, path, line)) is None:
-                comments.append(_comment_text(text))
+                comments.append(comment_text(text))
             else:
                 version = v
             seen_comment = True
@@ -77,7 +77,7 @@ def read_preamble(data: bytes, names: tuple[str, ...], path: str | Path) -> Prea
 
 def _version_of(text: str, path: str | Path, line: int) -> int | None:
     """The version of the first comment ``text`` if it is the version line; refuse others."""
-    m = _VERSION.match(text)
+    m = VERSION_PATTERN.match(text)
     if m is None:
         return None
     if m.group(1) not in VERSIONS:

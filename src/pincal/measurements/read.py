@@ -20,18 +20,18 @@ from ._slow import parse_blocks
 from .checks import (
     LIMIT_TOLERANCE,
     LOCK_TOLERANCE,
-    _check_degenerate,
-    _check_limit_tolerance,
-    _check_lock_tolerance,
-    _check_reach,
-    _check_units,
-    _groups,
-    _limit,
+    check_group_geometry,
+    check_group_units,
+    check_limit_tolerance,
+    check_lock_tolerance,
+    check_reach,
+    joint_limits,
+    row_groups,
 )
 from .directives import check_couplings, format_coupling
 from .preamble import Preamble, check_joint_names, read_preamble
 from .sweeps import group_sweeps
-from .syntax import _Fallback, _Layout, _Parsed, _read_bytes
+from .syntax import Fallback, Layout, Parsed, read_bytes
 from .value import ANGLE_UNITS, BASE, LENGTH_UNITS, Coupling, Measurements
 
 __all__ = ["read_measurements"]
@@ -77,16 +77,16 @@ def read_measurements(path: str | Path, robot, *, lock_tolerance: float = LOCK_T
     joint_names, lower, upper, reach = _chain_of(robot)
     names = check_joint_names(joint_names)
     n = len(names)
-    _limit(lower, n, 0.0, "lower")
-    _limit(upper, n, 0.0, "upper")
-    _check_reach(reach)
-    _check_lock_tolerance(lock_tolerance)
-    _check_limit_tolerance(limit_tolerance)
+    joint_limits(lower, n, 0.0, "lower")
+    joint_limits(upper, n, 0.0, "upper")
+    check_reach(reach)
+    check_lock_tolerance(lock_tolerance)
+    check_limit_tolerance(limit_tolerance)
     couplings = _check_api_couplings(couplings, names)
     meas = _read(path, names, lock_tolerance, couplings)
-    groups = _groups(meas)
-    _check_units(meas, groups, lower, upper, reach, limit_tolerance)
-    _check_degenerate(meas, groups, lock_tolerance)
+    groups = row_groups(meas)
+    check_group_units(meas, groups, lower, upper, reach, limit_tolerance)
+    check_group_geometry(meas, groups, lock_tolerance)
     return meas
 
 
@@ -112,28 +112,28 @@ def _check_api_couplings(couplings: Sequence[Coupling], names: tuple[str, ...]) 
     return out
 
 
-def _parse(data: bytes, pre: Preamble, layout: _Layout, path: str | Path) -> _Parsed:
+def _parse(data: bytes, pre: Preamble, layout: Layout, path: str | Path) -> Parsed:
     """The rows, by the first parser that vouches for them: Arrow-first (a big file, pyarrow
     installed), then the byte scan of the file's version, then the slow path block by block."""
     first, start = pre.header_line + 1, pre.body_start
-    arrow = _fast._pyarrow() if len(data) - start >= _fast._PYARROW_MIN_BYTES else None
+    arrow = _fast.pyarrow_module() if len(data) - start >= _fast.PYARROW_MIN_BYTES else None
     try:
         if arrow is not None:
-            with contextlib.suppress(_Fallback):
+            with contextlib.suppress(Fallback):
                 return parse_arrow(arrow, data, start, first, layout)
         if layout.version == 1:
             return parse_fast(data, start, first, layout.names)
         return parse_fast_v2(data, start, first, layout)
-    except _Fallback:
+    except Fallback:
         return parse_blocks(data, start, first, layout, path)
 
 
 def _read(path: str | Path, names: tuple[str, ...], lock_tolerance: float = LOCK_TOLERANCE,
           api_couplings: tuple[Coupling, ...] = ()) -> Measurements:
     """Parse ``path`` into rows: syntax, units, couplings and sweeps (no unit or geometry checks)."""
-    data = _read_bytes(path)
+    data = read_bytes(path)
     pre = read_preamble(data, names, path)
-    layout = _Layout(names, pre.version, pre.target)
+    layout = Layout(names, pre.version, pre.target)
     parsed = _parse(data, pre, layout, path)
     # The hash of a big file is left to a thread (hashlib lets go of the GIL) once the parse, which
     # keeps every core busy, is done: the checks and the calibration leave a core free beside it.

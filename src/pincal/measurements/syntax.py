@@ -17,15 +17,15 @@ TARGET_NAME = re.compile(r"[A-Za-z0-9_-]+")
 
 #: Longest line a reader accepts [characters].
 MAX_LINE_CHARS = 10_000
-_VERSION = re.compile(r"#\s*pincal-measurements\b\s*(\S*)")
+VERSION_PATTERN = re.compile(r"#\s*pincal-measurements\b\s*(\S*)")
 # A number as the slow path accepts it: what the fast path's parsers accept as finite, with the
 # whitespace loadtxt strips (other control characters make the fast path give up).
-_NUMBER = re.compile(r"[ \t\v\f]*[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?[ \t\v\f]*")
-_NON_FINITE = re.compile(r"[ \t\v\f]*[+-]?(?:nan|inf|infinity)[ \t\v\f]*", re.IGNORECASE)
-_COMMA_DECIMAL = re.compile(r"[0-9],[0-9]")
-_RESERVED = ("sweep", "base", "pose", "x", "y", "z", "target")
+NUMBER_PATTERN = re.compile(r"[ \t\v\f]*[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?[ \t\v\f]*")
+NON_FINITE_PATTERN = re.compile(r"[ \t\v\f]*[+-]?(?:nan|inf|infinity)[ \t\v\f]*", re.IGNORECASE)
+COMMA_DECIMAL_PATTERN = re.compile(r"[0-9],[0-9]")
+RESERVED_WORDS = ("sweep", "base", "pose", "x", "y", "z", "target")
 
-def _read_bytes(path: str | Path) -> bytes:
+def read_bytes(path: str | Path) -> bytes:
     try:
         with open(path, "rb") as f:
             return f.read()
@@ -33,15 +33,15 @@ def _read_bytes(path: str | Path) -> bytes:
         raise MeasurementFileError(path, None, f"cannot read the file: {e.strerror or e}") from e
 
 
-class _Fallback(Exception):
+class Fallback(Exception):
     """The fast path cannot vouch for the file; the slow path decides."""
 
 
-class _RowError(Exception):
+class RowError(Exception):
     """A row breaks the spec; the argument is the reason."""
 
 
-class _Parsed(NamedTuple):
+class Parsed(NamedTuple):
     """The data rows of a file, in file order (see :class:`Measurements`)."""
 
     kind: np.ndarray  # (N,) int
@@ -54,7 +54,7 @@ class _Parsed(NamedTuple):
     targets: object = None
 
 
-class _Layout(NamedTuple):
+class Layout(NamedTuple):
     """What the columns of a file are."""
 
     names: tuple[str, ...]  # the chain joints
@@ -66,7 +66,7 @@ class _Layout(NamedTuple):
         return len(self.names) + 4 + self.target
 
 
-def _next_line(data: bytes, start: int, line: int, path: str | Path) -> tuple[int, str]:
+def next_line(data: bytes, start: int, line: int, path: str | Path) -> tuple[int, str]:
     """The line beginning at byte ``start``: (byte offset of its end, its text).
 
     The end is the offset of its ``\\n`` (``len(data)`` for a last line without
@@ -101,7 +101,7 @@ def _utf8_length(raw: bytes) -> int:
     return int(np.count_nonzero((u & 0xC0) != 0x80))
 
 
-def _comment_text(text: str) -> str:
+def comment_text(text: str) -> str:
     """A comment line without its ``#`` and the one space after it."""
     body = text[1:]
     return body[1:] if body.startswith(" ") else body
@@ -112,7 +112,7 @@ def _comment_text(text: str) -> str:
 def semicolon_problem(text: str) -> str:
     """Why a line whose cells are separated by ``;`` is refused: comma decimals when it holds
     ``','`` between digits, else just the separator."""
-    if _COMMA_DECIMAL.search(text):
+    if COMMA_DECIMAL_PATTERN.search(text):
         return ("cells are separated by ';': this looks like an export in a comma-decimal locale "
                 "('0,5' for 0.5); pincal files use ',' between cells and '.' for decimals")
     return "cells separated by ';'; pincal files use ','"

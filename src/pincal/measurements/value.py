@@ -75,6 +75,9 @@ class Measurements:
         units: (length, angle) units the file declared (``("m", "rad")`` by default);
             the arrays are SI whatever they are.
         version: Format version of the file (1 or 2; 1 for values made in memory).
+        sigma: (N,) the standard deviation of each coordinate of each row's point [m], as the
+            device reported it (spec v2's ``sigma`` column): rows are weighted by ``1/sigma²``;
+            ``None`` (no column): every point has the same, unknown noise.
         digest: SHA-256 of the file's bytes as read (hexadecimal), or ``None`` for values
             made in memory or changed since (``subset`` keeps it: the rows came from that file);
             or a ``parallel.Background`` still computing it (the reader hashes a big file
@@ -96,6 +99,7 @@ class Measurements:
     units: tuple[str, str] = ("m", "rad")
     version: int = 1
     digest: str | Background | None = field(default=None, repr=False)
+    sigma: np.ndarray | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         kind = np.asarray(self.kind)
@@ -114,8 +118,15 @@ class Measurements:
             raise ValueError("sweep must be >= 0 exactly on the sweep rows (kind >= 0)")
         object.__setattr__(self, "targets", tuple(self.targets))
         object.__setattr__(self, "couplings", tuple(self.couplings))
+        if self.sigma is not None:
+            sigma = np.asarray(self.sigma, dtype=float)
+            if sigma.shape != kind.shape or not (np.isfinite(sigma).all() and (sigma > 0).all()):
+                raise ValueError("sigma must be (N,) positive finite values, one per row")
+            object.__setattr__(self, "sigma", sigma)
         # A value: its arrays are read-only (a subset or an edit makes new ones).
-        for name in ("kind", "q", "points", "source_lines", "target", "sweep"):
+        names = ("kind", "q", "points", "source_lines", "target", "sweep")
+        names += ("sigma",) if self.sigma is not None else ()
+        for name in names:
             array = np.asarray(getattr(self, name))
             if array.flags.writeable:
                 array = array.view()
@@ -196,7 +207,7 @@ class Measurements:
             self.joint_names, self.kind[rows], self.q[rows], self.points[rows],
             self.source_lines[rows], self.source, self.comments, self.target[rows], self.targets,
             renumbered, self.couplings, "device" if self.base_frame == "device" else None,  # by the rows kept
-            self.units, self.version, self.digest,
+            self.units, self.version, self.digest, None if self.sigma is None else self.sigma[rows],
         )
 
     def sweep_name(self, kind: int) -> str:
@@ -236,9 +247,9 @@ class Measurements:
 
     def needs_version_2(self) -> bool:
         """Whether only version 2 of the format can hold this value: targets, points-only
-        sweeps, a joint with several sweeps or none, couplings, no base rows (a version 1
+        sweeps, a joint with several sweeps or none, couplings, per-point sigma, no base rows (a version 1
         file needs them) (units are the writer's choice: ``write_measurements(..., units=)``)."""
-        if self.targets or self.couplings or self.base_frame != "plane":
+        if self.targets or self.couplings or self.base_frame != "plane" or self.sigma is not None:
             return True
         s = self.sweep[self.sweep >= 0]
         joints = self.kind[self.sweep >= 0]

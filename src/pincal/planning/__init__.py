@@ -13,7 +13,7 @@ from .campaign import (
 )
 from .collision import CollisionChecker, UnsafeConfigurationError, build_collision_checker, interpolate
 from .plan import PlanResult, plan_calibration, predict_campaign
-from .urscript import UR_JOINTS, is_universal_robot, urscript_program, write_urscript
+from .urscript import urscript_program, write_urscript
 
 __all__ = [
     "ANGLE_UNITS",
@@ -22,7 +22,6 @@ __all__ = [
     "CollisionChecker",
     "DroppedConfiguration",
     "interpolate",
-    "is_universal_robot",
     "plan_calibration",
     "plan_campaign",
     "PlanResult",
@@ -32,7 +31,6 @@ __all__ = [
     "random_free_poses",
     "ShiftedConfiguration",
     "UnsafeConfigurationError",
-    "UR_JOINTS",
     "urscript_program",
     "write_joints",
     "write_urscript",

@@ -291,28 +291,8 @@ def plan_campaign(
     if contacts:
         raise UnsafeConfigurationError("the lock configuration", lock, contacts)
 
-    sweeps = []
-    for j, name in enumerate(robot.joint_names):
-        planned = sweep_angles(robot.lower[j], robot.upper[j], plan.points, plan.arc, planned_lock[j])
-        readings = np.clip(planned, lower[j], upper[j])
-        for p, r in zip(planned, readings):
-            if p != r:
-                a, b = lock.copy(), lock.copy()
-                a[j], b[j] = p, r
-                shifted.append(ShiftedConfiguration(name, a, b))
-        readings = distinct(readings)  # ascending; readings shifted onto one another count once
-        up = _sweep_side(checker, lock, j, readings[readings >= lock[j]], name, step, dropped)
-        down = _sweep_side(checker, lock, j, readings[readings < lock[j]][::-1], name, step, dropped)
-        values = np.array(down[::-1] + up)
-        if len(values) < MIN_SWEEP_POINTS:
-            raise DegenerateSweepError(
-                name, len(values), float(np.rad2deg(np.ptp(values))) if len(values) else 0.0,
-                "collisions and the floor leave fewer than 3 points about this lock configuration; "
-                "choose another --lock",
-            )
-        q = np.tile(lock, (len(values), 1))
-        q[:, j] = values
-        sweeps.append((q, np.full(len(values), j)))
+    sweeps = [_free_sweep(robot, plan, checker, planned_lock, lock, j, (lower, upper), step, shifted, dropped)
+              for j in range(robot.n_joints)]
 
     poses = random_free_poses(robot, checker, plan.poses, np.random.default_rng(seed), margin, lock, step)
     if len(poses) < plan.poses:
@@ -331,6 +311,36 @@ def plan_campaign(
         plan=dataclasses.replace(plan, poses=len(poses)), margin=float(margin), floor=checker.floor,
         step=float(step), dropped=tuple(dropped), shifted=tuple(shifted), blocked=blocked,
     )
+
+
+def _free_sweep(robot: Robot, plan: CampaignPlan, checker: CollisionChecker, planned_lock: np.ndarray,
+                lock: np.ndarray, j: int, limits: tuple[np.ndarray, np.ndarray], step: float,
+                shifted: list[ShiftedConfiguration], dropped: list[DroppedConfiguration]) -> tuple[np.ndarray, ...]:
+    """Joint ``j``'s sweep about ``lock``, inside ``limits`` (the limits less the margin), each side
+    walked out from the lock reading while free: (readings (K, n) [rad], kind (K,)); the readings
+    moved inside the limits and the ones dropped are added to ``shifted`` and ``dropped``."""
+    name = robot.joint_names[j]
+    lower, upper = limits
+    planned = sweep_angles(robot.lower[j], robot.upper[j], plan.points, plan.arc, planned_lock[j])
+    readings = np.clip(planned, lower[j], upper[j])
+    for p, r in zip(planned, readings):
+        if p != r:
+            a, b = lock.copy(), lock.copy()
+            a[j], b[j] = p, r
+            shifted.append(ShiftedConfiguration(name, a, b))
+    readings = distinct(readings)  # ascending; readings shifted onto one another count once
+    up = _sweep_side(checker, lock, j, readings[readings >= lock[j]], name, step, dropped)
+    down = _sweep_side(checker, lock, j, readings[readings < lock[j]][::-1], name, step, dropped)
+    values = np.array(down[::-1] + up)
+    if len(values) < MIN_SWEEP_POINTS:
+        raise DegenerateSweepError(
+            name, len(values), float(np.rad2deg(np.ptp(values))) if len(values) else 0.0,
+            "collisions and the floor leave fewer than 3 points about this lock configuration; "
+            "choose another --lock",
+        )
+    q = np.tile(lock, (len(values), 1))
+    q[:, j] = values
+    return q, np.full(len(values), j)
 
 
 def write_joints(path: str | Path, campaign: Campaign, angle_unit: str = "rad") -> None:

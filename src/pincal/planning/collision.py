@@ -166,15 +166,37 @@ def build_collision_checker(
     """
     model = robot.model
     geom = _geometry_model(robot)
+    reference = np.clip(np.zeros(robot.n_joints), robot.lower, robot.upper)
+    data = pin.Data(model)
+    kept, removed = _self_pairs(robot, geom, data, reference)
+    floor_objects, under = _floor_pairs(robot, geom, data, reference, floor, len(kept))
+    if fixture is not None:
+        last = robot.joint_ids[-1]
+        at = robot.tip_placement().act(np.asarray(fixture, dtype=float))
+        ball = geom.addGeometryObject(pin.GeometryObject(
+            FIXTURE, last, model.getFrameId(robot.tip_frame),
+            pin.SE3(np.eye(3), at), coal.Sphere(float(fixture_radius))))
+        geom.addCollisionPair(pin.CollisionPair(ball, geom.getGeometryId(FLOOR)))
+        floor_objects.append(FIXTURE)
+    return CollisionChecker(
+        robot=robot, geometry=geom, floor=float(floor), fixture_radius=float(fixture_radius),
+        self_pairs=tuple(n for _, n in kept), removed_pairs=tuple(n for _, n in removed) + tuple(under),
+        floor_objects=tuple(floor_objects),
+    )
+
+
+def _self_pairs(robot: Robot, geom, data, reference: np.ndarray) -> tuple[list, list]:
+    """Add every pair of non-adjacent links to ``geom`` but those in contact at the ``reference``
+    readings (mesh artefacts, the mounting: see the module docstring); returns
+    ((pair, names) kept, (pair, names) left out)."""
+    model = robot.model
     links = list(range(geom.ngeoms))
     for a in links:
         for b in links[a + 1:]:
             ja, jb = geom.geometryObjects[a].parentJoint, geom.geometryObjects[b].parentJoint
             if not _adjacent(model, ja, jb):
                 geom.addCollisionPair(pin.CollisionPair(a, b))
-    # Pairs in contact at the reference configuration: left out (see the module docstring).
-    reference = np.clip(np.zeros(robot.n_joints), robot.lower, robot.upper)
-    data, gdata = pin.Data(model), pin.GeometryData(geom)
+    gdata = pin.GeometryData(geom)
     pin.computeCollisions(model, data, geom, gdata, robot.full_configuration(reference), False)
     removed, kept = [], []
     for k, pair in enumerate(geom.collisionPairs):
@@ -183,18 +205,25 @@ def build_collision_checker(
     geom.removeAllCollisionPairs()
     for pair, _ in kept:
         geom.addCollisionPair(pair)
+    return kept, removed
 
+
+def _floor_pairs(robot: Robot, geom, data, reference: np.ndarray, floor: float, n_self: int
+                 ) -> tuple[list[str], list[tuple[str, str]]]:
+    """Add the floor (a half-space at height ``floor`` [m]) and its pairs with every moving link
+    to ``geom`` (after its ``n_self`` self pairs); returns (the links checked against it, the
+    (link, floor) pairs left out: a link only vertical axes carry, touching the floor at the
+    reference readings, always does: the mounting)."""
+    model = robot.model
     floor_id = geom.addGeometryObject(pin.GeometryObject(
         FLOOR, 0, 0, pin.SE3.Identity(), coal.Halfspace(np.array([0.0, 0.0, 1.0]), float(floor))))
-    for a in links:
+    for a in range(floor_id):
         if geom.geometryObjects[a].parentJoint != 0:  # the base link stands on the floor
             geom.addCollisionPair(pin.CollisionPair(a, floor_id))
-    # A geometry only vertical axes carry keeps its height in every configuration: if it
-    # touches the floor at the reference configuration it always does (the mounting).
     gdata = pin.GeometryData(geom)
     pin.computeCollisions(model, data, geom, gdata, robot.full_configuration(reference), False)
     floor_objects, under = [], []
-    for k in reversed(range(len(kept), len(geom.collisionPairs))):
+    for k in reversed(range(n_self, len(geom.collisionPairs))):
         pair = geom.collisionPairs[k]
         obj = geom.geometryObjects[pair.first]
         if gdata.collisionResults[k].isCollision() and _turns_about_vertical_only(model, data, obj.parentJoint):
@@ -203,16 +232,6 @@ def build_collision_checker(
         else:
             floor_objects.append(obj.name)
     floor_objects.reverse()
-    if fixture is not None:
-        last = robot.joint_ids[-1]
-        at = robot.tip_placement().act(np.asarray(fixture, dtype=float))
-        ball = geom.addGeometryObject(pin.GeometryObject(
-            FIXTURE, last, model.getFrameId(robot.tip_frame),
-            pin.SE3(np.eye(3), at), coal.Sphere(float(fixture_radius))))
-        geom.addCollisionPair(pin.CollisionPair(ball, floor_id))
-        floor_objects.append(FIXTURE)
-    return CollisionChecker(
-        robot=robot, geometry=geom, floor=float(floor), fixture_radius=float(fixture_radius),
-        self_pairs=tuple(n for _, n in kept), removed_pairs=tuple(n for _, n in removed) + tuple(under),
-        floor_objects=tuple(floor_objects),
-    )
+    return floor_objects, under
+
+

@@ -21,22 +21,11 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import RobotModelError
+from ..robot.model import is_universal_robot
 from ..util.output import atomic_file
 from .campaign import Campaign
 
-__all__ = ["UR_JOINTS", "is_universal_robot", "urscript_program", "write_urscript"]
-
-#: Joint names of the Universal Robots arms' URDFs, base to tool.
-UR_JOINTS = (
-    "shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint",
-    "wrist_1_joint", "wrist_2_joint", "wrist_3_joint",
-)
-
-
-def is_universal_robot(joint_names: tuple[str, ...]) -> bool:
-    """Whether a chain is a UR arm's (its joints named as in the UR URDFs, prefixes allowed)."""
-    return len(joint_names) == 6 and all(n.endswith(u) for n, u in zip(joint_names, UR_JOINTS))
-
+__all__ = ["urscript_program", "write_urscript"]
 
 def _vector(q: np.ndarray) -> str:
     return "[" + ", ".join(repr(float(v)) for v in q) + "]"

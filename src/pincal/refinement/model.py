@@ -186,6 +186,8 @@ class AxisModel:
         x, jac = self.columns(q, target)[:2]
         return x.T.copy(), np.transpose(jac, (2, 1, 0))
 
+    # Reads better whole: one pass down the chain on (3, N) rows, each step's turned basis feeding the
+    # next; split, the halves would pass a dozen half-built arrays between them.
     def columns(self, q: np.ndarray, target: np.ndarray | int = 0, axes: bool = True):
         """As ``point_jacobian``, component-major for speed: x (3, N), J (4n + 3T + 3, 3, N),
         and each joint's axis where the joints before it have moved it: directions

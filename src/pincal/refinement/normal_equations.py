@@ -262,7 +262,8 @@ class Problem:
         along the normal [m]."""
         out = np.zeros((self.n_rows, 3))
         if self.sweeps:
-            x = model.predict(np.vstack([s.virtual for s in self.sweeps]), np.repeat([s.target for s in self.sweeps], 3))
+            x = model.predict(np.vstack([s.virtual for s in self.sweeps]),
+                              np.repeat([s.target for s in self.sweeps], 3))
             for k, s in enumerate(self.sweeps):
                 out[s.rows] = s.residuals(_affine_coefficients(x[3 * k: 3 * k + 3]))
         out[self.rows] = -normal.general_residuals

@@ -292,23 +292,57 @@ def fit_model(
     problem = Problem.build(meas, model)
     names = parameter_names(meas.joint_names, meas.targets or ("",))
     plane_known = meas.base_frame != "plane"  # the device's own plane, or the nominal convention
-    warm = iterate and len(problem.q) > chunk
-    if warm:
-        # Many pose rows: converge on one chunk of them first, so that the
-        # passes over all of them start next to the optimum (two, typically).
-        sub = problem.subsample(chunk)
-        sub_start = sub.normal_equations(model, chunk)
-        sub_free = np.ones(model.n_params, dtype=bool)
-        sub_free[unidentified(sub_start.total)[0]] = False
-        if plane_known:
-            sub_free[-3:] = False
-        model = levenberg_marquardt(sub, model, sub_start, sub_free, max_iterations, chunk).model
-        # The cost at the circle point start, its pose rows' part scaled from the subsample.
-        start_cost = sub_start.cost + sub_start.general_cost * (len(problem.q) / len(sub.q) - 1.0)
+    start_cost = None
+    if iterate and len(problem.q) > chunk:
+        model, start_cost = _warm_start(problem, model, plane_known, max_iterations, chunk)
     start = problem.normal_equations(model, chunk)
-    if not warm:
-        start_cost = start.cost
-    information = start.total
+    free, known, fixed = _free_parameters(model, meas, names, start.total, plane_known)
+    if iterate:
+        sol = levenberg_marquardt(problem, model, start, free, max_iterations, chunk)
+    else:
+        sol = Solution(model, start, 0, True)
+    m = problem.n_residuals
+    dof = m - int(free.sum()) - problem.n_eliminated
+    if noise is None:
+        if dof <= 0:
+            raise IdentificationError(f"{m} residuals for {int(free.sum())} parameters: cannot estimate the noise")
+        sigma, source = float(np.sqrt(sol.normal.cost / dof)), "residuals"
+    else:
+        sigma, source = noise_sigma(noise, noise_kind), "stated"
+    start_cost = start.cost if start_cost is None else start_cost
+    return ModelFit(
+        model=sol.model, parameter_names=names, free=free, fixed=tuple(fixed), known=known,
+        information=sol.normal.information, group_names=group_names(meas.joint_names),
+        group_rows=problem.group_rows(), residuals=problem.residuals(sol.model, sol.normal),
+        rms=float(np.sqrt(sol.normal.cost / max(m, 1))), start_rms=float(np.sqrt(start_cost / max(m, 1))),
+        sigma=sigma, sigma_source=source, iterations=sol.iterations, converged=sol.converged,
+        degrees_of_freedom=dof,
+    )
+
+
+def _warm_start(problem: Problem, model: AxisModel, plane_known: bool, max_iterations: int,
+                chunk: int) -> tuple[AxisModel, float]:
+    """Many pose rows: the model converged on one chunk of them first, so that the passes over
+    all of them start next to the optimum (two, typically); and the cost at ``model``, its pose
+    rows' part scaled from the subsample [m²]."""
+    sub = problem.subsample(chunk)
+    sub_start = sub.normal_equations(model, chunk)
+    sub_free = np.ones(model.n_params, dtype=bool)
+    sub_free[unidentified(sub_start.total)[0]] = False
+    if plane_known:
+        sub_free[-3:] = False
+    warm = levenberg_marquardt(sub, model, sub_start, sub_free, max_iterations, chunk).model
+    return warm, sub_start.cost + sub_start.general_cost * (len(problem.q) / len(sub.q) - 1.0)
+
+
+def _free_parameters(model: AxisModel, meas: Measurements, names: tuple[str, ...], information: np.ndarray,
+                     plane_known: bool) -> tuple[np.ndarray, np.ndarray, list[FixedParameter]]:
+    """(free (p,) bool, known (p,) bool, fixed parameters with why): the rank test on
+    ``information`` (the base plane's parameters left out when a convention sets them).
+
+    Raises:
+        IdentificationError: the data determine none of the parameters.
+    """
     if plane_known:  # not parameters: drop them before the rank test
         information = information.copy()
         information[-3:, :] = information[:, -3:] = 0.0
@@ -325,23 +359,4 @@ def fit_model(
         fixed.append(FixedParameter(names[k], "unidentified", describe_unidentified(model, names, k, null)))
     if not free.any():
         raise IdentificationError("the measurements determine none of the model's parameters")
-    if iterate:
-        sol = levenberg_marquardt(problem, model, start, free, max_iterations, chunk)
-    else:
-        sol = Solution(model, start, 0, True)
-    m = problem.n_residuals
-    dof = m - int(free.sum()) - problem.n_eliminated
-    if noise is None:
-        if dof <= 0:
-            raise IdentificationError(f"{m} residuals for {int(free.sum())} parameters: cannot estimate the noise")
-        sigma, source = float(np.sqrt(sol.normal.cost / dof)), "residuals"
-    else:
-        sigma, source = noise_sigma(noise, noise_kind), "stated"
-    return ModelFit(
-        model=sol.model, parameter_names=names, free=free, fixed=tuple(fixed), known=known,
-        information=sol.normal.information, group_names=group_names(meas.joint_names),
-        group_rows=problem.group_rows(), residuals=problem.residuals(sol.model, sol.normal),
-        rms=float(np.sqrt(sol.normal.cost / max(m, 1))), start_rms=float(np.sqrt(start_cost / max(m, 1))),
-        sigma=sigma, sigma_source=source, iterations=sol.iterations, converged=sol.converged,
-        degrees_of_freedom=dof,
-    )
+    return free, known, fixed

@@ -98,55 +98,20 @@ def report_dict(cal: Calibration, tip=None) -> dict:
     frame identified from a fixture (``tip_frame.fit_tip_frame``), or ``None`` (nominal)."""
     names = cal.robot.joint_names
     meas = cal.measurements
-    sweeps = []
-    scales = cal.joint_scales()
-    circles = iter(zip(cal.circles(), scales))
-    for s in cal.sweeps:
-        rows, kept = cal.thinned.get(s.index, (len(s.rows), len(s.rows)))
-        entry = {
-            "joint": names[s.joint],
-            "points_only": s.points_only,
-            "sense_of_rotation": "from the nominal model (points only)" if s.points_only else "from the readings",
-            "lock_rad": [None if k == s.joint else float(v) for k, v in enumerate(s.lock)],
-            "weighting": (f"streamed: {rows} rows thinned to {kept} (points within {np.rad2deg(STREAM_BIN):g} deg "
-                          "on their circle averaged; every bin weighs one)" if rows != kept
-                          else "every row weighs one"),
-            "circles": [],
-        }
-        for _ in s.circles:
-            (label, _, _, circle), (scale, scale_std) = next(circles)
-            entry["circles"].append({
-                "target": meas.targets[s.targets[len(entry["circles"])]] if meas.targets else None,
-                "points": int(len(circle.residuals)),
-                "arc_deg": float(np.rad2deg(circle.arc)),
-                "radius_m": float(circle.radius),
-                "fit_rms_m": circle.rms,
-                "max_residual_m": circle.max_residual,
-                "joint_scale": _json(scale),
-                "joint_scale_std": _json(scale_std),
-            })
-        sweeps.append(entry)
-    p = cal.identified.params
-    kinds = list(p.kind[:-1])
+    kinds = list(cal.identified.params.kind[:-1])
     report = {
         "format": "pincal-report v2",
         "robot": cal.robot.name,
         "urdf": str(cal.robot.source_path),
         "measurements": cal.measurements.source,
         "circle_fit": cal.method,
-        "sweeps": sweeps,
+        "sweeps": _sweeps_report(cal),
         "joints_without_sweep": [n for j, n in enumerate(names) if all(s.joint != j for s in cal.sweeps)],
-        "base_plane": {
-            "source": {"plane": "measured base points", "device": "the device frame (base: device)",
-                       "none": "nominal (no base information)"}[meas.base_frame],
-            "points": int(len(cal.base_residuals)),
-            "rms_m": _json(np.sqrt(np.mean(cal.base_residuals**2))) if len(cal.base_residuals) else None,
-            "max_residual_m": _json(np.max(np.abs(cal.base_residuals))) if len(cal.base_residuals) else None,
-        },
+        "base_plane": _base_plane_report(cal),
         "units_in_file": {"length": meas.units[0], "angle": meas.units[1]},
         "couplings": [f"{names[c.joint]} += {c.factor!r} * {names[c.source]}" for c in meas.couplings],
         "rejected_outliers": {
-            "test": "robust residual test, threshold %g robust noise scales" % OUTLIER_THRESHOLD,
+            "test": f"robust residual test, threshold {OUTLIER_THRESHOLD:g} robust noise scales",
             "lines": list(cal.rejected_lines),
         },
         "near_parallel_pairs": [
@@ -162,35 +127,91 @@ def report_dict(cal: Calibration, tip=None) -> dict:
         "encoder_offsets_rad": {n: float(v) for n, v in zip(names, cal.reading_offsets)},
         "encoder_offsets_are": "to add to the controller's own readings" + (
             " (couplings applied: model offsets mapped back through them)" if meas.couplings else ""),
-        "conventions": {
-            "base_frame": {
-                "plane": "on the base plane at axis 1; heading: as the nominal robot's at zero readings",
-                "device": "the device frame (the device was registered to the robot base)",
-                "none": "no base information: the base tilt, the height of frame 1 on axis 1 and the heading "
-                "keep their nominal values",
-            }[meas.base_frame],
-            "gauge": "joint 1's offset is fixed by the base heading; the last joint's offset is "
-            "relative to the measured point, whose azimuth on the fixture is unknown",
-        },
+        "conventions": _conventions_report(meas.base_frame),
+        "tip_frame": _tip_report(cal, tip),
     }
-    report["tip_frame"] = {"link": cal.robot.tip_frame, "identified": tip is not None}
-    if tip is not None:
-        shift, turn = tip.shift
-        report["tip_frame"].update({
-            "fixture": tip.fixture,
-            "targets": list(tip.names),
-            "fit_rms_m": tip.rms,
-            "target_errors_m": {n: float(e) for n, e in zip(tip.names, tip.target_errors)},
-            "shift_from_nominal_m": shift,
-            "rotation_from_nominal_rad": turn,
-            "placement_in_last_joint": [[float(v) for v in row] for row in tip.tip_in_last],
-        })
-    else:
-        report["tip_frame"]["note"] = ("stays nominal relative to the measured point: give the designed "
-                                       "target positions (--fixture) of 3 or more measured targets to identify it")
     if cal.refinement is not None:
         report["refinement"] = refinement_dict(cal.refinement)
     return report
+
+
+def _sweeps_report(cal: Calibration) -> list[dict]:
+    """Per sweep: its joint, lock, weighting and circles (one per target)."""
+    names, meas = cal.robot.joint_names, cal.measurements
+    sweeps = []
+    circles = iter(zip(cal.circles(), cal.joint_scales()))
+    for s in cal.sweeps:
+        rows, kept = cal.thinned.get(s.index, (len(s.rows), len(s.rows)))
+        entry = {
+            "joint": names[s.joint],
+            "points_only": s.points_only,
+            "sense_of_rotation": "from the nominal model (points only)" if s.points_only else "from the readings",
+            "lock_rad": [None if k == s.joint else float(v) for k, v in enumerate(s.lock)],
+            "weighting": (f"streamed: {rows} rows thinned to {kept} (points within {np.rad2deg(STREAM_BIN):g} deg "
+                          "on their circle averaged; every bin weighs one)" if rows != kept
+                          else "every row weighs one"),
+            "circles": [],
+        }
+        for _ in s.circles:
+            (_label, _, _, circle), (scale, scale_std) = next(circles)
+            entry["circles"].append({
+                "target": meas.targets[s.targets[len(entry["circles"])]] if meas.targets else None,
+                "points": int(len(circle.residuals)),
+                "arc_deg": float(np.rad2deg(circle.arc)),
+                "radius_m": float(circle.radius),
+                "fit_rms_m": circle.rms,
+                "max_residual_m": circle.max_residual,
+                "joint_scale": _json(scale),
+                "joint_scale_std": _json(scale_std),
+            })
+        sweeps.append(entry)
+    return sweeps
+
+
+def _base_plane_report(cal: Calibration) -> dict:
+    """Where the base plane comes from, and how well the base points lie on it."""
+    residuals = cal.base_residuals
+    return {
+        "source": {"plane": "measured base points", "device": "the device frame (base: device)",
+                   "none": "nominal (no base information)"}[cal.measurements.base_frame],
+        "points": int(len(residuals)),
+        "rms_m": _json(np.sqrt(np.mean(residuals**2))) if len(residuals) else None,
+        "max_residual_m": _json(np.max(np.abs(residuals))) if len(residuals) else None,
+    }
+
+
+def _conventions_report(base_frame: str) -> dict:
+    """The conventions that fix what the measurements cannot see, in words."""
+    return {
+        "base_frame": {
+            "plane": "on the base plane at axis 1; heading: as the nominal robot's at zero readings",
+            "device": "the device frame (the device was registered to the robot base)",
+            "none": "no base information: the base tilt, the height of frame 1 on axis 1 and the heading "
+            "keep their nominal values",
+        }[base_frame],
+        "gauge": "joint 1's offset is fixed by the base heading; the last joint's offset is "
+        "relative to the measured point, whose azimuth on the fixture is unknown",
+    }
+
+
+def _tip_report(cal: Calibration, tip) -> dict:
+    """The tip frame: identified from a fixture (its fit), or nominal relative to the measured point."""
+    out = {"link": cal.robot.tip_frame, "identified": tip is not None}
+    if tip is None:
+        out["note"] = ("stays nominal relative to the measured point: give the designed "
+                       "target positions (--fixture) of 3 or more measured targets to identify it")
+        return out
+    shift, turn = tip.shift
+    out.update({
+        "fixture": tip.fixture,
+        "targets": list(tip.names),
+        "fit_rms_m": tip.rms,
+        "target_errors_m": {n: float(e) for n, e in zip(tip.names, tip.target_errors)},
+        "shift_from_nominal_m": shift,
+        "rotation_from_nominal_rad": turn,
+        "placement_in_last_joint": [[float(v) for v in row] for row in tip.tip_in_last],
+    })
+    return out
 
 
 def _json(value) -> float | None:
@@ -251,7 +272,8 @@ def refinement_summary(ref: Refinement, q: np.ndarray | None = None) -> str:
     """Printable fit statistics, predicted error and unidentified parameters."""
     pred = ref.predicted_position_error(q)
     lines = [
-        f"joint refinement: {'converged' if ref.fit.converged else 'NOT converged'} in {ref.fit.iterations} iterations; "
+        f"joint refinement: {'converged' if ref.fit.converged else 'NOT converged'} "
+        f"in {ref.fit.iterations} iterations; "
         f"residual RMS {ref.fit.rms * 1e3:.4g} mm (circle point start {ref.fit.start_rms * 1e3:.4g} mm); "
         f"noise σ {ref.fit.sigma * 1e3:.4g} mm ({ref.fit.sigma_source})",
         f"predicted position error over the workspace: RMS {pred.rms * 1e3:.4g} mm, "

@@ -13,7 +13,7 @@ from .dh_table import (
     write_table_urdf,
 )
 from .load import ARM_LOADERS, load_robot, parse_urdf_xml, robot_names
-from .model import Robot, nominal_axes
+from .model import UR_JOINTS, Robot, is_universal_robot, nominal_axes
 from .packages import (
     PackageNotFoundError,
     absolute_mesh_uris,
@@ -25,6 +25,8 @@ from .packages import (
 from .xacro import XACRO_HINT, check_not_xacro, expand_xacro, expanded_urdf_file
 
 __all__ = [
+    "UR_JOINTS",
+    "is_universal_robot",
     "absolute_mesh_uris",
     "ARM_LOADERS",
     "BASE_LINK",

@@ -173,11 +173,44 @@ def read_dh_table(path: str | Path, convention: str = "classic") -> DHTable:
         raise DHTableError(path, None, "no such DH table file") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise DHTableError(path, None, f"cannot read: {exc}") from None
+    (length, angle), header, header_line, rows = _table_lines(path, lines, convention)
+    with_limits = header[-2:] == list(_LIMITS)
+    columns = CONVENTIONS[convention][1:]
+    names: list[str] = []
+    values = {c: [] for c in (*columns, *_LIMITS)}
+    first_line: dict[str, int] = {}
+    reserved = {BASE_LINK, TIP_LINK, *(f"link_{i + 1}" for i in range(len(rows))), f"link_{len(rows)}-{TIP_LINK}"}
+    for line_no, fields in rows:
+        name = fields[0]
+        _check_joint_name(path, line_no, name, reserved, first_line)
+        first_line[name] = line_no
+        names.append(name)
+        for column, text in zip(header[1:], fields[1:]):
+            scale = length if column in ("d", "a") else angle
+            values[column].append(_number(path, line_no, column, text) * scale)
+        if with_limits:
+            lo, hi = values["lower"][-1], values["upper"][-1]
+            if not lo < hi:
+                raise DHTableError(path, line_no,
+                                   f"joint {name!r}: lower limit {fields[-2]} is not below upper {fields[-1]}")
+    n = len(names)
+    lower = np.array(values["lower"]) if with_limits else np.full(n, -DEFAULT_LIMIT)
+    upper = np.array(values["upper"]) if with_limits else np.full(n, DEFAULT_LIMIT)
+    return DHTable(
+        source=path, convention=convention, joint_names=tuple(names),
+        d=np.array(values["d"]), theta=np.array(values["theta"]),
+        a=np.array(values["a"]), alpha=np.array(values["alpha"]),
+        lower=lower, upper=upper, limits_given=with_limits,
+    )
+
+
+def _table_lines(path: Path, lines: list[str], convention: str):
+    """((length, angle) scales to SI, header fields, header line, [(line, fields), ...] rows) of a
+    DH table's text: the units line, comments and blank lines read, the header checked."""
     length, angle = LENGTH_UNITS["m"], ANGLE_UNITS["rad"]
     units_line = None
     header: list[str] | None = None
     header_line = None
-    with_limits = False
     rows: list[tuple[int, list[str]]] = []
     for line_no, raw in enumerate(lines, start=1):
         text = raw.strip()
@@ -195,7 +228,7 @@ def read_dh_table(path: str | Path, convention: str = "classic") -> DHTable:
             continue
         fields = _split(text)
         if header is None:
-            with_limits = _check_header(path, line_no, fields, convention)
+            _check_header(path, line_no, fields, convention)
             header, header_line = fields, line_no
             continue
         if len(fields) != len(header):
@@ -205,40 +238,18 @@ def read_dh_table(path: str | Path, convention: str = "classic") -> DHTable:
         raise DHTableError(path, None, "no header line: the table is empty")
     if not rows:
         raise DHTableError(path, header_line, "no joint rows after the header")
+    return (length, angle), header, header_line, rows
 
-    columns = CONVENTIONS[convention][1:]
-    names: list[str] = []
-    values = {c: [] for c in (*columns, *_LIMITS)}
-    first_line: dict[str, int] = {}
-    reserved = {BASE_LINK, TIP_LINK, *(f"link_{i + 1}" for i in range(len(rows))), f"link_{len(rows)}-{TIP_LINK}"}
-    for line_no, fields in rows:
-        name = fields[0]
-        if not _JOINT_NAME.match(name):
-            raise DHTableError(
-                path, line_no, f"joint name {name!r}: use letters, digits, '_', '.', '-', not starting with a digit"
-            )
-        if name in reserved:
-            raise DHTableError(path, line_no, f"joint name {name!r} is taken by a link or joint of the built URDF")
-        if name in first_line:
-            raise DHTableError(path, line_no, f"joint {name!r} already named at line {first_line[name]}")
-        first_line[name] = line_no
-        names.append(name)
-        for column, text in zip(header[1:], fields[1:]):
-            scale = length if column in ("d", "a") else angle
-            values[column].append(_number(path, line_no, column, text) * scale)
-        if with_limits:
-            lo, hi = values["lower"][-1], values["upper"][-1]
-            if not lo < hi:
-                raise DHTableError(path, line_no, f"joint {name!r}: lower limit {fields[-2]} is not below upper {fields[-1]}")
-    n = len(names)
-    lower = np.array(values["lower"]) if with_limits else np.full(n, -DEFAULT_LIMIT)
-    upper = np.array(values["upper"]) if with_limits else np.full(n, DEFAULT_LIMIT)
-    return DHTable(
-        source=path, convention=convention, joint_names=tuple(names),
-        d=np.array(values["d"]), theta=np.array(values["theta"]),
-        a=np.array(values["a"]), alpha=np.array(values["alpha"]),
-        lower=lower, upper=upper, limits_given=with_limits,
-    )
+
+def _check_joint_name(path: Path, line_no: int, name: str, reserved: set[str], first_line: dict[str, int]) -> None:
+    if not _JOINT_NAME.match(name):
+        raise DHTableError(
+            path, line_no, f"joint name {name!r}: use letters, digits, '_', '.', '-', not starting with a digit"
+        )
+    if name in reserved:
+        raise DHTableError(path, line_no, f"joint name {name!r} is taken by a link or joint of the built URDF")
+    if name in first_line:
+        raise DHTableError(path, line_no, f"joint {name!r} already named at line {first_line[name]}")
 
 
 def dh_frames(table: DHTable, q: np.ndarray) -> np.ndarray:
@@ -287,18 +298,18 @@ def _link(name: str, segments: list[tuple[np.ndarray, np.ndarray, float]]) -> st
     return "\n".join(body + ["  </link>"])
 
 
-def table_urdf(table: DHTable, name: str | None = None) -> str:
-    """URDF text of the robot the table describes (see the module docstring)."""
+def _table_geometry(table: DHTable, radius: float) -> tuple[list[np.ndarray], list[list], np.ndarray]:
+    """(placement (4, 4) of each joint in its parent link's frame, the segments (start, end, radius)
+    [m] drawn for each link, the tip link's placement in the last link) of the table's robot."""
     n = table.n_joints
-    name = re.sub(r"[^A-Za-z0-9_.\-]", "_", name or table.source.stem)
-    radius = float(np.clip(table.reach / 40, 0.005, 0.08))
     # Placement of joint i (0-based) in its parent link's frame, and the next joint's
     # origin in link i's frame; the link's offsets drawn as the segments through the elbow.
     joint_origins, link_segments = [], []
     for i in range(n):
         if table.convention == "classic":
             previous = (np.eye(4) if i == 0 else
-                        translation(0, 0, table.d[i - 1]) @ translation(table.a[i - 1], 0, 0) @ rot_x(table.alpha[i - 1]))
+                        translation(0, 0, table.d[i - 1]) @ translation(table.a[i - 1], 0, 0)
+                        @ rot_x(table.alpha[i - 1]))
             joint_origins.append(previous @ rot_z(table.theta[i]))
             elbow = np.array([0.0, 0.0, table.d[i]])
             end = np.array([table.a[i], 0.0, table.d[i]])
@@ -319,6 +330,15 @@ def table_urdf(table: DHTable, name: str | None = None) -> str:
         flange = translation(0, 0, table.d[-1]) @ translation(table.a[-1], 0, 0) @ rot_x(table.alpha[-1])
     else:
         flange = np.eye(4)
+    return joint_origins, link_segments, flange
+
+
+def table_urdf(table: DHTable, name: str | None = None) -> str:
+    """URDF text of the robot the table describes (see the module docstring)."""
+    n = table.n_joints
+    name = re.sub(r"[^A-Za-z0-9_.\-]", "_", name or table.source.stem)
+    radius = float(np.clip(table.reach / 40, 0.005, 0.08))
+    joint_origins, link_segments, flange = _table_geometry(table, radius)
     source = table.source.name.replace("--", "-")
     parts = [
         '<?xml version="1.0"?>',
@@ -335,7 +355,8 @@ def table_urdf(table: DHTable, name: str | None = None) -> str:
             f'    <parent link="{links[i]}"/>\n    <child link="{links[i + 1]}"/>\n'
             f"    {_origin(joint_origins[i])}\n"
             '    <axis xyz="0 0 1"/>\n'
-            f'    <limit lower="{float(table.lower[i])!r}" upper="{float(table.upper[i])!r}" effort="0" velocity="1"/>\n'
+            f'    <limit lower="{float(table.lower[i])!r}" upper="{float(table.upper[i])!r}" '
+            'effort="0" velocity="1"/>\n'
             "  </joint>"
         )
     parts.append(_link(TIP_LINK, []))

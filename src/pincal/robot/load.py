@@ -216,6 +216,30 @@ def load_robot(
     resolved = _resolve_source(source, tuple(str(d) for d in package_dirs))
     name, urdf, package_dirs = resolved.name, resolved.urdf, resolved.package_dirs
     tip = tip if tip is not None else resolved.tip
+    tree, model = _build_model(resolved, urdf)
+    if tip is None:
+        last = _default_tip(model)
+        if last == 0:
+            raise RobotModelError(urdf, "no revolute joint attached to the root")
+        tip = _child_link(tree, model.names[last], urdf)
+    chain = _chain_to(model, tree, urdf, tip)
+    idx = [model.joints[j].idx_q for j in chain]
+    return Robot(
+        name=name,
+        urdf_path=Path(urdf),
+        package_dirs=package_dirs,
+        model=model,
+        joint_names=tuple(model.names[j] for j in chain),
+        joint_ids=tuple(chain),
+        tip_frame=tip,
+        lower=model.lowerPositionLimit[idx].copy(),
+        upper=model.upperPositionLimit[idx].copy(),
+        source_path=resolved.xacro if resolved.xacro is not None else Path(urdf),
+    )
+
+
+def _build_model(resolved: _Source, urdf: Path) -> tuple[etree._ElementTree, pin.Model]:
+    """The URDF, parsed safely, and Pinocchio's model of it."""
     try:
         tree = parse_urdf_xml(urdf)
     except RobotModelError as exc:
@@ -226,14 +250,13 @@ def load_robot(
         check_not_xacro(tree, urdf)
     xml = etree.tostring(tree, encoding="unicode")
     try:
-        model = pin.buildModelFromXML(xml)
+        return tree, pin.buildModelFromXML(xml)
     except (RuntimeError, ValueError) as exc:
         raise RobotModelError(urdf, f"Pinocchio cannot build the model: {exc}") from None
-    if tip is None:
-        last = _default_tip(model)
-        if last == 0:
-            raise RobotModelError(urdf, "no revolute joint attached to the root")
-        tip = _child_link(tree, model.names[last], urdf)
+
+
+def _chain_to(model: pin.Model, tree: etree._ElementTree, urdf: Path, tip: str) -> list[int]:
+    """The Pinocchio joint ids from the root to the ``tip`` link, base to tip, all revolute."""
     if not model.existFrame(tip, pin.FrameType.BODY):
         raise RobotModelError(urdf, f"tip link {tip!r} is not in the model")
     frame = model.frames[model.getFrameId(tip, pin.FrameType.BODY)]
@@ -255,19 +278,7 @@ def load_robot(
                 f"joint {jname!r} on the chain to {tip!r} is {kind}; pincal calibrates "
                 "chains of revolute joints with limits (type=\"revolute\") only",
             )
-    idx = [model.joints[j].idx_q for j in chain]
-    return Robot(
-        name=name,
-        urdf_path=Path(urdf),
-        package_dirs=package_dirs,
-        model=model,
-        joint_names=tuple(model.names[j] for j in chain),
-        joint_ids=tuple(chain),
-        tip_frame=tip,
-        lower=model.lowerPositionLimit[idx].copy(),
-        upper=model.upperPositionLimit[idx].copy(),
-        source_path=resolved.xacro if resolved.xacro is not None else Path(urdf),
-    )
+    return chain
 
 
 def _joint_types(tree: etree._ElementTree) -> dict[str, str]:

@@ -11,7 +11,22 @@ import pinocchio as pin
 from ..geometry.kinematics import SerialChain
 from ..geometry.lines import Line
 
-__all__ = ["Robot", "nominal_axes"]
+__all__ = ["UR_JOINTS", "Robot", "is_universal_robot", "nominal_axes"]
+
+#: Chain joint names of a Universal Robots arm's URDF, base to tip.
+UR_JOINTS = (
+    "shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint",
+    "wrist_1_joint", "wrist_2_joint", "wrist_3_joint",
+)
+
+
+def is_universal_robot(joint_names: tuple[str, ...] | list[str]) -> bool:
+    """Whether a chain is a UR arm's: its six joints named as in the UR URDFs, all with one
+    common prefix (``""``, or a cell's ``left_``, ``ur5e_`` ...)."""
+    if len(joint_names) != 6 or not joint_names[0].endswith(UR_JOINTS[0]):
+        return False
+    prefix = joint_names[0][: -len(UR_JOINTS[0])]
+    return tuple(joint_names) == tuple(prefix + name for name in UR_JOINTS)
 
 
 @dataclass(frozen=True, eq=False)

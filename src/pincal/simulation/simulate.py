@@ -286,22 +286,13 @@ def simulate(
         ValueError: The plan does not fit the robot (``CampaignPlan.check``), or a device
             pose other than the identity with ``base="device"``.
     """
-    n = robot.n_joints
     plan.check(robot.joint_names)
     if plan.base == "device":
         if device_in_root is not None and not np.allclose(device_in_root, np.eye(4), rtol=0, atol=0):
             raise ValueError('base="device": the device frame is the root frame (device_in_root = identity)')
         device_in_root = np.eye(4)
     rng = np.random.default_rng(seed)
-    lock = plan.lock_configuration(robot)
-    blocks_q, blocks_kind, blocks_repeat = _sweep_configurations(robot, plan, lock)
-    if plan.poses:
-        blocks_q.append(random_configurations(robot, plan.poses, rng))
-        blocks_kind.append(np.full(plan.poses, POSE))
-        blocks_repeat.append(np.zeros(plan.poses, dtype=bool))
-    q = np.vstack(blocks_q)
-    kind = np.concatenate(blocks_kind)
-    repeat = np.concatenate(blocks_repeat)
+    q, kind, repeat = _configurations(robot, plan, rng)
     tip = robot.tip_placement()
     fixture = np.asarray(plan.fixture, dtype=float)
     points_in_last = np.array([tip.act(fixture + offset) for offset in target_offsets(plan.targets)])
@@ -321,18 +312,43 @@ def simulate(
     base = base_plane_points(plan, rng)
     if plan.base != "plane":
         base = base[:0]
-
     if device_in_root is None:
         device_in_root = random_device_in_root(rng)
-    all_root = np.vstack([base, root_points])
-    device = (all_root - device_in_root[:3, 3]) @ device_in_root[:3, :3]
     # One noise draw per distinct measurement: a standing joint's samples repeat it.
     source = np.concatenate([np.arange(len(base)), len(base) + source])
+    device = _seen_from(device_in_root, np.vstack([base, root_points]), source, plan, rng)
+    meas = _measurements(robot, plan, seed, q, kind, target, len(base), device)
+    names = meas.targets
+    return SimulatedCampaign(meas, device_in_root, points_in_last, names or ("",), plan)
+
+
+def _configurations(robot: Robot, plan: CampaignPlan, rng: np.random.Generator) -> tuple[np.ndarray, ...]:
+    """(readings (K, n) [rad], kind (K,), repeats the one before (K,)) of every configuration
+    of ``plan``: the sweeps, then the poses (drawn from ``rng``)."""
+    blocks_q, blocks_kind, blocks_repeat = _sweep_configurations(robot, plan, plan.lock_configuration(robot))
+    if plan.poses:
+        blocks_q.append(random_configurations(robot, plan.poses, rng))
+        blocks_kind.append(np.full(plan.poses, POSE))
+        blocks_repeat.append(np.zeros(plan.poses, dtype=bool))
+    return np.vstack(blocks_q), np.concatenate(blocks_kind), np.concatenate(blocks_repeat)
+
+
+def _seen_from(device_in_root: np.ndarray, root_points: np.ndarray, source: np.ndarray, plan: CampaignPlan,
+               rng: np.random.Generator) -> np.ndarray:
+    """(N, 3) ``root_points`` in the device frame with the device noise [m]; row i repeats the
+    noise of row ``source[i]`` (a standing joint's samples are one measurement)."""
+    device = (root_points - device_in_root[:3, 3]) @ device_in_root[:3, :3]
     fresh = source == np.arange(len(source))
     noise = sample_noise(rng, (int(fresh.sum()), 3), plan.noise, plan.noise_kind)
-    device = device + noise[(np.cumsum(fresh) - 1)[source]]
-    q_all = np.vstack([np.full((len(base), n), np.nan), q])
-    kind_all = np.concatenate([np.full(len(base), BASE), kind])
+    return device + noise[(np.cumsum(fresh) - 1)[source]]
+
+
+def _measurements(robot: Robot, plan: CampaignPlan, seed: int | None, q: np.ndarray, kind: np.ndarray,
+                  target: np.ndarray, n_base: int, device: np.ndarray) -> Measurements:
+    """The rows: ``n_base`` base rows first, then one per (configuration, target) at model angles ``q``."""
+    n, t_count = robot.n_joints, plan.targets
+    q_all = np.vstack([np.full((n_base, n), np.nan), q])
+    kind_all = np.concatenate([np.full(n_base, BASE), kind])
     for j in plan.points_only:
         q_all[kind_all == j, j] = np.nan
     names = tuple(f"smr{t + 1}" for t in range(t_count)) if t_count > 1 else ()
@@ -351,14 +367,12 @@ def simulate(
         points=device,
         source_lines=np.zeros(len(kind_all), dtype=int),
         comments=tuple(comments),
-        target=np.concatenate([np.full(len(base), -1), target]),
+        target=np.concatenate([np.full(n_base, -1), target]),
         targets=names,
         couplings=tuple(Coupling(int(j), float(k), int(i)) for j, k, i in plan.coupling),
         base_frame=plan.base,
     )
-    if meas.needs_version_2():
-        meas = dataclasses.replace(meas, version=2)
-    return SimulatedCampaign(meas, device_in_root, points_in_last, names or ("",), plan)
+    return dataclasses.replace(meas, version=2) if meas.needs_version_2() else meas
 
 
 def _variant_text(plan: CampaignPlan, names: tuple[str, ...]) -> str:

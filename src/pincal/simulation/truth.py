@@ -55,30 +55,35 @@ def write_truth(
                 for name, point in zip(names, campaign.points_in_last)
             ],
             "tip_frame": nominal.tip_frame,
-            "plan": {
-                "points_per_sweep": plan.points,
-                "arc_rad": plan.arc,
-                "lock_rad": None if plan.lock is None else [float(v) for v in plan.lock],
-                "base_points": plan.base_points,
-                "poses": plan.poses,
-                "noise_m": plan.noise,
-                "noise_kind": plan.noise_kind,
-                "targets": plan.targets,
-                "points_only": [nominal.joint_names[j] for j in plan.points_only],
-                "base": plan.base,
-                "no_sweep": [nominal.joint_names[j] for j in plan.no_sweep],
-                "coupling": [
-                    {"joint": nominal.joint_names[j], "factor": float(k), "source": nominal.joint_names[i]}
-                    for j, k, i in plan.coupling
-                ],
-                "stream": None if not plan.stream else {
-                    "rate_hz": plan.stream_profile.rate, "dwell_s": plan.stream_profile.dwell,
-                    "overshoot_rad": plan.stream_profile.overshoot, "settle_s": plan.stream_profile.settle,
-                    "ramp": plan.stream_profile.ramp,
-                },
-            },
+            "plan": _plan_data(plan, nominal.joint_names),
         }
         (tmp / "perturbation.json").write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
+
+
+def _plan_data(plan, names: tuple[str, ...]) -> dict:
+    """The plan measured, as JSON types (SI units; joints by name)."""
+    return {
+        "points_per_sweep": plan.points,
+        "arc_rad": plan.arc,
+        "lock_rad": None if plan.lock is None else [float(v) for v in plan.lock],
+        "base_points": plan.base_points,
+        "poses": plan.poses,
+        "noise_m": plan.noise,
+        "noise_kind": plan.noise_kind,
+        "targets": plan.targets,
+        "points_only": [names[j] for j in plan.points_only],
+        "base": plan.base,
+        "no_sweep": [names[j] for j in plan.no_sweep],
+        "coupling": [
+            {"joint": names[j], "factor": float(k), "source": names[i]}
+            for j, k, i in plan.coupling
+        ],
+        "stream": None if not plan.stream else {
+            "rate_hz": plan.stream_profile.rate, "dwell_s": plan.stream_profile.dwell,
+            "overshoot_rad": plan.stream_profile.overshoot, "settle_s": plan.stream_profile.settle,
+            "ramp": plan.stream_profile.ramp,
+        },
+    }
 
 
 def truth_chain(truth: Robot, point_in_last: np.ndarray, like: Calibration) -> DHChain:

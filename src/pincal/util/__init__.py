@@ -1,4 +1,5 @@
-"""Helpers every layer may use: distinct values and medians, work on every core, units, the device noise model, atomic outputs."""
+"""Helpers every layer may use: distinct values and medians, work on every core, units, the
+device noise model, atomic outputs."""
 
 from .arrays import distinct, median, rows_by_value
 from .noise import NOISE_KINDS, check_noise_kind, noise_sigma, sample_noise
