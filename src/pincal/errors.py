@@ -125,6 +125,21 @@ class IdentificationError(PincalError):
     """The measurements do not determine the kinematics (e.g. a point on an axis)."""
 
 
+class CampaignError(IdentificationError):
+    """The rows of a measurement file cannot determine what is asked of them: too few
+    configurations for the model's parameters, targets on a line for the tip frame.
+
+    Attributes:
+        path: The measurement file (``Measurements.source``).
+        reason: What the rows lack, in words.
+    """
+
+    def __init__(self, path: str | Path, reason: str):
+        self.path = str(path)
+        self.reason = reason
+        super().__init__(f"{self.path}: {reason}")
+
+
 class OutputExistsError(PincalError):
     """An output path exists and ``force`` was not given.
 

@@ -25,7 +25,7 @@ from .identification.conditioning import check_conditioning
 from .identification.model_check import check_model
 from .identification.outliers import find_outliers, find_pose_outliers
 from .identification.sweep_circles import thin_streams
-from .measurements import POSE, Measurements
+from .measurements import LOCK_TOLERANCE, POSE, Measurements
 from .reports.report import dh_csv, report_dict, write_json
 from .robot.model import Robot
 
@@ -41,6 +41,7 @@ def calibrate(
     noise_kind: str = "uniform",
     reject_outliers: bool = True,
     heading_point: np.ndarray | None = None,
+    lock_tolerance: float = LOCK_TOLERANCE,
 ) -> Calibration:
     """Identify ``robot`` from ``meas``.
 
@@ -56,12 +57,15 @@ def calibrate(
         reject_outliers: Exclude the points the robust residual test flags.
         heading_point: (3,) measured reference point for the base heading
             [m, device frame] (``identify.identify``); default: nominal heading.
+        lock_tolerance: A joint whose angle stays this close [rad] on every row was parked
+            for the campaign (``parked.find_parked``): held, its axis nominal.
     """
     # Streams thinned first: hundreds of dwell points would make the moving ones look like outliers.
     meas, thinned = thin_streams(meas)
     rejected = find_outliers(meas) if reject_outliers else np.zeros(0, dtype=int)
     identify_without = functools.partial(_identify_without, meas, robot=robot, method=method,
-                                         heading_point=heading_point, thinned=thinned)
+                                         heading_point=heading_point, thinned=thinned,
+                                         lock_tolerance=lock_tolerance)
     if not joint_refinement:
         return _circle_point_only(meas, rejected, identify_without, reject_outliers)
     from .refinement import refine  # lazy: the refinement's imports are not needed without it
@@ -109,12 +113,17 @@ def _check(cal: Calibration) -> None:
 
 
 def _identify_without(meas: Measurements, rejected: np.ndarray, *, robot: Robot, method: str,
-                      heading_point: np.ndarray | None, thinned: dict) -> Calibration:
-    """Circle point analysis of ``meas`` less the ``rejected`` rows (recorded by file line);
+                      heading_point: np.ndarray | None, thinned: dict, lock_tolerance: float) -> Calibration:
+    """The start of ``meas`` less the ``rejected`` rows (recorded by file line): circle point
+    analysis, or without a sweep the nominal model registered to the poses (``pose_start``);
     ``thinned`` records how its streamed sweeps were thinned."""
+    from .identification.pose_start import start_from_poses
+
     lines = tuple(int(v) for v in meas.source_lines[rejected])
-    return identify(_without(meas, rejected), robot, method=method, heading_point=heading_point,
-                    rejected_lines=lines, thinned=thinned)
+    rows = _without(meas, rejected)
+    start = identify if rows.n_sweeps else start_from_poses
+    return start(rows, robot, method=method, heading_point=heading_point, rejected_lines=lines, thinned=thinned,
+                 lock_tolerance=lock_tolerance)
 
 
 def _without(meas: Measurements, rows: np.ndarray) -> Measurements:

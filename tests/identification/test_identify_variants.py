@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from helpers import robot
+from pincal.identification.circle_point import identify
 from pincal.identification.sweep_circles import STREAM_BIN, thin_streams
 from pincal.measurements import BASE, Measurements
 from pincal.pipeline import calibrate
@@ -107,14 +108,43 @@ def test_a_joint_without_a_sweep_is_found_from_poses(case, joint):
     assert error(cal, truth, campaign.point_in_last, held) < EXACT
 
 
-def test_a_joint_without_a_sweep_nor_poses_is_named(case):
+def test_a_joint_without_a_sweep_nor_poses_is_held_at_its_lock(case):
+    """Locked at 0.3 rad in every other sweep, joint 3 never moved: it is parked, its axis held
+    where the circle point start put it (a convention, not an unidentified parameter), and the
+    calibrated robot is exact wherever joint 3 stands at that reading."""
     nominal, truth, plan, held = case
-    meas = simulate(truth, plan, seed=5).measurements
+    campaign = simulate(truth, plan, seed=5)
+    meas = campaign.measurements
     missing = meas.subset(np.flatnonzero(meas.kind != 2))
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         cal = calibrate(missing, nominal)
-    assert cal.refinement.unidentified
+    name = nominal.joint_names[2]
+    assert [(p.joint, p.reading) for p in cal.parked] == [(2, plan.lock[2])]
+    assert not cal.refinement.unidentified and not any(name in str(w.message) for w in caught)
+    conventions = {f.name: f.reason for f in cal.refinement.fit.fixed if f.kind == "convention"}
+    for part in ("axis tilt u", "axis tilt v", "axis shift u", "axis shift v"):
+        assert "held at reading 0.3 rad" in conventions[f"{name}: {part}"]
+    start = identify(missing, nominal)
+    np.testing.assert_array_equal(cal.refinement.model.directions[2], start.axes[2].direction)
+    at_lock = held.copy()
+    at_lock[:, 2] = plan.lock[2]
+    assert error(cal, truth, campaign.point_in_last, at_lock) < EXACT
+    assert error(cal, truth, campaign.point_in_last, held) > 1e-5  # elsewhere: the nominal axis, not the truth
+    # The predicted error is that of the robot at its reading (finite, as every other parameter is determined).
+    assert np.isfinite(cal.refinement.predicted_position_error().rms)
+
+
+def test_a_joint_moved_by_too_few_poses_is_named(case):
+    """One pose moves joint 3 (not parked), three coordinates for its axis: the refinement names it."""
+    nominal, truth, plan, held = case
+    meas = simulate(truth, dataclasses.replace(plan, poses=1), seed=5).measurements
+    missing = meas.subset(np.flatnonzero(meas.kind != 2))
+    assert np.ptp(missing.q[missing.kind != BASE, 2]) > 0.1
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        cal = calibrate(missing, nominal)
+    assert not cal.parked and cal.refinement.unidentified
     assert any(nominal.joint_names[2] in str(w.message) for w in caught)
 
 

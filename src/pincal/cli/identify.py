@@ -33,7 +33,8 @@ def add_parser(sub) -> None:
                    "'# units: length=mm' allowed): with 3 or more targets, identify the tip frame and write it "
                    "into calibrated.urdf (default: the tip frame stays nominal relative to the measured point)"),
     p.add_argument("--noise", type=float, metavar="MM",
-                   help="device noise [mm] for the uncertainty (default: from the residuals)")
+                   help="device noise [mm] for the uncertainty (default: from the residuals; a file with a sigma "
+                   "column states it per point)")
     p.add_argument("--noise-kind", choices=("uniform", "gaussian"), default="uniform", help="noise model of --noise")
     p.add_argument("--reject-outliers", dest="reject_outliers", action="store_true", default=True,
                    help="find gross errors by a robust residual test and exclude them (default)")
@@ -69,11 +70,13 @@ def run(args) -> int:
                                  limit_tolerance=args.limit_tolerance, couplings=couplings)
     except ValueError as e:  # an option's value (read_measurements refuses before reading)
         raise PincalError(f"--coupling, --lock-tolerance or --limit-tolerance: {e}") from None
+    _check_noise(args, meas)
     cal = calibrate(
         meas, robot, method=args.method, joint_refinement=not args.no_refine,
         noise=None if args.noise is None else args.noise * 1e-3, noise_kind=args.noise_kind,
         reject_outliers=args.reject_outliers,
         heading_point=None if args.heading_point is None else np.array(args.heading_point),
+        lock_tolerance=args.lock_tolerance,
     )
     tip = None if fixture is None else fit_tip_frame(cal, fixture)
     if cal.rejected_lines:
@@ -97,3 +100,10 @@ def run(args) -> int:
         print(refinement_summary(cal.refinement))
     print(f"wrote {args.out}/: {', '.join(names)}")
     return 0
+
+
+def _check_noise(args, meas) -> None:
+    """Refuse ``--noise`` for a file that states its uncertainty per point (nothing overridden silently)."""
+    if args.noise is not None and meas.sigma is not None:
+        raise PincalError(f"--noise: {args.measurements} states a sigma per point; its points are weighted by "
+                          "them and --noise does not apply")

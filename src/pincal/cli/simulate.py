@@ -11,6 +11,7 @@ from ..errors import PincalError
 from .options import (
     add_plan,
     add_robot,
+    floats,
     joint_list,
     load_nominal,
     sweep_plan,
@@ -29,8 +30,15 @@ def _add_variants(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--base", choices=("plane", "device", "none"), default="plane",
                    help="plane: base-plane rows (default); device: no base rows, the device frame is the robot's "
                    "root frame ('# base: device'); none: no base rows, the device anywhere")
-    g.add_argument("--no-sweep", metavar="JOINT[,JOINT...]",
-                   help="joints without a sweep, identified from the poses (needs --poses N)")
+    g.add_argument("--no-sweep", metavar="JOINT[,JOINT...]|all",
+                   help="joints without a sweep, identified from the poses (needs --poses N); 'all': a campaign "
+                   "of random poses alone")
+    g.add_argument("--park", metavar="JOINT[,JOINT...]",
+                   help="joints parked for the whole campaign at their --lock reading (a torso or a track axis): "
+                   "no sweep of them, every pose has them at the lock")
+    g.add_argument("--sigma", type=floats, metavar="MIN,MAX",
+                   help="a per-point uncertainty [mm]: each point's σ drawn uniformly in MIN..MAX, its noise of that "
+                   "σ (--noise-kind's shape; --noise unused), written as the file's sigma column (spec v2)")
     g.add_argument("--coupling", action="append", default=[], metavar="'J += K * I'",
                    help="write controller readings with this coupling (the model angle of J is its reading + K x "
                    "the reading of I) and the '# coupling:' directive (repeatable)")
@@ -53,11 +61,15 @@ def _variant_plan(args, robot, plan):
     no_sweep = joint_list(args.no_sweep, robot, "--no-sweep")
     if no_sweep and args.poses <= 0:
         raise PincalError("--no-sweep: a joint without a sweep is identified from poses; give --poses N (N > 0)")
+    if args.sigma is not None and len(args.sigma) != 2:
+        raise PincalError(f"--sigma: expected MIN,MAX [mm], got {len(args.sigma)} value(s)")
+    sigma = None if args.sigma is None else (args.sigma[0] * 1e-3, args.sigma[1] * 1e-3)
     try:
         couplings = [parse_coupling(text, robot.joint_names) for text in args.coupling]
         plan = dataclasses.replace(
             plan, targets=args.targets, points_only=joint_list(args.points_only, robot, "--points-only"),
-            base=args.base, no_sweep=no_sweep, stream=args.stream,
+            base=args.base, no_sweep=no_sweep, stream=args.stream, parked=joint_list(args.park, robot, "--park"),
+            sigma=sigma,
             coupling=tuple((c.joint, c.factor, c.source) for c in couplings),
         )
         plan.check(robot.joint_names)
@@ -103,6 +115,18 @@ def run(args) -> int:
         from ..simulation import write_truth
 
         write_truth(args.truth, robot, truth, perturbation, campaign, force=args.force)
+    if plan.sigma is not None:
+        _check_sigma_written(campaign.measurements, args.work_dir / "sigma.csv", units)
     write_measurements(campaign.measurements, args.out, units=units)
     print(f"wrote {args.out} ({len(campaign.measurements)} rows)")
     return 0
+
+
+def _check_sigma_written(meas, probe, units) -> None:
+    """Refuse ``--sigma`` when the file writer would leave the sigma column out (nothing dropped silently)."""
+    from ..measurements import write_measurements
+
+    write_measurements(meas.subset(slice(0, 1)), probe, units=units)
+    header = next(line for line in probe.read_text(encoding="utf-8").splitlines() if not line.startswith("#"))
+    if header.split(",")[-1] != "sigma":
+        raise PincalError("--sigma: this pincal's measurement writer does not write the sigma column")

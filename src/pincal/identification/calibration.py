@@ -24,6 +24,7 @@ from ..util.arrays import distinct
 
 if TYPE_CHECKING:
     from ..geometry.circle import CircleFit
+    from .parked import ParkedJoint
     from .sweep_circles import SweepFit
 
 
@@ -73,6 +74,8 @@ class Calibration:
         heading_point: (3,) device-frame point the base x axis points at
             (projected on the base plane), or ``None`` for the nominal heading.
         thinned: {sweep index: (rows before, rows after)} of streamed sweeps thinned.
+        parked: The joints held at one reading for the whole campaign (``parked.find_parked``):
+            their axes stay where the start put them, and the model holds at those readings.
     """
 
     robot: Robot
@@ -90,6 +93,7 @@ class Calibration:
     rejected_lines: tuple[int, ...] = ()
     heading_point: np.ndarray | None = None
     thinned: dict = dataclasses.field(default_factory=dict)
+    parked: tuple[ParkedJoint, ...] = ()
 
     @property
     def point_in_last(self) -> np.ndarray:
@@ -183,6 +187,7 @@ def calibration_from_axes(
     rejected_lines: tuple[int, ...] = (),
     thinned: dict | None = None,
     refinement: RefinementResult | None = None,
+    parked: tuple[ParkedJoint, ...] = (),
 ) -> Calibration:
     """A Calibration from zero-reading axes, base plane and points, all in the device frame.
 
@@ -201,8 +206,8 @@ def calibration_from_axes(
         method: Circle fit used.
         parallel_threshold: Pairs closer to parallel than this [rad] use Hayati's parameters.
         heading_point: (3,) device-frame point the base x axis points at, or ``None``.
-        rejected_lines, thinned, refinement: Recorded in the result (outlier rows' file
-            lines, streamed sweeps thinned, the refinement these axes come from).
+        rejected_lines, thinned, refinement, parked: Recorded in the result (outlier rows' file lines,
+            streamed sweeps thinned, the refinement these axes come from, joints held for the campaign).
     """
     points = np.atleast_2d(np.asarray(points, dtype=float))
     nom_axes, nom_frames = nominal_axes(robot)
@@ -226,7 +231,7 @@ def calibration_from_axes(
         base_plane=plane, base_residuals=plane.signed_distance(meas.points[meas.base_rows()]),
         identified=identified, nominal=nominal, chain=chain, points_in_last=points_in_last, method=method,
         refinement=refinement, rejected_lines=tuple(rejected_lines), heading_point=heading_point,
-        thinned=dict(thinned or {}),
+        thinned=dict(thinned or {}), parked=tuple(parked),
     )
 
 

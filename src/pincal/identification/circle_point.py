@@ -26,13 +26,14 @@ from ..geometry.dh import PARALLEL_THRESHOLD
 from ..geometry.kinematics import undo_readings
 from ..geometry.lines import Line, Plane, fit_rigid
 from ..geometry.spatial import perpendicular_basis
-from ..measurements import Measurements
+from ..measurements import BASE, LOCK_TOLERANCE, Measurements
 from ..robot.model import Robot
 from ..util.arrays import distinct
 from .calibration import Calibration, calibration_from_axes
+from .parked import find_parked
 from .sweep_circles import SweepFit, fit_sweeps, orient_points_only
 
-__all__ = ["device_from_root", "identify", "zero_configuration_axes"]
+__all__ = ["base_plane", "device_from_root", "identify", "zero_configuration_axes"]
 
 #: Rows per target used to place its point at zero readings (evenly spread).
 _POINT_ROWS = 256
@@ -90,18 +91,20 @@ def _oriented_plane(plane: Plane, robot: Robot, axis1: Line, meas: Measurements)
 
     The robot's side is where the nominal robot's axis 1 points relative to
     its root z (up or down), unless axis 1 lies nearly in the plane; then it
-    is the side of the centroid of the sweep points (computed only then).
+    is the side of the centroid of the sweep points, or of the other points
+    of a campaign without sweeps (computed only then).
     """
     chain = robot.chain()  # axis 1 at zero readings in the root frame
     nominal_axis1 = chain.placements[0][:3, :3] @ chain.axes[0]
     if abs(nominal_axis1[2]) > 0.1:
         flip = np.sign(axis1.direction @ plane.normal) != np.sign(nominal_axis1[2])
     else:
-        flip = plane.signed_distance(meas.points[meas.kind >= 0].mean(axis=0)) < 0
+        arm = meas.kind >= 0 if (meas.kind >= 0).any() else meas.kind != BASE
+        flip = plane.signed_distance(meas.points[arm].mean(axis=0)) < 0
     return Plane(-plane.normal, -plane.offset) if flip else plane
 
 
-def _base_plane(meas: Measurements, robot: Robot, axes: list[Line], root: tuple[np.ndarray, np.ndarray]) -> Plane:
+def base_plane(meas: Measurements, robot: Robot, axes: list[Line], root: tuple[np.ndarray, np.ndarray]) -> Plane:
     """The base plane in the device frame: measured (base rows), the device's own x-y
     plane (``base: device``), or the nominal root plane carried by ``root`` (no base:
     ``calibration_from_axes`` then sets its height by the nominal convention)."""
@@ -190,6 +193,7 @@ def identify(
     heading_point: np.ndarray | None = None,
     rejected_lines: tuple[int, ...] = (),
     thinned: dict[int, tuple[int, int]] | None = None,
+    lock_tolerance: float = LOCK_TOLERANCE,
 ) -> Calibration:
     """Identify the robot's kinematics from one measurement campaign.
 
@@ -208,6 +212,8 @@ def identify(
             as gross outliers, recorded in the result.
         thinned: {sweep index: (rows before, rows after)} of streamed sweeps
             the caller thinned (``sweep_circles.thin_streams``), recorded.
+        lock_tolerance: A joint whose angle stays this close [rad] on every row was
+            parked for the campaign (``parked.find_parked``).
 
     Raises:
         DegenerateSweepError, IdentificationError.
@@ -218,7 +224,8 @@ def identify(
         )
     sweeps = fit_sweeps(meas, method)
     if not sweeps:
-        raise IdentificationError("the measurements hold no sweep: circle point analysis needs at least one")
+        raise IdentificationError("the measurements hold no sweep: circle point analysis needs at least one "
+                                  "(a campaign of poses alone starts from the nominal model: pose_start)")
     nominal_lines = _nominal_lines_at_locks(robot, sweeps)
     sweeps = orient_points_only(sweeps, nominal_lines)
     root = device_from_root(nominal_lines, [s.axis for s in sweeps])
@@ -228,9 +235,10 @@ def identify(
         for f, a in zip(nominal_zero, robot.chain().axes)
     ]
     axes = zero_configuration_axes(sweeps, robot.n_joints, fallback)
-    plane = _base_plane(meas, robot, axes, root)
+    plane = base_plane(meas, robot, axes, root)
     points = _points_at_zero(meas, robot, axes, sweeps, root)
     return calibration_from_axes(
         robot, meas, sweeps, axes, plane, points, method, parallel_threshold=parallel_threshold,
         heading_point=heading_point, rejected_lines=rejected_lines, thinned=thinned or {},
+        parked=find_parked(meas, lock_tolerance),
     )

@@ -14,6 +14,11 @@
   optimised out: the Schur complement of the joint problem;
 - a base row has one residual, its signed distance to the base plane.
 
+With a per-point uncertainty (``Measurements.sigma``), each row's residuals and Jacobian are
+scaled by ``σ_ref / σ_i`` (``σ_ref`` the RMS of the stated σ's, so that the weights are
+dimensionless and ``σ_ref² (JᵀWJ)⁻¹`` is the covariance ``(Jᵀ diag(σ⁻²) J)⁻¹``); a sweep's
+sufficient statistics are the weighted moments. Residuals are reported unweighted.
+
 The information ``JᵀJ`` is kept per group of rows (base, each sweep, poses)
 for the planning and the weakest-link analysis.
 """
@@ -30,7 +35,7 @@ from ..util.arrays import distinct
 from ..util.parallel import map_blocks
 from .model import AxisModel
 
-__all__ = ["CHUNK_ROWS", "NormalEquations", "Problem", "SweepStatistics", "group_names"]
+__all__ = ["CHUNK_ROWS", "NormalEquations", "Problem", "SweepStatistics", "group_names", "row_weights"]
 
 #: Rows per chunk when accumulating the normal equations (and of the solver's warm start).
 CHUNK_ROWS = 65536
@@ -72,10 +77,11 @@ class SweepStatistics:
     errors: np.ndarray       # (K, 3) measured minus reference prediction [m]
     errors_moment: np.ndarray  # (3, 3) Σ φ eᵀ [m]
     errors_square: float     # Σ |e|² [m²]
+    weight: np.ndarray | None = None  # (K,) row weights (σ_ref/σ_i)², or None for equal ones; the moments are weighted
 
     @classmethod
     def build(cls, joint: int, target: int, rows: np.ndarray, meas: Measurements,
-              reference: AxisModel) -> SweepStatistics:
+              reference: AxisModel, weight: np.ndarray | None = None) -> SweepStatistics:
         q = meas.q[rows, joint]
         phi = np.empty((len(q), 3))
         phi[:, 0] = 1.0
@@ -85,8 +91,12 @@ class SweepStatistics:
         virtual[:, joint] = (0.0, 0.5 * np.pi, np.pi)
         coef = _affine_coefficients(reference.predict(virtual, target))
         errors = meas.points[rows] - phi @ coef
-        return cls(joint + 1, target, rows, virtual, phi, phi.T @ phi, coef, errors, phi.T @ errors,
-                   float(np.sum(errors**2)))
+        if weight is None:
+            return cls(joint + 1, target, rows, virtual, phi, phi.T @ phi, coef, errors, phi.T @ errors,
+                       float(np.sum(errors**2)))
+        wphi = phi * weight[:, None]
+        return cls(joint + 1, target, rows, virtual, phi, wphi.T @ phi, coef, errors, wphi.T @ errors,
+                   float(weight @ np.sum(errors**2, axis=1)), weight)
 
     def residuals(self, coef: np.ndarray) -> np.ndarray:
         """(K, 3) measured minus model, the model's x on φ being ``coef`` (3, 3) [m]."""
@@ -95,16 +105,23 @@ class SweepStatistics:
 
 @dataclass(frozen=True, eq=False)
 class NormalEquations:
-    """Normal equations at one model: per-group information, gradient, cost."""
+    """Normal equations at one model: per-group information, gradient, cost (weighted by the
+    rows' ``(σ_ref/σ_i)²`` with per-point uncertainties), and the cost unweighted."""
 
-    information: np.ndarray  # (G, p, p) Σ JᵀJ per group
-    gradient: np.ndarray     # (p,) Jᵀ r
-    cost: float              # Σ r² [m²]
-    general_residuals: np.ndarray  # (M, 3) model minus measured, general point rows [m]
+    information: np.ndarray  # (G, p, p) Σ Jᵀ W J per group
+    gradient: np.ndarray     # (p,) Jᵀ W r
+    cost: float              # Σ w r² [m²]
+    general_residuals: np.ndarray  # (M, 3) model minus measured, general point rows [m], unweighted
+    plain_cost: float | None = None  # Σ r² unweighted [m²]; None: ``cost`` (equal weights)
+
+    @property
+    def unweighted_cost(self) -> float:
+        """Σ r² over every row, unweighted [m²]."""
+        return self.cost if self.plain_cost is None else self.plain_cost
 
     @property
     def general_cost(self) -> float:
-        """The general point rows' part of ``cost`` [m²]."""
+        """The general point rows' part of ``unweighted_cost`` [m²]."""
         return float(np.sum(self.general_residuals**2))
 
     @property
@@ -133,11 +150,15 @@ class Problem:
     rows: np.ndarray         # (M,) their row indices
     base: np.ndarray         # (B, 3) measured base points [m]
     base_rows: np.ndarray    # (B,)
+    root_weight: np.ndarray | None = None  # (M,) σ_ref/σ_i of the general point rows, or None (equal weights)
+    base_root_weight: np.ndarray | None = None  # (B,) the same of the base rows
+    sigma_ref: float | None = None  # [m] RMS of the stated per-point σ's, or None (no per-point σ)
 
     @classmethod
     def build(cls, meas: Measurements, reference: AxisModel) -> Problem:
         kind = np.asarray(meas.kind)
         n = meas.n_joints
+        weight, sigma_ref = row_weights(meas)
         sweeps, general = [], []
         one_target = len(meas.targets) <= 1  # then every row but base rows has target 0
         for s in range(meas.n_sweeps):
@@ -155,7 +176,9 @@ class Problem:
                 count = int(np.count_nonzero(locked))
                 if count >= 3:
                     every = count == len(rows)
-                    sweeps.append(SweepStatistics.build(j, int(t), rows if every else rows[locked], meas, reference))
+                    kept = rows if every else rows[locked]
+                    sweeps.append(SweepStatistics.build(j, int(t), kept, meas, reference,
+                                                        None if weight is None else weight[kept]))
                     general.append(rows[:0] if every else rows[~locked])
                 else:
                     general.append(rows)
@@ -172,8 +195,10 @@ class Problem:
             nan = np.flatnonzero(np.isnan(q @ np.ones(n)))
             unknown[nan] = np.argmax(np.isnan(q[nan]), axis=1)
         base_rows = np.flatnonzero(kind == BASE)
+        root = None if weight is None else np.sqrt(weight)
         return cls(n, len(meas), tuple(sweeps), q, meas.points[at], group, meas.target[at], unknown, rows,
-                   meas.points[base_rows], base_rows)
+                   meas.points[base_rows], base_rows, None if root is None else root[at],
+                   None if root is None else root[base_rows], sigma_ref)
 
     def subsample(self, count: int) -> Problem:
         """The same problem with ``count`` of the general point rows, evenly spread (a warm start)."""
@@ -181,6 +206,7 @@ class Problem:
         return dataclasses.replace(
             self, q=self.q[keep], points=self.points[keep], group=self.group[keep], rows=self.rows[keep],
             target=self.target[keep], unknown=self.unknown[keep],
+            root_weight=None if self.root_weight is None else self.root_weight[keep],
         )
 
     @property
@@ -200,61 +226,81 @@ class Problem:
             counts[s.group] += len(s.rows)
         return counts
 
+    def _sweep_equations(self, model: AxisModel) -> tuple[float, float, np.ndarray, list[tuple[int, np.ndarray]]]:
+        """The sweeps' part at ``model``: (Σ w r², Σ r² [m²], Jᵀ W r (p,), [(group, Jᵀ W J (p, p)), ...]),
+        from their sufficient statistics (the model at three virtual readings a sweep)."""
+        cost, plain, grad, parts = 0.0, 0.0, np.zeros(model.n_params), []
+        if not self.sweeps:
+            return cost, plain, grad, parts
+        x, jac = model.columns(np.vstack([s.virtual for s in self.sweeps]),
+                               np.repeat([s.target for s in self.sweeps], 3))[:2]
+        for k, s in enumerate(self.sweeps):
+            cols = slice(3 * k, 3 * k + 3)
+            coef = _affine_coefficients(x[:, cols].T)                                # (3, 3)
+            rows = _affine_coefficients(np.transpose(jac[:, :, cols], (2, 0, 1)))  # (3, p, 3)
+            delta = coef - s.reference
+            moved = s.moment @ delta - s.errors_moment                        # Σ w φ rᵀ, r = model - measured
+            part = max(float(np.sum(delta * (s.moment @ delta)) - 2.0 * np.sum(delta * s.errors_moment)
+                             + s.errors_square), 0.0)
+            cost += part
+            plain += part if s.weight is None else float(np.sum(s.residuals(coef) ** 2))
+            grad += np.einsum("apk,ak->p", rows, moved)
+            parts.append((s.group, np.einsum("ab,apk,bqk->pq", s.moment, rows, rows)))
+        return cost, plain, grad, parts
+
     def normal_equations(self, model: AxisModel, chunk: int = CHUNK_ROWS) -> NormalEquations:
-        """``JᵀJ`` per group, ``Jᵀr`` and ``Σr²`` over every row at ``model``."""
+        """``JᵀWJ`` per group, ``JᵀWr`` and ``Σwr²`` over every row at ``model`` (``W`` the rows'
+        weights with per-point uncertainties, else 1), and ``Σr²``."""
         p = model.n_params
         info = np.zeros((self.n_joints + 2, p, p))
-        grad = np.zeros(p)
-        cost = 0.0
-        if self.sweeps:
-            x, jac = model.columns(np.vstack([s.virtual for s in self.sweeps]),
-                                   np.repeat([s.target for s in self.sweeps], 3))[:2]
-            for k, s in enumerate(self.sweeps):
-                cols = slice(3 * k, 3 * k + 3)
-                coef = _affine_coefficients(x[:, cols].T)                                # (3, 3)
-                rows = _affine_coefficients(np.transpose(jac[:, :, cols], (2, 0, 1)))  # (3, p, 3)
-                delta = coef - s.reference
-                moved = s.moment @ delta - s.errors_moment                        # Σ φ rᵀ, r = model - measured
-                cost += max(float(np.sum(delta * (s.moment @ delta)) - 2.0 * np.sum(delta * s.errors_moment)
-                                  + s.errors_square), 0.0)
-                grad += np.einsum("apk,ak->p", rows, moved)
-                info[s.group] += np.einsum("ab,apk,bqk->pq", s.moment, rows, rows)
+        cost, plain, grad, sweep_parts = self._sweep_equations(model)
+        for g, part in sweep_parts:
+            info[g] += part
         general = np.empty((len(self.q), 3))
         k = p - 3  # the parameters a point row's Jacobian can be non-zero on
         step = max(1, min(chunk, _CACHE_ROWS))
 
-        def block(b: int) -> tuple[float, np.ndarray, list[tuple[int, np.ndarray]]]:
-            """Block ``b`` of the point rows: (Σr², Jᵀr (k,), [(group, JᵀJ (k, k)), ...])."""
+        def block(b: int) -> tuple[float, float, np.ndarray, list[tuple[int, np.ndarray]]]:
+            """Block ``b`` of the point rows: (Σwr², Σr², JᵀWr (k,), [(group, JᵀWJ (k, k)), ...])."""
             start, stop = b * step, min((b + 1) * step, len(self.q))
             x, jac = _point_rows(model, self.q[start:stop], self.target[start:stop], self.unknown[start:stop],
                                  self.points[start:stop])
             res = x - self.points[start:stop].T
             general[start:stop] = res.T
             jac = jac[:k]  # the base plane's columns are zero on point rows
+            block_plain = float(np.sum(res * res))
+            if self.root_weight is not None:
+                weight = self.root_weight[start:stop]
+                res, jac = res * weight, jac * weight
+            block_cost = block_plain if self.root_weight is None else float(np.sum(res * res))
             gradient = jac.reshape(k, -1) @ res.ravel()
             groups = self.group[start:stop]
             if groups[0] == groups[-1] and (groups == groups[0]).all():  # one group (pose rows): no copy
                 flat = jac.reshape(k, -1)
-                return float(np.sum(res * res)), gradient, [(int(groups[0]), flat @ flat.T)]
+                return block_cost, block_plain, gradient, [(int(groups[0]), flat @ flat.T)]
             edges = np.flatnonzero(np.diff(groups)) + 1
             parts = []
             for lo, hi in zip(np.r_[0, edges], np.r_[edges, len(groups)]):
                 flat = jac[:, :, lo:hi].reshape(k, -1)
                 parts.append((int(groups[lo]), flat @ flat.T))
-            return float(np.sum(res * res)), gradient, parts
+            return block_cost, block_plain, gradient, parts
 
         # Blocks on every core, summed in block order (the same sums whatever the thread count).
-        for block_cost, gradient, parts in map_blocks(block, -(-len(self.q) // step)):
+        for block_cost, block_plain, gradient, parts in map_blocks(block, -(-len(self.q) // step)):
             cost += block_cost
+            plain += block_plain
             grad[:k] += gradient
             for g, part in parts:
                 info[g, :k, :k] += part
         if len(self.base):
             res, jac = model.base_jacobian(self.base)
+            plain += float(res @ res)
+            if self.base_root_weight is not None:
+                res, jac = res * self.base_root_weight, jac * self.base_root_weight[:, None]
             cost += float(res @ res)
             grad[-3:] += jac.T @ res
             info[0, -3:, -3:] += jac.T @ jac
-        return NormalEquations(info, grad, cost, general)
+        return NormalEquations(info, grad, cost, general, None if self.sigma_ref is None else plain)
 
     def residuals(self, model: AxisModel, normal: NormalEquations) -> np.ndarray:
         """(N, 3) measured minus model per row in file order at ``model`` (where
@@ -271,6 +317,15 @@ class Problem:
             dist, _ = model.base_jacobian(self.base)
             out[self.base_rows] = dist[:, None] * model.plane_normal
         return out
+
+
+def row_weights(meas: Measurements) -> tuple[np.ndarray | None, float | None]:
+    """((N,) each row's weight ``(σ_ref/σ_i)²`` and ``σ_ref`` [m], the RMS of the stated σ's), or
+    ``(None, None)`` without per-point uncertainties (every row weighs one)."""
+    if meas.sigma is None:
+        return None, None
+    sigma_ref = float(np.sqrt(np.mean(meas.sigma**2)))
+    return (sigma_ref / meas.sigma) ** 2, sigma_ref
 
 
 def _point_rows(model: AxisModel, q: np.ndarray, target: np.ndarray, unknown: np.ndarray,

@@ -12,7 +12,14 @@ A sweep or pose row has the 3 residuals ``x(q) - x_measured``; a base row
 has 1, its signed distance ``n · (x - c_B)`` to the base plane: the in-plane
 position of a base point is unknown and carries no information. Every
 residual has the same variance σ² (device noise per coordinate), so the fit
-is unweighted.
+is unweighted; unless the file states an uncertainty per point
+(``Measurements.sigma``): then each row is weighted by ``1/σ_i²``, the
+covariance is ``(Jᵀ diag(σ_i⁻²) J)⁻¹`` with the stated σ's, and the
+variance factor ``χ²/dof`` (about 1 when they are right) checks them.
+
+A joint parked for the whole campaign (``Calibration.parked``) keeps its
+axis where the start put it (a convention, listed in ``fit.fixed``); the
+predicted errors are evaluated with it at its reading.
 """
 
 from __future__ import annotations
@@ -129,7 +136,9 @@ def refine(
     Args:
         cal: A circle point calibration (``identify.identify``).
         noise: Device noise per coordinate [m]: the half-width for uniform
-            noise, σ for Gaussian. ``None``: estimate σ from the residuals.
+            noise, σ for Gaussian. ``None``: estimate σ from the residuals (or,
+            with ``cal.measurements.sigma``, the σ's stated per point; then ``noise``
+            must be ``None``).
         noise_kind: ``"uniform"`` or ``"gaussian"``.
         max_iterations: Levenberg–Marquardt iterations at most.
         chunk_rows: Point rows per chunk of the normal equations.
@@ -146,12 +155,13 @@ def refine(
     meas = cal.measurements
     fit = fit_model(
         AxisModel.from_calibration(cal), meas, noise=noise, noise_kind=noise_kind,
-        max_iterations=max_iterations, chunk=chunk_rows,
+        max_iterations=max_iterations, chunk=chunk_rows, held={p.joint: p.reading for p in cal.parked},
     )
     model = fit.model
     refined = calibration_from_axes(
         cal.robot, meas, cal.sweeps, model.axes(), model.plane(), model.points, cal.method,
         heading_point=cal.heading_point, rejected_lines=cal.rejected_lines, thinned=cal.thinned,
+        parked=cal.parked,
     )
     refinement = Refinement(fit, Uncertainty.of(fit, refined), noise_kind)
     for f in refinement.unidentified:

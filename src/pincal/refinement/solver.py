@@ -226,23 +226,28 @@ class ModelFit:
         parameter_names: (p,) names of the 4n + 6 local parameters.
         free: (p,) bool, fitted parameters; the others are listed in ``fixed``.
         known: (p,) bool, parameters not fitted because a convention sets them
-            (the base plane of ``base: device`` or of no base information),
-            not because the data miss them: no uncertainty flows from them.
+            (the base plane of ``base: device`` or of no base information, the
+            axis of a joint parked for the campaign), not because the data miss
+            them: no uncertainty flows from them.
         fixed: Parameters not fitted, with why: every gauge and convention
             of the model, and any direction the data do not determine.
-        information: (G, p, p) ``JᵀJ`` per group of rows at ``model`` (no 1/σ²).
+        information: (G, p, p) ``JᵀJ`` per group of rows at ``model`` (no 1/σ²; with per-point
+            σ's, ``JᵀWJ``, ``W`` the dimensionless weights ``(sigma/σ_i)²``).
         group_names: (G,) ``base``, one per chain joint (its sweep), ``pose``.
         group_rows: (G,) rows per group.
         residuals: (N, 3) measured minus model per row, in file order; a
             base row's is its offset from the base plane along the normal [m].
-        rms: RMS residual per coordinate (3 per point row, 1 per base row) [m].
+        rms: RMS residual per coordinate (3 per point row, 1 per base row) [m], unweighted.
         start_rms: The same at the start [m].
-        sigma: Noise σ per coordinate [m] for the covariance.
-        sigma_source: ``"stated"`` (from the noise given) or ``"residuals"``
-            (estimated, with the degrees-of-freedom correction).
+        sigma: Noise σ per coordinate [m] for the covariance (with per-point σ's: their RMS).
+        sigma_source: ``"stated"`` (from the noise given), ``"stated per point"``
+            (``Measurements.sigma``) or ``"residuals"`` (estimated, with the
+            degrees-of-freedom correction).
         iterations: Levenberg–Marquardt iterations taken.
         converged: Whether the step fell below the tolerance.
         degrees_of_freedom: Residuals minus free parameters.
+        variance_factor: χ²/dof of the stated σ (``noise`` given, or per point): about 1 when
+            the stated uncertainties are right; ``None`` when σ is estimated from the residuals.
     """
 
     model: AxisModel
@@ -261,6 +266,7 @@ class ModelFit:
     iterations: int
     converged: bool
     degrees_of_freedom: int
+    variance_factor: float | None = None
 
 
 def fit_model(
@@ -272,91 +278,127 @@ def fit_model(
     max_iterations: int = 50,
     chunk: int = CHUNK_ROWS,
     iterate: bool = True,
+    held: dict[int, float] | None = None,
 ) -> ModelFit:
     """Fit ``model`` to every row of ``meas`` (or, ``iterate=False``, evaluate it there).
 
     Args:
         model: The start (e.g. the circle point result, ``AxisModel.from_calibration``).
-        meas: The rows (device frame).
+        meas: The rows (device frame); with ``meas.sigma``, each row weighted by ``1/σ_i²``.
         noise: Device noise per coordinate [m] (``noise.noise_sigma``);
-            ``None``: σ estimated from the residuals.
+            ``None``: σ estimated from the residuals, or stated per point by ``meas.sigma``.
         noise_kind: ``"uniform"`` or ``"gaussian"``.
         max_iterations: Levenberg–Marquardt iterations at most.
         chunk: Point rows per chunk of the normal equations.
         iterate: ``False`` for the information at ``model`` alone (planning).
+        held: {chain joint index: reading [rad]} of the joints parked for the whole campaign
+            (``identification.parked``): their 4 axis parameters stay at ``model``'s, a convention.
 
     Raises:
         IdentificationError: the data determine no parameter, or too few
             residuals to estimate the noise.
+        ValueError: ``noise`` given for measurements that state a σ per point.
     """
     problem = Problem.build(meas, model)
     names = parameter_names(meas.joint_names, meas.targets or ("",))
-    plane_known = meas.base_frame != "plane"  # the device's own plane, or the nominal convention
+    held = dict(held or {})
+    known = _known(model, meas.base_frame, held)
     start_cost = None
     if iterate and len(problem.q) > chunk:
-        model, start_cost = _warm_start(problem, model, plane_known, max_iterations, chunk)
+        model, start_cost = _warm_start(problem, model, known, max_iterations, chunk)
     start = problem.normal_equations(model, chunk)
-    free, known, fixed = _free_parameters(model, meas, names, start.total, plane_known)
+    free, fixed = _free_parameters(model, meas, names, start.total, known, held)
     if iterate:
         sol = levenberg_marquardt(problem, model, start, free, max_iterations, chunk)
     else:
         sol = Solution(model, start, 0, True)
     m = problem.n_residuals
     dof = m - int(free.sum()) - problem.n_eliminated
-    if noise is None:
-        if dof <= 0:
-            raise IdentificationError(f"{m} residuals for {int(free.sum())} parameters: cannot estimate the noise")
-        sigma, source = float(np.sqrt(sol.normal.cost / dof)), "residuals"
-    else:
-        sigma, source = noise_sigma(noise, noise_kind), "stated"
-    start_cost = start.cost if start_cost is None else start_cost
+    sigma, source, factor = _noise(problem, sol.normal.cost, m, dof, int(free.sum()), noise, noise_kind)
+    start_cost = start.unweighted_cost if start_cost is None else start_cost
     return ModelFit(
         model=sol.model, parameter_names=names, free=free, fixed=tuple(fixed), known=known,
         information=sol.normal.information, group_names=group_names(meas.joint_names),
         group_rows=problem.group_rows(), residuals=problem.residuals(sol.model, sol.normal),
-        rms=float(np.sqrt(sol.normal.cost / max(m, 1))), start_rms=float(np.sqrt(start_cost / max(m, 1))),
+        rms=float(np.sqrt(sol.normal.unweighted_cost / max(m, 1))),
+        start_rms=float(np.sqrt(start_cost / max(m, 1))),
         sigma=sigma, sigma_source=source, iterations=sol.iterations, converged=sol.converged,
-        degrees_of_freedom=dof,
+        degrees_of_freedom=dof, variance_factor=factor,
     )
 
 
-def _warm_start(problem: Problem, model: AxisModel, plane_known: bool, max_iterations: int,
+def _noise(problem: Problem, cost: float, m: int, dof: int, n_free: int, noise: float | None,
+           noise_kind: str) -> tuple[float, str, float | None]:
+    """(σ per coordinate [m] for the covariance, where it comes from, the variance factor χ²/dof of
+    the stated σ (``None`` when σ is estimated from the residuals: 1 by construction)).
+
+    With per-point σ's the weights are ``(σ_ref/σ_i)²`` and σ is ``σ_ref``, so the covariance is
+    ``(Jᵀ diag(σ_i⁻²) J)⁻¹``; ``cost`` is the weighted ``Σ w r²`` [m²]."""
+    if problem.sigma_ref is not None:
+        if noise is not None:
+            raise ValueError("the measurements state a sigma per point: noise must be None")
+        sigma, source = problem.sigma_ref, "stated per point"
+    elif noise is not None:
+        sigma, source = noise_sigma(noise, noise_kind), "stated"
+    else:
+        if dof <= 0:
+            raise IdentificationError(f"{m} residuals for {n_free} parameters: cannot estimate the noise")
+        return float(np.sqrt(cost / dof)), "residuals", None
+    return sigma, source, (float(cost / (dof * sigma**2)) if dof > 0 and sigma > 0 else None)
+
+
+def _warm_start(problem: Problem, model: AxisModel, known: np.ndarray, max_iterations: int,
                 chunk: int) -> tuple[AxisModel, float]:
     """Many pose rows: the model converged on one chunk of them first, so that the passes over
-    all of them start next to the optimum (two, typically); and the cost at ``model``, its pose
-    rows' part scaled from the subsample [m²]."""
+    all of them start next to the optimum (two, typically); and the unweighted cost at ``model``,
+    its pose rows' part scaled from the subsample [m²]."""
     sub = problem.subsample(chunk)
     sub_start = sub.normal_equations(model, chunk)
     sub_free = np.ones(model.n_params, dtype=bool)
     sub_free[unidentified(sub_start.total)[0]] = False
-    if plane_known:
-        sub_free[-3:] = False
+    sub_free[known] = False
     warm = levenberg_marquardt(sub, model, sub_start, sub_free, max_iterations, chunk).model
-    return warm, sub_start.cost + sub_start.general_cost * (len(problem.q) / len(sub.q) - 1.0)
+    return warm, sub_start.unweighted_cost + sub_start.general_cost * (len(problem.q) / len(sub.q) - 1.0)
+
+
+def _known(model: AxisModel, base_frame: str, held: dict[int, float]) -> np.ndarray:
+    """(p,) bool, the parameters a convention sets: the base plane's without measured base rows
+    (``base: device``: the device's own plane; none: the nominal one), a parked joint's axis."""
+    known = np.zeros(model.n_params, dtype=bool)
+    if base_frame != "plane":
+        known[-3:] = True
+    for j in held:
+        known[4 * j: 4 * j + 4] = True
+    return known
 
 
 def _free_parameters(model: AxisModel, meas: Measurements, names: tuple[str, ...], information: np.ndarray,
-                     plane_known: bool) -> tuple[np.ndarray, np.ndarray, list[FixedParameter]]:
-    """(free (p,) bool, known (p,) bool, fixed parameters with why): the rank test on
-    ``information`` (the base plane's parameters left out when a convention sets them).
+                     known: np.ndarray, held: dict[int, float]) -> tuple[np.ndarray, list[FixedParameter]]:
+    """(free (p,) bool, fixed parameters with why): the rank test on ``information``, the
+    parameters ``known`` by a convention left out (the base plane's, a parked joint's axis).
 
     Raises:
         IdentificationError: the data determine none of the parameters.
     """
-    if plane_known:  # not parameters: drop them before the rank test
+    if known.any():  # not parameters: drop them before the rank test
         information = information.copy()
-        information[-3:, :] = information[:, -3:] = 0.0
-        information[-3:, -3:] = np.eye(3)
+        information[known, :] = information[:, known] = 0.0
+        information[np.ix_(known, known)] = np.eye(int(known.sum()))
     fixed_idx, null = unidentified(information)
-    free = np.ones(model.n_params, dtype=bool)
+    free = ~known
     free[fixed_idx] = False
-    known = np.zeros(model.n_params, dtype=bool)
-    if plane_known:
-        free[-3:] = False
-        known[-3:] = True
     fixed = structural_fixed(meas.joint_names, meas.base_frame)
+    for j, reading in sorted(held.items()):
+        fixed += [FixedParameter(names[k], "convention", held_reason(reading)) for k in range(4 * j, 4 * j + 4)]
     for k in fixed_idx:
-        fixed.append(FixedParameter(names[k], "unidentified", describe_unidentified(model, names, k, null)))
+        if not known[k]:
+            fixed.append(FixedParameter(names[k], "unidentified", describe_unidentified(model, names, k, null)))
     if not free.any():
         raise IdentificationError("the measurements determine none of the model's parameters")
-    return free, known, fixed
+    return free, fixed
+
+
+def held_reason(reading: float) -> str:
+    """Why a parked joint's axis parameter is not fitted, in words."""
+    return (f"held at reading {reading:.6g} rad for the whole campaign: the joint never moved, so the data do "
+            "not see its axis; it stays where the start put it (the nominal axis, placed on the data)")

@@ -7,7 +7,12 @@ of every DH parameter (central differences of the map axes → DH parameters,
 the one ``calibration.calibration_from_axes`` applies) and the predicted
 position error of the calibrated point in the identified base frame B, the
 frame in which the calibrated robot is compared with the truth
-(``simulation.truth_points``).
+(``simulation.truth_points``); without base information (no base rows, no
+registered device) B is a convention and the error is predicted in the device
+frame, where the data place the model. With per-point σ's the information is
+``JᵀWJ`` (``refinement.normal_equations``) and σ their RMS: the covariance is
+``(Jᵀ diag(σ_i⁻²) J)⁻¹``. A joint parked for the campaign is held at its
+reading in the default workspace sample.
 Anything a parameter the data do not determine (not free) moves gets an
 infinite standard deviation instead of an arbitrary value. What a group of
 rows is worth is the predicted error with half its information
@@ -119,7 +124,8 @@ def _is_angle_mask(n: int) -> np.ndarray:
 
 def _derived_jacobians(model: AxisModel, convention: Convention, directions: np.ndarray, q: np.ndarray):
     """Derivatives along each of ``directions`` (k, p) of the DH vector and
-    of the measured point at readings ``q`` (N, n) in the identified base frame B.
+    of the measured point at readings ``q`` (N, n) in the identified base frame B
+    (without base information, ``base_frame == "none"``: in the device frame).
 
     The DH vector and B (which moves with the plane, axis 1 and the heading
     convention) by central differences; the device-frame point analytically:
@@ -142,6 +148,8 @@ def _derived_jacobians(model: AxisModel, convention: Convention, directions: np.
     base = bases[0]
     x, jac = model.columns(q, axes=False)[:2]              # (3, N), (p, 3, N)
     d_dev = np.einsum("kp,pcn->knc", directions, jac)       # (k, N, 3)
+    if convention.base_frame == "none":
+        return d_dh, np.moveaxis(d_dev, 0, -1)
     rel = x.T - base[:3, 3]
     d_x = rel @ d_base[:, :3, :3] + (d_dev - d_base[:, None, :3, 3]) @ base[:3, :3]
     return d_dh, np.moveaxis(d_x, 0, -1)
@@ -170,14 +178,18 @@ class Uncertainty:
         ``fit.model``): its pair kinds, and its heading convention (the nominal
         robot's, or the measured heading point's, taken as exact).
 
-        ``evaluation``: (N, n) default configurations for predictions [rad].
+        ``evaluation``: (N, n) default configurations for predictions [rad]; by default
+        uniform inside the limits, a joint parked for the campaign at its reading.
         """
         convention = Convention(tuple(cal.identified.params.kind[:-1]), cal.measurements.base_frame,
                                 cal.nominal, cal.heading_point)
+        lower = np.array(cal.robot.lower, dtype=float)
+        upper = np.array(cal.robot.upper, dtype=float)
+        for parked in cal.parked:
+            lower[parked.joint] = upper[parked.joint] = parked.reading
         return cls(
             fit.model, convention, fit.parameter_names, fit.free, fit.known,
-            fit.information, fit.group_names, fit.group_rows, fit.sigma,
-            np.asarray(cal.robot.lower, dtype=float), np.asarray(cal.robot.upper, dtype=float), evaluation,
+            fit.information, fit.group_names, fit.group_rows, fit.sigma, lower, upper, evaluation,
         )
 
     @functools.cached_property

@@ -20,6 +20,7 @@ from ..identification.calibration import Calibration
 from ..identification.outliers import THRESHOLD as OUTLIER_THRESHOLD
 from ..identification.sweep_circles import STREAM_BIN
 from ..util.output import atomic_file
+from .campaign import campaign_notes, parked_report, weighting_report
 
 if TYPE_CHECKING:
     from ..planning import PlanResult
@@ -54,7 +55,8 @@ def dh_csv(cal: Calibration) -> str:
 
     Rows: ``base`` (tilt of axis 1 on the base plane: α = γ about x, β = δ
     about y), then one per joint (its reading adds to θ); the last joint's
-    row places the measured point. Columns ``<p>_nominal, <p>`` for p in
+    row places the measured point. A joint parked for the campaign has its
+    row's kind followed by `` held`` (``dh held``): its axis stayed nominal. Columns ``<p>_nominal, <p>`` for p in
     b, theta, a, alpha, beta, then ``encoder_offset`` (identified minus
     nominal θ, to add to the controller's zero) and, after refinement,
     ``<p>_std``.
@@ -75,8 +77,9 @@ def dh_csv(cal: Calibration) -> str:
     # The base row's kind says how the base was fixed: measured plane ("tilt"), the device frame, or
     # nominal values (no base information: tilt, frame 1's height on axis 1 and heading).
     base_kind = {"plane": "tilt", "device": "device", "none": "nominal"}[cal.measurements.base_frame]
+    parked = {p.joint for p in cal.parked}  # held for the campaign: their axes stay nominal
     for k, (name, kind, values) in enumerate(_rows(cal.identified.params, names)):
-        kind = base_kind if k == 0 else kind
+        kind = base_kind if k == 0 else kind + (" held" if k - 1 in parked else "")
         nominal = nominal_rows[k][2]
         row = [name, kind]
         for p in _PARAMS:
@@ -129,6 +132,8 @@ def report_dict(cal: Calibration, tip=None) -> dict:
             " (couplings applied: model offsets mapped back through them)" if meas.couplings else ""),
         "conventions": _conventions_report(meas.base_frame),
         "tip_frame": _tip_report(cal, tip),
+        "parked_joints": parked_report(cal),
+        "weighting": weighting_report(meas),
     }
     if cal.refinement is not None:
         report["refinement"] = refinement_dict(cal.refinement)
@@ -271,14 +276,19 @@ def table2(
 def refinement_summary(ref: Refinement, q: np.ndarray | None = None) -> str:
     """Printable fit statistics, predicted error and unidentified parameters."""
     pred = ref.predicted_position_error(q)
+    start = "circle point start" if ref.fit.group_rows[1:-1].any() else "start: the nominal model registered"
     lines = [
         f"joint refinement: {'converged' if ref.fit.converged else 'NOT converged'} "
         f"in {ref.fit.iterations} iterations; "
-        f"residual RMS {ref.fit.rms * 1e3:.4g} mm (circle point start {ref.fit.start_rms * 1e3:.4g} mm); "
+        f"residual RMS {ref.fit.rms * 1e3:.4g} mm ({start} {ref.fit.start_rms * 1e3:.4g} mm); "
         f"noise σ {ref.fit.sigma * 1e3:.4g} mm ({ref.fit.sigma_source})",
         f"predicted position error over the workspace: RMS {pred.rms * 1e3:.4g} mm, "
         f"expected max {pred.expected_max * 1e3:.4g} mm",
     ]
+    if ref.fit.sigma_source == "stated per point" and ref.fit.variance_factor is not None:
+        lines.append(f"stated per-point sigmas: variance factor chi^2/dof {ref.fit.variance_factor:.4g} "
+                     "(about 1 when they are right; above, the data hold errors they do not state, and the "
+                     f"predicted error is {np.sqrt(ref.fit.variance_factor):.3g} x too small)")
     lines += [f"UNIDENTIFIED {f.name}: {f.reason}" for f in ref.unidentified]
     return "\n".join(lines)
 
@@ -301,6 +311,7 @@ def refinement_dict(ref: Refinement, q: np.ndarray | None = None) -> dict:
         "start_residual_rms_m": ref.fit.start_rms,
         "noise_sigma_m": ref.fit.sigma,
         "noise_sigma_source": ref.fit.sigma_source,
+        "variance_factor": None if ref.fit.variance_factor is None else _json_float(ref.fit.variance_factor),
         "noise_kind": ref.noise_kind,
         "degrees_of_freedom": int(ref.fit.degrees_of_freedom),
         "free_parameters": [
@@ -393,9 +404,7 @@ def calibration_notes(cal: Calibration) -> list[str]:
     only = sorted({names[s.joint] for s in cal.sweeps if s.points_only})
     if only:
         lines.append(f"points-only sweeps ({', '.join(only)}): their sense of rotation is the nominal model's")
-    missing = [n for j, n in enumerate(names) if all(s.joint != j for s in cal.sweeps)]
-    if missing:
-        lines.append(f"no sweep of {', '.join(missing)}: identified from the pose rows (started from the nominal axis)")
+    lines += campaign_notes(cal)
     for index, (before, after) in sorted(cal.thinned.items()):
         sweep = next(s for s in cal.sweeps if s.index == index)
         lines.append(f"streamed sweep of {names[sweep.joint]}: {before} rows thinned to {after} "
@@ -405,3 +414,4 @@ def calibration_notes(cal: Calibration) -> list[str]:
             f"{names[c.joint]} += {c.factor:g} * {names[c.source]}" for c in meas.couplings)
             + "; encoder offsets are those to add to the controller's own readings")
     return lines
+

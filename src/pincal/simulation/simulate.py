@@ -8,8 +8,11 @@ anywhere, with uniform (as in the paper) or Gaussian noise.
 A plan may also ask for what real campaigns bring (measurement file v2):
 several targets, sweeps recorded as points only, a device registered to the
 base or no base information, joints without a sweep, coupled controller
-readings, sweeps streamed at 100 Hz (``stream``). The default plan draws the
-same random numbers in the same order as it always did: its file is unchanged.
+readings, sweeps streamed at 100 Hz (``stream``); campaigns of poses alone
+(every joint without a sweep), joints parked for the whole campaign, and a
+per-point uncertainty (each point's noise of its own σ, written in the file).
+The default plan draws the same random numbers in the same order as it always
+did: its file is unchanged.
 """
 
 from __future__ import annotations
@@ -164,6 +167,11 @@ class CampaignPlan:
         stream: Record each sweep as a stream (``stream_profile``): dwells, ramps,
             overshoots, repeated points where the joint stands still.
         stream_profile: How a streamed sweep moves and is sampled.
+        parked: Joints held at their ``lock`` reading for the whole campaign (a torso or a
+            track axis): no sweep of them, and every pose has them at the lock.
+        sigma: (min, max) of each measurement's σ per coordinate [m], or ``None``: each σ is
+            drawn uniformly in the range, the point's noise has that σ (the shape of
+            ``noise_kind``; ``noise`` is then not used), and the σ's are the file's ``sigma`` column.
     """
 
     points: int = 36
@@ -182,6 +190,8 @@ class CampaignPlan:
     coupling: tuple[tuple[int, float, int], ...] = ()
     stream: bool = False
     stream_profile: StreamProfile = field(default_factory=StreamProfile)
+    parked: tuple[int, ...] = ()
+    sigma: tuple[float, float] | None = None
 
     def lock_configuration(self, robot: Robot) -> np.ndarray:
         lock = np.zeros(robot.n_joints) if self.lock is None else np.asarray(self.lock, dtype=float)
@@ -195,12 +205,17 @@ class CampaignPlan:
         if self.targets < 1:
             raise ValueError(f"targets must be >= 1, got {self.targets}")
         for what, joints in (("points_only", self.points_only), ("no_sweep", self.no_sweep),
+                             ("parked", self.parked),
                              ("coupling", [j for c in self.coupling for j in (c[0], c[2])])):
             bad = [j for j in joints if not 0 <= j < n_joints]
             if bad:
                 raise ValueError(f"{what}: joint index {bad[0]} outside the chain (0..{n_joints - 1})")
         if set(self.points_only) & set(self.no_sweep):
             raise ValueError("a joint cannot be both points_only and no_sweep")
+        if set(self.points_only) & set(self.parked):
+            raise ValueError("a parked joint has no sweep: it cannot be points_only")
+        if self.sigma is not None and not (len(self.sigma) == 2 and 0 < self.sigma[0] <= self.sigma[1] < np.inf):
+            raise ValueError(f"sigma must be (min, max) with 0 < min <= max, finite [m], got {self.sigma!r}")
         if self.no_sweep and self.poses == 0:
             raise ValueError("joints without a sweep are identified from poses: set poses > 0")
         coupled = [c[0] for c in self.coupling]
@@ -243,7 +258,7 @@ def _sweep_configurations(robot: Robot, plan: CampaignPlan, lock: np.ndarray) ->
     """Per swept joint: readings (K, n), kind (K,) and whether each equals the one before."""
     blocks_q, blocks_kind, blocks_repeat = [], [], []
     for j in range(robot.n_joints):
-        if j in plan.no_sweep:
+        if j in plan.no_sweep or j in plan.parked:
             continue
         angles = sweep_angles(robot.lower[j], robot.upper[j], plan.points, plan.arc, lock[j])
         if plan.stream:
@@ -316,8 +331,8 @@ def simulate(
         device_in_root = random_device_in_root(rng)
     # One noise draw per distinct measurement: a standing joint's samples repeat it.
     source = np.concatenate([np.arange(len(base)), len(base) + source])
-    device = _seen_from(device_in_root, np.vstack([base, root_points]), source, plan, rng)
-    meas = _measurements(robot, plan, seed, q, kind, target, len(base), device)
+    device, sigma = _seen_from(device_in_root, np.vstack([base, root_points]), source, plan, rng)
+    meas = _measurements(robot, plan, seed, q, kind, target, len(base), device, sigma)
     names = meas.targets
     return SimulatedCampaign(meas, device_in_root, points_in_last, names or ("",), plan)
 
@@ -327,35 +342,46 @@ def _configurations(robot: Robot, plan: CampaignPlan, rng: np.random.Generator) 
     of ``plan``: the sweeps, then the poses (drawn from ``rng``)."""
     blocks_q, blocks_kind, blocks_repeat = _sweep_configurations(robot, plan, plan.lock_configuration(robot))
     if plan.poses:
-        blocks_q.append(random_configurations(robot, plan.poses, rng))
+        poses = random_configurations(robot, plan.poses, rng)
+        parked = list(plan.parked)
+        poses[:, parked] = plan.lock_configuration(robot)[parked]
+        blocks_q.append(poses)
         blocks_kind.append(np.full(plan.poses, POSE))
         blocks_repeat.append(np.zeros(plan.poses, dtype=bool))
     return np.vstack(blocks_q), np.concatenate(blocks_kind), np.concatenate(blocks_repeat)
 
 
 def _seen_from(device_in_root: np.ndarray, root_points: np.ndarray, source: np.ndarray, plan: CampaignPlan,
-               rng: np.random.Generator) -> np.ndarray:
-    """(N, 3) ``root_points`` in the device frame with the device noise [m]; row i repeats the
-    noise of row ``source[i]`` (a standing joint's samples are one measurement)."""
+               rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray | None]:
+    """((N, 3) ``root_points`` in the device frame with the device noise [m], (N,) each point's σ
+    [m] or ``None``); row i repeats the noise (and σ) of row ``source[i]`` (a standing joint's
+    samples are one measurement). With ``plan.sigma``, each measurement's σ is drawn first."""
     device = (root_points - device_in_root[:3, 3]) @ device_in_root[:3, :3]
     fresh = source == np.arange(len(source))
-    noise = sample_noise(rng, (int(fresh.sum()), 3), plan.noise, plan.noise_kind)
-    return device + noise[(np.cumsum(fresh) - 1)[source]]
+    count, index = int(fresh.sum()), (np.cumsum(fresh) - 1)[source]
+    if plan.sigma is None:
+        noise = sample_noise(rng, (count, 3), plan.noise, plan.noise_kind)
+        return device + noise[index], None
+    sigma = rng.uniform(*plan.sigma, count)
+    unit = sample_noise(rng, (count, 3), np.sqrt(3.0) if plan.noise_kind == "uniform" else 1.0, plan.noise_kind)
+    return device + (unit * sigma[:, None])[index], sigma[index]
 
 
 def _measurements(robot: Robot, plan: CampaignPlan, seed: int | None, q: np.ndarray, kind: np.ndarray,
-                  target: np.ndarray, n_base: int, device: np.ndarray) -> Measurements:
-    """The rows: ``n_base`` base rows first, then one per (configuration, target) at model angles ``q``."""
+                  target: np.ndarray, n_base: int, device: np.ndarray, sigma: np.ndarray | None = None,
+                  ) -> Measurements:
+    """The rows: ``n_base`` base rows first, then one per (configuration, target) at model angles ``q``;
+    ``sigma``: (N,) each row's stated σ [m], or ``None``."""
     n, t_count = robot.n_joints, plan.targets
     q_all = np.vstack([np.full((n_base, n), np.nan), q])
     kind_all = np.concatenate([np.full(n_base, BASE), kind])
     for j in plan.points_only:
         q_all[kind_all == j, j] = np.nan
     names = tuple(f"smr{t + 1}" for t in range(t_count)) if t_count > 1 else ()
+    size = f"{plan.noise * 1e3:g} mm" if plan.sigma is None else "of each point's sigma"
     comments = [
         f"robot: {robot.name}",
-        f"simulated: noise {plan.noise_kind} {plan.noise * 1e3:g} mm, "
-        f"{plan.points} points a sweep, seed {seed}",
+        f"simulated: noise {plan.noise_kind} {size}, {plan.points} points a sweep, seed {seed}",
     ]
     variant = _variant_text(plan, robot.joint_names)
     if variant:
@@ -371,6 +397,7 @@ def _measurements(robot: Robot, plan: CampaignPlan, seed: int | None, q: np.ndar
         targets=names,
         couplings=tuple(Coupling(int(j), float(k), int(i)) for j, k, i in plan.coupling),
         base_frame=plan.base,
+        sigma=sigma,
     )
     return dataclasses.replace(meas, version=2) if meas.needs_version_2() else meas
 
@@ -386,6 +413,10 @@ def _variant_text(plan: CampaignPlan, names: tuple[str, ...]) -> str:
         parts.append(f"base {plan.base}")
     if plan.no_sweep:
         parts.append("no sweep: " + " ".join(names[j] for j in plan.no_sweep))
+    if plan.parked:
+        parts.append("parked: " + " ".join(names[j] for j in plan.parked))
+    if plan.sigma is not None:
+        parts.append(f"sigma per point {plan.sigma[0] * 1e3:g}-{plan.sigma[1] * 1e3:g} mm")
     for j, k, i in plan.coupling:
         parts.append(f"coupling {names[j]} += {k:g} * {names[i]}")
     if plan.stream:

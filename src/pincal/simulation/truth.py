@@ -74,6 +74,8 @@ def _plan_data(plan, names: tuple[str, ...]) -> dict:
         "points_only": [names[j] for j in plan.points_only],
         "base": plan.base,
         "no_sweep": [names[j] for j in plan.no_sweep],
+        "parked": [names[j] for j in plan.parked],
+        "sigma_m": None if plan.sigma is None else [float(v) for v in plan.sigma],
         "coupling": [
             {"joint": names[j], "factor": float(k), "source": names[i]}
             for j, k, i in plan.coupling
