@@ -15,6 +15,13 @@ coordinate, a clean 3D residual stays below 3σ (uniform: at most √3 e = 3σ)
 and exceeds 5σ with probability 1.5e-5 (Gaussian), so ``THRESHOLD = 6``
 rejects nothing clean in practice and catches errors of about 10σ and more.
 Pose rows are tested against the identified model afterwards.
+
+With a per-point uncertainty (``Measurements.sigma``) each residual is
+compared in units of its own σ: scaled by ``σ_ref / σ_i`` (``σ_ref`` the RMS
+of the σ's) before the robust scale and the threshold, so that a point stated
+ten times less certain may stray ten times further. The circles and planes are
+still fitted unweighted (a start for the test, not the result), and the
+removal refits the whole group each time (rare: only outliers trigger it).
 """
 
 from __future__ import annotations
@@ -153,15 +160,11 @@ def _prune_sweep(fit: _RemovableCircleFit, rows: np.ndarray, residuals: np.ndarr
 
 
 def find_outliers(meas: Measurements, threshold: float = THRESHOLD) -> np.ndarray:
-    """Row indices of gross errors among the sweep and base rows, sorted."""
-    groups = []  # (rows, joint or None for points only), one per sweep and target
-    for s in range(meas.n_sweeps):
-        rows_s = meas.rows_of_sweep(s)
-        j = int(meas.kind[rows_s[0]])
-        for t in distinct(meas.target[rows_s]):
-            rows = rows_s[meas.target[rows_s] == t]
-            if len(rows) > 4:
-                groups.append((rows, None if np.isnan(meas.q[rows[0], j]) else j))
+    """Row indices of gross errors among the sweep and base rows, sorted (each against its own σ
+    with per-point uncertainties)."""
+    if meas.sigma is not None:
+        return _find_weighted_outliers(meas, threshold)
+    groups = _groups(meas)  # (rows, joint or None for points only), one per sweep and target
     base = meas.base_rows()
     removed: list[int] = []
     if groups:
@@ -183,6 +186,44 @@ def find_outliers(meas: Measurements, threshold: float = THRESHOLD) -> np.ndarra
     return np.array(sorted(removed), dtype=int)
 
 
+def _groups(meas: Measurements) -> list[tuple[np.ndarray, int | None]]:
+    """(rows, swept joint or None for points only) of each sweep and target with more than 4 points."""
+    groups = []
+    for s in range(meas.n_sweeps):
+        rows_s = meas.rows_of_sweep(s)
+        j = int(meas.kind[rows_s[0]])
+        for t in distinct(meas.target[rows_s]):
+            rows = rows_s[meas.target[rows_s] == t]
+            if len(rows) > 4:
+                groups.append((rows, None if np.isnan(meas.q[rows[0], j]) else j))
+    return groups
+
+
+def _find_weighted_outliers(meas: Measurements, threshold: float) -> np.ndarray:
+    """``find_outliers`` with each residual scaled by ``σ_ref / σ_i`` (per-point uncertainties)."""
+    scale = np.sqrt(np.mean(meas.sigma**2)) / meas.sigma
+
+    def residual_fn(j: int | None):
+        if j is None:
+            return lambda k: _circle_residuals(meas.points[k]) * scale[k]
+        return lambda k: _RemovableCircleFit(*_sweep_data(meas, j, k)).residuals() * scale[k]
+
+    groups = _groups(meas)
+    removed: list[int] = []
+    if groups:
+        residuals = [residual_fn(j)(rows) for rows, j in groups]
+        sigma = max(median(np.concatenate(residuals)) / _CHI3_MEDIAN, _FLOOR)
+        for (rows, j), res in zip(groups, residuals):
+            removed += _prune(residual_fn(j), rows, sigma, threshold, minimum=4, first=res)
+    base = meas.base_rows()
+    if len(base) > 4:
+        first = _plane_residuals(meas.points[base]) * scale[base]
+        sigma = max(1.4826 * median(first), _FLOOR)
+        removed += _prune(lambda k: _plane_residuals(meas.points[k]) * scale[k], base, sigma, threshold, minimum=3,
+                          first=first)
+    return np.array(sorted(removed), dtype=int)
+
+
 def _sweep_data(meas: Measurements, j: int, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Compact copies of the points (N, 3) and swept readings (N,) of the sweep ``rows``."""
     if rows[-1] - rows[0] + 1 == len(rows):  # one run of rows: a slice, no index array
@@ -191,11 +232,15 @@ def _sweep_data(meas: Measurements, j: int, rows: np.ndarray) -> tuple[np.ndarra
 
 
 def find_pose_outliers(meas: Measurements, predicted: np.ndarray, threshold: float = THRESHOLD) -> np.ndarray:
-    """Row indices of pose rows far from the model's prediction ``predicted`` (N, 3) [m], device frame."""
+    """Row indices of pose rows far from the model's prediction ``predicted`` (N, 3) [m], device frame
+    (each against its own σ with per-point uncertainties)."""
     rows = np.flatnonzero(meas.kind == POSE)
     if len(rows) < 5:
         return np.zeros(0, dtype=int)
     r = np.linalg.norm(predicted[rows] - meas.points[rows], axis=1)
+    if meas.sigma is not None:
+        sigma_rows = meas.sigma[rows]
+        r = r * (np.sqrt(np.mean(sigma_rows**2)) / sigma_rows)
     sigma = max(median(r) / _CHI3_MEDIAN, _FLOOR)
     return rows[r > threshold * sigma]
 

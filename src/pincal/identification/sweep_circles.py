@@ -13,7 +13,9 @@ slowly varying errors are common to them), so each target's points of a
 sweep are grouped in bins of ``STREAM_BIN`` [rad] of angle on their circle
 and every bin with several points is replaced by their mean (readings
 averaged too): every bin counts once. A sweep measured point by point, with
-more than ``STREAM_BIN`` between points, is left as it is.
+more than ``STREAM_BIN`` between points, is left as it is. With a per-point
+uncertainty, a merged bin keeps the σ of its first row: one measurement's, as
+the bin counts once.
 
 A sweep recorded as points only has no sense of rotation of its own; it is
 taken from the nominal model by ``orient_points_only``.
