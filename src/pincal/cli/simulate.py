@@ -61,8 +61,8 @@ def _variant_plan(args, robot, plan):
     no_sweep = joint_list(args.no_sweep, robot, "--no-sweep")
     if no_sweep and args.poses <= 0:
         raise PincalError("--no-sweep: a joint without a sweep is identified from poses; give --poses N (N > 0)")
-    if args.sigma is not None and len(args.sigma) != 2:
-        raise PincalError(f"--sigma: expected MIN,MAX [mm], got {len(args.sigma)} value(s)")
+    if args.sigma is not None and not (len(args.sigma) == 2 and 0 < args.sigma[0] <= args.sigma[1] < np.inf):
+        raise PincalError(f"--sigma: expected MIN,MAX [mm] with 0 < MIN <= MAX, got {args.sigma}")
     sigma = None if args.sigma is None else (args.sigma[0] * 1e-3, args.sigma[1] * 1e-3)
     try:
         couplings = [parse_coupling(text, robot.joint_names) for text in args.coupling]

@@ -49,12 +49,16 @@ def _configurations(q: np.ndarray) -> int:
 
 def check_pose_count(meas: Measurements, robot: Robot, parked: tuple[ParkedJoint, ...], rows: np.ndarray) -> None:
     """Refuse a campaign of poses whose point rows ``rows`` have fewer coordinates than the model has
-    parameters to fit (4 per moving joint, 3 per target), one spare left for the noise.
+    parameters to fit (4 per moving joint, 3 per target), one spare left for the noise, or where no
+    joint moves at all.
 
     Raises:
         CampaignError: naming the file, the counts and the configurations needed.
     """
     moving = robot.n_joints - len(parked)
+    if moving == 0:
+        raise CampaignError(meas.source, "every joint keeps one reading on every row (all parked): the campaign "
+                            f"measures one configuration ({len(rows)} points), which determines no axis")
     targets = meas.n_targets
     params = 4 * moving + 3 * targets
     coordinates = 3 * len(rows)

@@ -55,7 +55,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from ..errors import FixtureFileError, PincalWarning, RobotModelError
+from ..errors import CampaignError, FixtureFileError, PincalWarning, RobotModelError
 from ..geometry.spatial import kabsch
 from ..robot.load import parse_urdf_xml
 from ..robot.model import Robot
@@ -214,6 +214,22 @@ def _kabsch(source: np.ndarray, target: np.ndarray) -> np.ndarray:
     return out
 
 
+def _check_spread(identified: np.ndarray, names: tuple[str, ...], source: str) -> None:
+    """Refuse identified target points (K, 3) [m] that lie on a line: the measurements determine each
+    of them (and the whole calibration), but not the last link's rotation about that line.
+
+    Raises:
+        CampaignError: naming the measurement file, the targets and their distance from the line.
+    """
+    spread = np.linalg.svd(identified - identified.mean(axis=0), compute_uv=False)
+    rms_off_line = float(np.sqrt(np.sum(spread[1:] ** 2) / len(identified)))
+    if rms_off_line < MIN_SPREAD:
+        raise CampaignError(source, f"the measured targets {', '.join(names)} lie on a line of the last link "
+                            f"({rms_off_line * 1e3:.3g} mm RMS from it, less than {MIN_SPREAD * 1e3:g} mm): the "
+                            "calibration is determined, but not the tip frame's rotation about that line "
+                            "(run without --fixture, or measure a target off the line)")
+
+
 def fit_tip_frame(cal, fixture: Fixture) -> TipFrameFit:
     """Identify the tip link frame of ``cal`` (a ``Calibration``) from ``fixture``.
 
@@ -221,6 +237,8 @@ def fit_tip_frame(cal, fixture: Fixture) -> TipFrameFit:
         FixtureFileError: a fixture target is not a measured target (its line),
             fewer than 3 targets match by name, or they are collinear
             (within ``MIN_SPREAD`` of a line).
+        CampaignError: the identified targets are collinear: the measurements do not
+            fix the tip frame's rotation about their line.
 
     Warns:
         PincalWarning: the tip link is the last joint's child and the fit puts its
@@ -242,6 +260,7 @@ def fit_tip_frame(cal, fixture: Fixture) -> TipFrameFit:
                                f"({rms_off_line * 1e3:.3g} mm RMS from a line, less than {MIN_SPREAD * 1e3:g} mm): "
                                "they cannot fix the tip frame's rotation about that line")
     identified = np.array([cal.points_in_last[measured.index(name)] for name in fixture.names])
+    _check_spread(identified, fixture.names, cal.measurements.source)
     fit = TipFrameFit(
         tip_frame=cal.robot.tip_frame, tip_in_last=_kabsch(designed, identified),
         nominal_in_last=cal.robot.tip_placement().homogeneous, names=fixture.names,
