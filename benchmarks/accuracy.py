@@ -32,6 +32,18 @@ without a sweep and 30 poses instead (joint 2; joint 4; and the full
 campaign with the same 30 poses), streamed sweeps (100 Hz, 2 s dwells, 0.2°
 overshoots) at 36 and 360 points a sweep, and 360 evenly spaced points.
 
+Campaigns of poses alone (``--pose-seeds`` seeds, default 40): 50 random
+configurations, no sweep, ±0.1 mm uniform noise, the KR5, UR5 and Panda with one
+and three targets, without base information and with a device registered to the
+base; the KR5 also with joint 1 parked, and with a per-point uncertainty (each
+point's Gaussian σ drawn in 0.02-0.2 mm, stated in the file, weighted by 1/σ²,
+beside the same points fitted unweighted). Errors in the device frame (the model
+with its own registration against the truth's points), at 1000 held-out
+configurations (a parked joint at its reading); (a) is the nominal model
+registered to the same points (``registration.register_chain``); each case's
+mean of the per-seed ratios measured/predicted is printed beside the root mean
+square one.
+
 Run: ``python benchmarks/accuracy.py [--seeds N] [--variant-seeds N] [--jobs J] [--out FILE]``
 (several minutes); the stored output is ``benchmarks/results/accuracy.txt``.
 """
@@ -51,6 +63,7 @@ import numpy as np
 
 from pincal.errors import PincalWarning
 from pincal.identification.circle_point import identify
+from pincal.identification.registration import register_chain
 from pincal.pipeline import calibrate
 from pincal.refinement import refine
 from pincal.robot.load import load_robot
@@ -108,6 +121,8 @@ def _errors(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
 
 
 def run_case(case: Case, seed: int) -> Run:
+    if isinstance(case, PoseCase):
+        return run_pose_case(case, seed)
     if case.pipeline:
         return run_variant(case, seed)
     nominal = _robot(case.robot)
@@ -299,6 +314,92 @@ def _summary(results: dict) -> list[str]:
     return lines
 
 
+@dataclasses.dataclass(frozen=True)
+class PoseCase:
+    """A campaign of poses alone: 50 random configurations, no sweep, ±0.1 mm."""
+
+    robot: str
+    targets: int = 1
+    base: str = "none"
+    parked: tuple[int, ...] = ()
+    sigma: tuple[float, float] | None = None  # per-point σ range [m]: Gaussian noise of each point's σ
+    weighted: bool = True  # with ``sigma``: weighted by 1/σ² (else the same points fitted unweighted)
+    label: str = ""
+
+
+POSES = 50
+POSE_NOISE = 1e-4
+
+
+def run_pose_case(case: PoseCase, seed: int) -> Run:
+    """One seed of a campaign of poses: errors in the device frame at held-out configurations."""
+    nominal = _robot(case.robot)
+    n = nominal.n_joints
+    rng = np.random.default_rng(seed)
+    truth, _ = perturb_robot(nominal, seed=seed)
+    lock = tuple(np.clip(np.full(n, 0.3), nominal.lower, nominal.upper))
+    plan = CampaignPlan(no_sweep=tuple(range(n)), poses=POSES, base=case.base, targets=case.targets,
+                        noise=POSE_NOISE, parked=case.parked, lock=lock, sigma=case.sigma,
+                        noise_kind="uniform" if case.sigma is None else "gaussian")
+    campaign = simulate(truth, plan, seed=20_000 + seed)
+    meas = campaign.measurements
+    if not case.weighted:
+        meas = dataclasses.replace(meas, sigma=None)
+    q = rng.uniform(nominal.lower, nominal.upper, (HELD_OUT, n))
+    q[:, list(case.parked)] = np.asarray(lock)[list(case.parked)]
+    stated = POSE_NOISE if meas.sigma is None and case.sigma is None else None
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PincalWarning)
+        ours = calibrate(meas, nominal, noise=stated, noise_kind="uniform")
+    dev = campaign.device_in_root
+    truths = [(truth.chain().points(q, p) - dev[:3, 3]) @ dev[:3, :3] for p in campaign.points_in_last]
+    rows = meas.pose_rows()
+    registered = register_chain(nominal.chain(), meas.q[rows], meas.target[rows], meas.points[rows], meas.n_targets)
+    ref = ours.refinement
+    predicted = ref.predicted_position_error(q)
+    nominal_error = _errors(registered.predict_device(nominal.chain(), q, 0), truths[0])
+    return Run(
+        nominal=nominal_error, paper=nominal_error, pincal=_errors(ours.predict_device(q, 0), truths[0]),
+        predicted=(predicted.rms, predicted.expected_max), converged=ref.fit.converged,
+        iterations=ref.fit.iterations,
+        targets=tuple(_errors(ours.predict_device(q, t), truths[t])[0] for t in range(len(truths))),
+        rejected=len(ours.rejected_lines),
+    )
+
+
+def pose_cases() -> list[PoseCase]:
+    out = [PoseCase(r, t, b) for r in ROBOTS for t in (1, 3) for b in ("none", "device")]
+    out.append(PoseCase("kr5", parked=(0,), label="joint 1 parked at 0.3 rad"))
+    sigma = (2e-5, 2e-4)
+    out.append(PoseCase("kr5", sigma=sigma, label="sigma per point 0.02-0.2 mm (Gaussian), weighted"))
+    out.append(PoseCase("kr5", sigma=sigma, weighted=False, label="the same points, unweighted"))
+    return out
+
+
+def _pose_table(results: dict, seeds: int) -> list[str]:
+    head = (f"{'robot':<6}{'T':>3}{'base':>8} | {'(a) nominal, registered':>23} |{'(c) pincal':>17} |"
+            f"{'(d) predicted':>17} |{'c/d mean':>9}{'rms':>7}  conv")
+    lines = [f"campaigns of poses alone ({POSES} random configurations, no sweep, ±{POSE_NOISE * 1e3:g} mm uniform "
+             f"unless said; {seeds} seeds; pipeline.calibrate; errors in the device frame)", head,
+             f"{'':<6}{'':>3}{'':>8} |{'rms':>14}{'max':>9} |" + ("      rms      max |" * 2), "-" * len(head)]
+    for case, runs in results.items():
+        cols = [_aggregate(runs, f) for f in ("nominal", "pincal", "predicted")]
+        mean_ratio = float(np.mean([r.pincal[0] / r.predicted[0] for r in runs]))
+        conv = sum(r.converged for r in runs)
+        lines.append(f"{case.robot:<6}{case.targets:>3}{case.base:>8} | {_mm(cols[0][0], 13)}{_mm(cols[0][1], 9)} |"
+                     + "".join(f"{_mm(rms, 9)}{_mm(mx, 8)} |" for rms, mx in cols[1:])
+                     + f"{mean_ratio:>9.3f}{_own_ratio(runs):>7.3f}  {conv}/{len(runs)}"
+                     + (f"  {case.label}" if case.label else ""))
+    means = [float(np.mean([r.pincal[0] / r.predicted[0] for r in runs])) for runs in results.values()]
+    lines.append(f"c/d mean over the cases: {np.mean(means):.3f} (min {min(means):.3f}, max {max(means):.3f})")
+    for case, runs in results.items():
+        if case.targets > 1:
+            per = np.sqrt(np.mean(np.square([r.targets for r in runs]), axis=0))
+            lines.append(f"  {case.robot} {case.base}, three targets: RMS per target "
+                         + ", ".join(f"{v * 1e3:.4f}" for v in per) + " mm")
+    return lines
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=40, help="seeds per case (default 40)")
@@ -306,8 +407,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, help="also write the output here")
     parser.add_argument("--variant-seeds", type=int, default=10, help="seeds per campaign variant (default 10)")
     parser.add_argument("--only-variants", action="store_true", help="run the campaign variants alone")
+    parser.add_argument("--pose-seeds", type=int, default=40, help="seeds per campaign of poses (default 40)")
+    parser.add_argument("--only-poses", action="store_true", help="run the campaigns of poses alone")
     args = parser.parse_args(argv)
     start = time.perf_counter()
+    pose_lines = _pose_table(_run_all(pose_cases(), args.pose_seeds, args.jobs), args.pose_seeds)
+    if args.only_poses:
+        print("\n".join(pose_lines + ["", f"({time.perf_counter() - start:.0f} s)"]))
+        return 0
     variants = _run_all(variant_cases(), args.variant_seeds, args.jobs)
     variant_lines = _table(variants, f"campaign variants (kr5, ±0.1 mm, full arcs, locks zero; "
                            f"{args.variant_seeds} seeds; pipeline.calibrate)")
@@ -339,6 +446,7 @@ def main(argv: list[str] | None = None) -> int:
     lines += [""] + _summary(results) + [""]
     lines += _table(extras, "supplement (±0.1 mm)")
     lines += [""] + variant_lines
+    lines += [""] + pose_lines
     lines += ["", f"({time.perf_counter() - start:.0f} s)"]
     text = "\n".join(lines) + "\n"
     print(text, end="")

@@ -25,11 +25,18 @@ process: the wall time and peak RSS of ``pincal identify`` run as a command,
 and, on the small file, ``python -X importtime`` of that command summarised by
 package, beside the interpreter's own start-up.
 
+Then the peer comparison (``peer.py``): campaigns of poses alone calibrated by
+``pincal identify`` as a command and by FIGAROH 1.0.2 as a process
+(``figaroh_side.py``), the same files, the same held-out configurations, both
+times and held-out errors and their ratio (``--peer-only`` runs it alone,
+``--no-peer`` leaves it out).
+
 ``--profile FILE_OR_ROWS`` prints a cProfile of calibrate + write_outputs.
 
 Run: ``python benchmarks/speed.py [--sizes 1e4,1e5,1e6] [--poses 1e6]
-[--repeat 3] [--out FILE]`` (a few minutes; about half a minute more to write
-the files the first time). Needs pyarrow (``pip install -e '.[fast]'``).
+[--repeat 3] [--out FILE]`` (a few minutes, and about two more for the peer
+comparison; about half a minute more to write the files the first time). Needs
+pyarrow (``pip install -e '.[fast]'``), and figaroh for the peer comparison.
 """
 
 from __future__ import annotations
@@ -50,6 +57,8 @@ import warnings
 from pathlib import Path
 
 import numpy as np
+
+import peer
 
 SIZES = (10**4, 10**5, 10**6)
 POSES = 10**6
@@ -412,6 +421,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, help="also write the output here")
     parser.add_argument("--profile", metavar="FILE|ROWS", help="print a cProfile of this file (or sweep file of "
                         "this many rows) instead")
+    parser.add_argument("--peer-only", action="store_true", help="run the comparison with FIGAROH alone")
+    parser.add_argument("--no-peer", action="store_true", help="leave the comparison with FIGAROH out")
     parser.add_argument("--worker", type=Path, help=argparse.SUPPRESS)
     parser.add_argument("--micro", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
@@ -441,6 +452,11 @@ def main(argv: list[str] | None = None) -> int:
 
     compileall.compile_dir(str(Path(pincal.__file__).parent), quiet=1)
     start, load = time.perf_counter(), os.getloadavg()[0]
+    if args.peer_only:
+        text = "\n".join(_peer(args.repeat, start, load)) + "\n"
+        print(text, end="")
+        _write(args.out, text)
+        return 0
     sweeps = []
     for rows in (int(float(s)) for s in args.sizes.split(",")):
         sweeps.append(_measure(measurement_file(rows // 6), args.repeat))
@@ -454,13 +470,32 @@ def main(argv: list[str] | None = None) -> int:
     micro_result = _run_worker(["--micro"])
     text = _report(sweeps, poses, small, micro_result, imports, args.repeat, time.perf_counter() - start,
                    (load, os.getloadavg()[0]))
+    if not args.no_peer:
+        text += "\n".join(_peer(args.repeat, start, load)) + "\n"
     print(text, end="")
-    if args.out:
+    _write(args.out, text)
+    return 0
+
+
+def _write(path: Path | None, text: str) -> None:
+    if path:
         from pincal.util.output import atomic_file
 
-        with atomic_file(args.out) as tmp:
+        with atomic_file(path) as tmp:
             tmp.write_text(text, encoding="utf-8")
-    return 0
+
+
+def _peer(repeat: int, start: float, load: float) -> list[str]:
+    """The comparison with FIGAROH (``peer.py``), its lines for the report."""
+    results = []
+    for name, targets in peer.CASES:
+        results.append(peer.run_case(CACHE, name, targets, repeat, _LAUNCH))
+        print(f"  peer {name} x{targets} done ({time.perf_counter() - start:.0f} s)", file=sys.stderr)
+    structural = peer.run_case(CACHE, "ur5", 1, 1, _LAUNCH, method="structural")
+    lines = peer.report(results, structural)
+    lines.append(f"(peer: load average {load:.1f} at the start of the run, {os.getloadavg()[0]:.1f} at its end; "
+                 f"{time.perf_counter() - start:.0f} s from the start)")
+    return lines
 
 
 if __name__ == "__main__":

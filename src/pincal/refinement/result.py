@@ -35,7 +35,7 @@ from ..identification.calibration import Calibration, calibration_from_axes
 from ..util.noise import check_noise_kind
 from .model import AxisModel
 from .normal_equations import CHUNK_ROWS
-from .solver import FixedParameter, ModelFit, fit_model
+from .solver import MAX_ITERATIONS, FixedParameter, ModelFit, fit_model
 from .uncertainty import ErrorPrediction, SweepImpact, Uncertainty
 
 __all__ = ["Refinement", "refine"]
@@ -128,7 +128,7 @@ def refine(
     noise: float | None = None,
     noise_kind: str = "uniform",
     *,
-    max_iterations: int = 50,
+    max_iterations: int = MAX_ITERATIONS,
     chunk_rows: int = CHUNK_ROWS,
 ) -> Calibration:
     """Refine the whole model on every row of ``cal.measurements``, started from ``cal``.

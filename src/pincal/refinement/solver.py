@@ -34,7 +34,7 @@ from .linalg import jacobi_scaled, pivoted_qr
 from .model import AxisModel, parameter_names
 from .normal_equations import CHUNK_ROWS, NormalEquations, Problem, group_names
 
-__all__ = ["FixedParameter", "ModelFit", "RANK_TOLERANCE", "STEP_TOLERANCE", "fit_model"]
+__all__ = ["FixedParameter", "MAX_ITERATIONS", "ModelFit", "RANK_TOLERANCE", "STEP_TOLERANCE", "fit_model"]
 
 #: the largest is not determined by the data.
 RANK_TOLERANCE = 1e-7
@@ -42,6 +42,10 @@ RANK_TOLERANCE = 1e-7
 STEP_TOLERANCE = 1e-2
 #: ... or it would change the residuals by less than this RMS [m] (noise-free data).
 _RESIDUAL_FLOOR = 1e-14
+#: Levenberg–Marquardt iterations at most. Well spread campaigns converge in under 10; poses in
+#: a small corner of the reach leave some combinations of parameters weakly determined and the
+#: cost curved along them, and the damped steps creep (a real grid of 170 poses: 113-126).
+MAX_ITERATIONS = 200
 
 
 @dataclass(frozen=True)
@@ -275,7 +279,7 @@ def fit_model(
     *,
     noise: float | None = None,
     noise_kind: str = "uniform",
-    max_iterations: int = 50,
+    max_iterations: int = MAX_ITERATIONS,
     chunk: int = CHUNK_ROWS,
     iterate: bool = True,
     held: dict[int, float] | None = None,
