@@ -36,8 +36,10 @@ def campaign_notes(cal: Calibration) -> list[str]:
     lines = []
     if not cal.sweeps:
         configurations = len({tuple(q) for q in meas.q[meas.kind != BASE].tolist()})
+        found = ("every axis identified from the poses" if cal.refinement is not None else
+                 "not refined (the paper's method has no circle to fit): the nominal model, registered")
         lines.append(f"a campaign of poses alone ({configurations} configurations, no sweep): started from the "
-                     "nominal model registered to the points, every axis identified from the poses")
+                     f"nominal model registered to the points, {found}")
     else:
         missing = [n for j, n in enumerate(names) if j not in parked and all(s.joint != j for s in cal.sweeps)]
         if missing:
