@@ -20,9 +20,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..measurements import BASE, LOCK_TOLERANCE, Measurements
-from ..util.arrays import median
+from ..util.arrays import distinct, median
 
 __all__ = ["ParkedJoint", "find_parked"]
+
+#: Rows read first, evenly spread: a joint whose angle spreads over more than the tolerance on them moved.
+_SAMPLE = 1024
 
 
 @dataclass(frozen=True)
@@ -51,13 +54,18 @@ class ParkedJoint:
 
 def find_parked(meas: Measurements, tolerance: float = LOCK_TOLERANCE) -> tuple[ParkedJoint, ...]:
     """The joints of ``meas`` whose model angle stays within ``tolerance`` [rad] on every row
-    but base rows (none where some row lacks the angle: a points-only sweep of it moved it)."""
-    rows = np.asarray(meas.kind) != BASE
-    if not rows.any():
+    but base rows (none where some row lacks the angle: a points-only sweep of it moved it).
+
+    A joint that moves shows it on a few rows: only the joints that stay put on ``_SAMPLE`` evenly
+    spread rows are read whole (a big file's readings are not copied for the joints that move)."""
+    arm = np.flatnonzero(np.asarray(meas.kind) != BASE)
+    if not len(arm):
         return ()
-    q = meas.q[rows]
-    low, high = q.min(axis=0), q.max(axis=0)  # NaN where some angle is unknown
+    sample = meas.q[arm[distinct(np.linspace(0, len(arm) - 1, min(len(arm), _SAMPLE)).astype(int))]]
     out = []
-    for j in np.flatnonzero(high - low <= tolerance):
-        out.append(ParkedJoint(int(j), meas.joint_names[j], median(q[:, j]), float(high[j] - low[j])))
+    for j in np.flatnonzero(sample.max(axis=0) - sample.min(axis=0) <= tolerance):  # NaN: moved
+        readings = meas.q[arm, j]
+        spread = float(readings.max() - readings.min())
+        if spread <= tolerance:
+            out.append(ParkedJoint(int(j), meas.joint_names[j], median(readings), spread))
     return tuple(out)
