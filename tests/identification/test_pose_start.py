@@ -218,3 +218,29 @@ def test_a_joint_that_moves_within_the_lock_tolerance_only_is_parked():
     assert [p.joint for p in cal.parked] == [0] and abs(cal.parked[0].reading - 0.2) < 5e-5
     tight = quiet(jitter, nominal, lock_tolerance=1e-5)
     assert tight.parked == ()
+
+
+def test_what_the_poses_do_not_determine_is_named():
+    """Joint 6 parked at 0.3 rad but on one configuration (not parked: it moved): three coordinates for its
+    axis's four parameters; the rank test names what they leave undetermined, in a warning, and the rest is
+    still exact where joint 6 stands at 0.3 rad."""
+    nominal = robot("kr5")
+    truth, _ = perturb_robot(nominal, seed=2)
+    lock = (0.0,) * 5 + (0.3,)
+    campaign = simulate(truth, poses_plan(6, base="none", parked=(5,), lock=lock), seed=3)
+    meas = campaign.measurements
+    q, points = np.array(meas.q), np.array(meas.points)
+    q[0, 5] = 1.2
+    dev = campaign.device_in_root
+    points[0] = (truth.chain().points(q[:1], campaign.point_in_last)[0] - dev[:3, 3]) @ dev[:3, :3]
+    moved_once = dataclasses.replace(meas, q=q, points=points)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        cal = calibrate(moved_once, nominal)
+    assert cal.parked == ()
+    names = {f.name for f in cal.refinement.unidentified}
+    assert names and all(n.startswith("joint_a6: axis") for n in names)
+    assert any("joint_a6: axis" in str(w.message) and "not determined" in str(w.message) for w in caught)
+    held = np.random.default_rng(1).uniform(nominal.lower, nominal.upper, (50, 6))
+    held[:, 5] = 0.3
+    assert device_errors(cal, truth, campaign, held).max() < EXACT
