@@ -1,5 +1,6 @@
 """Circle point analysis: each sweep's circles, axes at zero readings, the Calibration value,
-outliers, checks, the tip frame."""
+outliers, checks, the tip frame; the start of a campaign of poses alone (the nominal model,
+registered) and the joints parked for a campaign."""
 
 from .calibration import Calibration, RefinementResult, calibration_from_axes
 from .circle_point import device_from_root, identify, zero_configuration_axes
@@ -13,6 +14,8 @@ from .conditioning import (
 )
 from .model_check import ANGLE_CLASS_DEG, MAX_ANGLE_DEG, MAX_LENGTH_FRACTION, check_model
 from .outliers import THRESHOLD, find_outliers, find_pose_outliers
+from .parked import ParkedJoint, find_parked
+from .pose_start import start_from_poses
 from .sweep_circles import STREAM_BIN, SweepFit, fit_sweeps, orient_points_only, thin_streams
 from .tip_frame import (
     MIN_SPREAD,
@@ -35,6 +38,7 @@ __all__ = [
     "check_model",
     "device_from_root",
     "find_outliers",
+    "find_parked",
     "find_pose_outliers",
     "fit_sweeps",
     "fit_tip_frame",
@@ -49,9 +53,11 @@ __all__ = [
     "nominal_tip_note",
     "OFF_AXIS_WARNING",
     "orient_points_only",
+    "ParkedJoint",
     "read_fixture",
     "RefinementResult",
     "SCALE_SIGMAS",
+    "start_from_poses",
     "STREAM_BIN",
     "SweepFit",
     "thin_streams",
