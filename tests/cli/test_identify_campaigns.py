@@ -111,3 +111,21 @@ def test_bad_simulate_options_exit_2(tmp_path, capsys, option):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and option[0] in err[0]
     assert not (tmp_path / "m.csv").exists()
+
+
+def test_noise_option_is_refused_for_a_file_with_sigma(tmp_path):
+    """--noise would override the σ a file states per point: refused, naming the file (the reader of the
+    column lives elsewhere: the value is made in memory here)."""
+    import dataclasses
+    from types import SimpleNamespace
+
+    from pincal.cli.identify import _check_noise
+    from pincal.errors import PincalError
+    from pincal.simulation import CampaignPlan, simulate
+
+    meas = simulate(robot("kr5"), CampaignPlan(no_sweep=tuple(range(6)), poses=20, sigma=(1e-5, 2e-5)), seed=1)
+    args = SimpleNamespace(noise=0.01, measurements=tmp_path / "sigma.csv")
+    with pytest.raises(PincalError, match=r"--noise: .*sigma\.csv states a sigma per point"):
+        _check_noise(args, meas.measurements)
+    _check_noise(SimpleNamespace(noise=None, measurements=args.measurements), meas.measurements)
+    _check_noise(args, dataclasses.replace(meas.measurements, sigma=None))
