@@ -6,6 +6,7 @@ xacro input and ROS-style packages are tested in tests/robot/test_xacro.py.
 from __future__ import annotations
 
 import re
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -171,7 +172,7 @@ def test_names_match_in_any_case(name):
 
 @pytest.mark.parametrize(
     "name,suggested",
-    [("kr6", ["kr5"]), ("KR6", ["kr5"]), ("ur5e", ["ur5"]), ("ur7", ["ur5", "ur3"]), ("pandas", ["panda"])],
+    [("kr6", ["kr5"]), ("KR6", ["kr5"]), ("ur55", ["ur5"]), ("ur7", ["ur5", "ur3"]), ("pandas", ["panda"])],
 )
 def test_unknown_names_suggest_the_closest_arms(name, suggested):
     with pytest.raises(RobotModelError) as info:
@@ -194,3 +195,27 @@ def test_cli_unknown_robot_is_one_line_exit_2(capsys):
     assert main(["plan", "--robot", "kr6"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "kr6: unknown robot; did you mean kr5?" in err
+
+
+@pytest.mark.parametrize("name", ["ur3e", "ur5e", "UR10e", "ur16e", "ur20"])
+def test_ur_e_series_names_say_how_to_give_their_urdf(name):
+    """example-robot-data 5.0.0 ships no e-series: its loaders and files hold UR3, UR5 and UR10 only."""
+    import example_robot_data.robots_loader as erd
+    from example_robot_data.robots_loader import getModelPath
+
+    assert not [n for n in dir(erd) if n.lower().startswith(name.lower())]
+    files = (Path(getModelPath("ur_description/urdf/ur5_robot.urdf")) / "ur_description" / "urdf").iterdir()
+    assert not [p for p in files if p.name.startswith(name.lower())]
+    with pytest.raises(RobotModelError) as info:
+        load_robot(name)
+    text = str(info.value)
+    assert "\n" not in text and "has no model of this Universal Robots arm" in text
+    assert "--urdf" in text and "--allow-xacro" in text and f"ur_type:={name.lower()}" in text
+
+
+def test_cli_ur5e_is_one_line_exit_2(tmp_path, capsys):
+    assert main(["simulate", "--robot", "ur5e", "--out", str(tmp_path / "never.csv")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "no model of this Universal Robots arm" in err
+    assert "--xacro-arg ur_type:=ur5e" in err
+    assert not (tmp_path / "never.csv").exists()

@@ -9,8 +9,8 @@ import numpy as np
 
 from ..errors import PincalError
 
-__all__ = ["add_dh_convention", "add_plan", "add_robot", "couplings_of", "floats", "joint_list", "load_nominal",
-           "lock_readings", "sweep_plan"]
+__all__ = ["add_dh_convention", "add_plan", "add_robot", "add_xacro", "couplings_of", "floats", "joint_list",
+           "load_nominal", "lock_readings", "sweep_plan", "xacro_options"]
 
 
 def floats(text: str) -> tuple[float, ...]:
@@ -31,6 +31,15 @@ def add_robot(parser: argparse.ArgumentParser, required: bool = True) -> None:
                         help="folder of ROS packages, or a package, for $(find pkg) and package:// "
                         "(repeatable; searched before ROS_PACKAGE_PATH)")
     parser.add_argument("--tip", metavar="LINK", help="tip link of the chain (default: the arm's last link)")
+    add_xacro(parser)
+
+
+def add_xacro(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--allow-xacro", action="store_true",
+                        help="run xacro on a --urdf *.xacro file: xacro evaluates the Python in its ${...} and "
+                        "reads any file it names, so pincal expands one only when asked")
+    parser.add_argument("--xacro-arg", metavar="NAME:=VALUE", action="append", default=[],
+                        help="an argument of the xacro file, $(arg NAME) (repeatable; with --allow-xacro)")
 
 
 def add_dh_convention(parser: argparse.ArgumentParser) -> None:
@@ -76,6 +85,20 @@ def joint_list(text: str | None, robot, option: str) -> tuple[int, ...]:
     return tuple(sorted(set(out)))
 
 
+def xacro_options(args) -> dict:
+    """``load_robot``'s keywords for --allow-xacro and --xacro-arg (absent attributes: not given)."""
+    from ..robot.xacro import parse_xacro_args
+
+    texts = getattr(args, "xacro_arg", None) or []
+    allow = bool(getattr(args, "allow_xacro", False))
+    if texts and not allow:
+        raise PincalError("--xacro-arg: the arguments of a xacro file; it is expanded only with --allow-xacro")
+    try:
+        return {"allow_xacro": allow, "xacro_args": parse_xacro_args(texts)}
+    except ValueError as e:
+        raise PincalError(f"--xacro-arg: {e}") from None
+
+
 def load_nominal(args):
     """The nominal robot of whichever of --robot, --urdf, --dh was given; a DH
     table's URDF goes to ``args.work_dir/nominal.urdf``."""
@@ -86,7 +109,8 @@ def load_nominal(args):
                                   tip=getattr(args, "tip", None))
     from ..robot.load import load_robot
 
-    return load_robot(args.robot if args.robot else args.urdf, tip=args.tip, package_dirs=args.package_dir)
+    return load_robot(args.robot if args.robot else args.urdf, tip=getattr(args, "tip", None),
+                      package_dirs=getattr(args, "package_dir", None) or [], **xacro_options(args))
 
 
 def lock_readings(text: str, robot, seed: int) -> np.ndarray:

@@ -30,7 +30,7 @@ def tool_frames(robot: Robot) -> tuple[tuple[str, ...], np.ndarray]:
     model = robot.model
     names, placements = [robot.tip_frame], [robot.tip_placement().homogeneous]
     last = robot.joint_ids[-1]
-    tip = model.frames[model.getFrameId(robot.tip_frame)]
+    tip = model.frames[robot.tip_frame_id]
     if tip.parentJoint != last:  # load_robot guarantees it; keep the contract visible
         raise RobotModelError(robot.urdf_path, f"tip frame {robot.tip_frame!r} is not on the last chain joint")
     for frame in model.frames:

@@ -2,7 +2,10 @@
 
 What produced the file (pincal version, measurement file and its SHA-256,
 UTC date) and what in it is calibrated and what stayed nominal, as XML
-comment text (never ``--``, which XML comments may not hold).
+comment text (never ``--``, which XML comments may not hold). The nominal
+robot is named by the file the user gave: for a xacro input, the xacro file,
+its SHA-256 and the arguments it was expanded with, not the temporary
+expansion (:func:`nominal_source`).
 """
 
 from __future__ import annotations
@@ -16,7 +19,7 @@ from .._version import __version__
 from ..errors import MeasurementFileError
 from ..robot.model import Robot
 
-__all__ = ["PROVENANCE_MARKER", "comment_safe", "file_sha256", "urdf_provenance"]
+__all__ = ["PROVENANCE_MARKER", "comment_safe", "file_sha256", "nominal_source", "urdf_provenance"]
 
 #: First words of the provenance comment (an old one is replaced, not repeated).
 PROVENANCE_MARKER = "Calibrated by pincal"
@@ -40,6 +43,18 @@ def comment_safe(text: str) -> str:
     while "--" in text:
         text = text.replace("--", "- -")
     return text + " " if text.endswith("-") else text
+
+
+def nominal_source(robot: Robot) -> str:
+    """Words naming the nominal robot's file: the URDF's name, or for a xacro input the xacro
+    file's name, its SHA-256 and its ``name:=value`` arguments (those of the top file, not of
+    the files it includes)."""
+    source = robot.source_path
+    if source is None or source == robot.urdf_path:
+        return robot.urdf_path.name
+    args = ", ".join(f"{name}:={value}" for name, value in robot.xacro_args)
+    return (f"the expansion of {source.name} (SHA-256 {file_sha256(source)}; xacro arguments "
+            f"{args if args else 'none'})")
 
 
 def urdf_provenance(
@@ -80,7 +95,7 @@ def urdf_provenance(
         f"{PROVENANCE_MARKER} {__version__} on {when:%Y-%m-%dT%H:%M:%SZ}.",
         meas,
         f"Calibrated: the xyz and rpy of the <origin> of the chain joints {', '.join(robot.joint_names)}. {added}",
-        f"Nominal, as in {robot.urdf_path.name}: everything else (links, inertials, visuals, "
+        f"Nominal, as in {nominal_source(robot)}: everything else (links, inertials, visuals, "
         "collisions, joint axes and limits, the other joints and their origins). "
         + (tip if tip is not None else f"The tip link {robot.tip_frame} is not measured: its frame stays nominal "
            f"relative to the measured point{'s' if len(frame_links) > 1 else ''}."),

@@ -174,7 +174,7 @@ def build_collision_checker(
         last = robot.joint_ids[-1]
         at = robot.tip_placement().act(np.asarray(fixture, dtype=float))
         ball = geom.addGeometryObject(pin.GeometryObject(
-            FIXTURE, last, model.getFrameId(robot.tip_frame),
+            FIXTURE, last, robot.tip_frame_id,
             pin.SE3(np.eye(3), at), coal.Sphere(float(fixture_radius))))
         geom.addCollisionPair(pin.CollisionPair(ball, geom.getGeometryId(FLOOR)))
         floor_objects.append(FIXTURE)

@@ -7,9 +7,15 @@ example-robot-data loader class checked against its URDF file by the tests
 UR5). Humanoids, quadrupeds and mobile bases are refused by name, since
 their "longest revolute chain" would be a leg; their URDFs still load by path.
 
-A path ending in ``.xacro`` is expanded in-process by the ``xacro`` package
-(:mod:`pincal.xacro_file`), ``$(find pkg)`` resolving from the package
-folders (``package_dirs`` then ``ROS_PACKAGE_PATH``, see :mod:`pincal.packages`).
+The UR e-series (``ur3e``, ``ur5e``, ``ur10e``, ``ur16e``, ...) and UR20/UR30 are
+not in example-robot-data 5.0.0: their names are refused with the way to give
+their URDF (:data:`UR_E_SERIES`).
+
+A path ending in ``.xacro`` is a program (xacro evaluates Python): it is
+expanded, in-process by the ``xacro`` package (:mod:`pincal.robot.xacro`), only
+with ``allow_xacro=True`` (``--allow-xacro``), its ``$(arg name)`` from
+``xacro_args`` and ``$(find pkg)`` from the package folders (``package_dirs``
+then ``ROS_PACKAGE_PATH``, see :mod:`pincal.robot.packages`).
 The expanded URDF is written to a per-process temporary folder (removed at
 exit), so that ``Robot.urdf_path`` is a plain URDF file for the URDF writer
 and the viewer while ``Robot.source_path`` keeps the xacro file. A ``.urdf``
@@ -17,6 +23,12 @@ that still holds xacro is refused with a hint.
 
 The calibrated chain is the revolute joints from the root to the tip link;
 other branches (fingers, sensors) stay in the model but out of the chain.
+Without a tip, the chain is the longest run of revolute joints from the root,
+if it is the only one: where the revolute joints branch (a humanoid's legs
+and arms, two revolute fingers) the user names the tip. Refused, each with
+what to do: a floating root joint (a free-flying base), a chain joint that is
+not revolute, and a chain joint that mimics another (``<mimic>``: it cannot
+turn alone, so no sweep of it or its master is a circle).
 URDF files are parsed by lxml with entity expansion and network access off
 before Pinocchio sees them.
 """
@@ -31,13 +43,14 @@ import pinocchio as pin
 from lxml import etree
 
 from ..errors import RobotModelError
-from ..geometry.kinematics import REVOLUTE_AXES as _REVOLUTE_AXES
+from .chain import chain_to, default_tip
 from .model import Robot
 from .packages import mesh_package_dirs, resolve_package_uri
-from .xacro import XACRO_HINT, check_not_xacro, expand_xacro, expanded_urdf_file
+from .xacro import XACRO_HINT, check_not_xacro, check_xacro_allowed, expand_xacro, expanded_urdf_file
 
 __all__ = [
-    "ARM_LOADERS", "expand_xacro", "load_robot", "parse_urdf_xml", "resolve_package_uri", "robot_names",
+    "ARM_LOADERS", "UR_E_SERIES", "expand_xacro", "load_robot", "parse_urdf_xml", "resolve_package_uri",
+    "robot_names",
 ]
 
 #: URDFs shipped with pincal (a link to the repository's top-level ``urdf/``).
@@ -73,6 +86,11 @@ ARM_LOADERS: dict[str, tuple[str, str | None]] = {
     "xarm7": ("xArm7Loader", None),
     "z1": ("Z1Loader", "link06"),
 }
+
+
+#: Universal Robots arms example-robot-data 5.0.0 does not ship (no loader, no URDF file):
+#: refused by name with the way to give their URDF.
+UR_E_SERIES = ("ur3e", "ur5e", "ur7e", "ur10e", "ur12e", "ur15", "ur16e", "ur20", "ur30")
 
 
 def robot_names() -> list[str]:
@@ -116,6 +134,7 @@ class _Source:
     package_dirs: tuple[str, ...]
     tip: str | None = None
     xacro: Path | None = None
+    xacro_args: tuple[tuple[str, str], ...] = ()
 
 
 def _looks_like_path(text: str) -> bool:
@@ -124,8 +143,10 @@ def _looks_like_path(text: str) -> bool:
     return suffix in (".urdf", ".xml", ".xacro") or "/" in text or Path(text).is_file()
 
 
-def _resolve_source(source: str | Path, package_dirs: tuple[str, ...]) -> _Source:
-    """Name, URDF path, package dirs and default tip of a robot name or a path."""
+def _resolve_source(source: str | Path, package_dirs: tuple[str, ...], allow_xacro: bool = False,
+                    xacro_args: tuple[tuple[str, str], ...] = ()) -> _Source:
+    """Name, URDF path, package dirs and default tip of a robot name or a path (a xacro file
+    expanded if ``allow_xacro``, with ``xacro_args``)."""
     text = str(source)
     if isinstance(source, Path) or _looks_like_path(text):
         path = Path(text)
@@ -136,10 +157,15 @@ def _resolve_source(source: str | Path, package_dirs: tuple[str, ...]) -> _Sourc
             dirs.append(kuka)
         dirs.append(_example_robot_data_share())
         if path.suffix.lower() == ".xacro":
+            if not path.is_file():
+                raise RobotModelError(path, "no such xacro file")
+            check_xacro_allowed(path, allow_xacro)
             stem = path.name[: -len(".xacro")]
             stem = stem[: -len(".urdf")] if stem.lower().endswith(".urdf") else stem
-            urdf = expanded_urdf_file(stem, expand_xacro(path, package_dirs))
-            return _Source(stem, urdf, mesh_package_dirs(dirs), xacro=path)
+            urdf = expanded_urdf_file(stem, expand_xacro(path, package_dirs, xacro_args))
+            return _Source(stem, urdf, mesh_package_dirs(dirs), xacro=path, xacro_args=tuple(xacro_args))
+        if xacro_args:
+            raise RobotModelError(path, "xacro arguments are given, but this is not a .xacro file")
         return _Source(path.stem, path, mesh_package_dirs(dirs))
     key = text.lower()
     if key == "kr5":
@@ -159,7 +185,15 @@ def _resolve_source(source: str | Path, package_dirs: tuple[str, ...]) -> _Sourc
 
 
 def _unknown_name_reason(key: str) -> str:
-    """Why a name is refused, with the closest arm names (difflib)."""
+    """Why a name is refused, with the closest arm names (difflib), or how to give a UR e-series' URDF."""
+    if key in UR_E_SERIES:
+        return (
+            "example-robot-data 5.0.0 has no model of this Universal Robots arm (only ur3, ur5, ur10); "
+            "give its URDF: --urdf ur.urdf (e.g. expanded from Universal Robots' ur_description: "
+            "xacro urdf/ur.urdf.xacro ur_type:=" + key + " name:=ur > ur.urdf), or that xacro file itself: "
+            "--urdf ur_description/urdf/ur.urdf.xacro --allow-xacro --xacro-arg ur_type:=" + key
+            + " --xacro-arg name:=ur --package-dir DIR"
+        )
     names = robot_names()
     close = difflib.get_close_matches(key, names, n=3, cutoff=0.5)
     hint = f"did you mean {', '.join(close)}?" if close else f"the arms are {', '.join(names)}."
@@ -180,49 +214,43 @@ def _example_robot_data_share() -> str:
     return str(robots.parent.parent)
 
 
-def _default_tip(model: pin.Model) -> int:
-    """Joint id ending the longest chain of revolute joints from the root."""
-    best, best_depth = 0, 0
-    for jid in range(1, model.njoints):
-        depth, j = 0, jid
-        while j > 0 and model.joints[j].shortname() in _REVOLUTE_AXES:
-            depth += 1
-            j = model.parents[j]
-        if j == 0 and depth > best_depth:
-            best, best_depth = jid, depth
-    return best
-
-
 def load_robot(
-    source: str | Path, tip: str | None = None, package_dirs: tuple[str | Path, ...] | list[str | Path] = ()
+    source: str | Path,
+    tip: str | None = None,
+    package_dirs: tuple[str | Path, ...] | list[str | Path] = (),
+    *,
+    allow_xacro: bool = False,
+    xacro_args: tuple[tuple[str, str], ...] = (),
 ) -> Robot:
     """Load a nominal robot and find its calibrated chain.
 
     Args:
         source: ``"kr5"``, an arm name of :func:`robot_names` (any case:
             ``"UR5"``, ``"panda"``...), a URDF path, or a xacro path (ending
-            in ``.xacro``; expanded by :func:`expand_xacro`).
+            in ``.xacro``; expanded by :func:`expand_xacro` if ``allow_xacro``).
         tip: Tip link of the chain; default: the arm's table entry, else the
-            child link of the last joint of the longest revolute chain from the root.
+            child link of the last joint of the only longest revolute chain
+            from the root (``chain.default_tip``).
         package_dirs: Folders where ``$(find pkg)`` and ``package://pkg``
             resolve, searched before ``ROS_PACKAGE_PATH``'s.
+        allow_xacro: Run xacro on a ``.xacro`` source (it evaluates Python and
+            reads files); ``False`` refuses one.
+        xacro_args: ``(name, value)`` pairs for the xacro file's ``$(arg name)``
+            (``xacro.parse_xacro_args`` reads ``name:=value``).
 
     Raises:
-        RobotModelError: unknown name (with the closest names), unreadable
-            URDF, xacro error, URDF holding xacro macros, unsupported joint
-            in the chain, tip link not in the model.
+        RobotModelError: unknown name (with the closest names, or how to give a
+            UR e-series' URDF), unreadable URDF, xacro not allowed or failing,
+            URDF holding xacro macros, floating root, branching chains without
+            a tip, unsupported or mimic joint in the chain, tip link not in the model.
         PackageNotFoundError: a ``$(find pkg)`` names a package in no folder.
     """
-    resolved = _resolve_source(source, tuple(str(d) for d in package_dirs))
+    resolved = _resolve_source(source, tuple(str(d) for d in package_dirs), allow_xacro, tuple(xacro_args))
     name, urdf, package_dirs = resolved.name, resolved.urdf, resolved.package_dirs
     tip = tip if tip is not None else resolved.tip
     tree, model = _build_model(resolved, urdf)
-    if tip is None:
-        last = _default_tip(model)
-        if last == 0:
-            raise RobotModelError(urdf, "no revolute joint attached to the root")
-        tip = _child_link(tree, model.names[last], urdf)
-    chain = _chain_to(model, tree, urdf, tip)
+    tip = default_tip(model, tree, urdf) if tip is None else tip
+    chain = chain_to(model, tree, urdf, tip)
     idx = [model.joints[j].idx_q for j in chain]
     return Robot(
         name=name,
@@ -235,6 +263,7 @@ def load_robot(
         lower=model.lowerPositionLimit[idx].copy(),
         upper=model.upperPositionLimit[idx].copy(),
         source_path=resolved.xacro if resolved.xacro is not None else Path(urdf),
+        xacro_args=resolved.xacro_args,
     )
 
 
@@ -253,43 +282,3 @@ def _build_model(resolved: _Source, urdf: Path) -> tuple[etree._ElementTree, pin
         return tree, pin.buildModelFromXML(xml)
     except (RuntimeError, ValueError) as exc:
         raise RobotModelError(urdf, f"Pinocchio cannot build the model: {exc}") from None
-
-
-def _chain_to(model: pin.Model, tree: etree._ElementTree, urdf: Path, tip: str) -> list[int]:
-    """The Pinocchio joint ids from the root to the ``tip`` link, base to tip, all revolute."""
-    if not model.existFrame(tip, pin.FrameType.BODY):
-        raise RobotModelError(urdf, f"tip link {tip!r} is not in the model")
-    frame = model.frames[model.getFrameId(tip, pin.FrameType.BODY)]
-    chain = []
-    jid = frame.parentJoint
-    while jid > 0:
-        chain.append(jid)
-        jid = model.parents[jid]
-    chain.reverse()
-    if not chain:
-        raise RobotModelError(urdf, f"tip link {tip!r} is fixed to the root: no joint to calibrate")
-    kinds = _joint_types(tree)
-    for jid in chain:
-        jname = model.names[jid]
-        kind = kinds.get(jname, "?")
-        if kind != "revolute" or model.joints[jid].shortname() not in _REVOLUTE_AXES:
-            raise RobotModelError(
-                urdf,
-                f"joint {jname!r} on the chain to {tip!r} is {kind}; pincal calibrates "
-                "chains of revolute joints with limits (type=\"revolute\") only",
-            )
-    return chain
-
-
-def _joint_types(tree: etree._ElementTree) -> dict[str, str]:
-    """Type of each top-level URDF joint (``<transmission><joint>`` excluded)."""
-    return {j.get("name"): j.get("type", "?") for j in tree.getroot().findall("joint")}
-
-
-def _child_link(tree: etree._ElementTree, joint: str, urdf: Path) -> str:
-    for j in tree.getroot().findall("joint"):
-        if j.get("name") == joint:
-            child = j.find("child")
-            if child is not None and child.get("link"):
-                return child.get("link")
-    raise RobotModelError(urdf, f"joint {joint!r} has no child link")

@@ -47,6 +47,8 @@ class Robot:
         upper: (n,) joint upper limits [rad].
         source_path: The file the robot was loaded from: the ``.xacro`` file
             for xacro input, else ``urdf_path``.
+        xacro_args: The ``name:=value`` arguments the xacro file was expanded
+            with, as ``(name, value)`` pairs in the order given (empty for a URDF).
     """
 
     name: str
@@ -59,10 +61,17 @@ class Robot:
     lower: np.ndarray
     upper: np.ndarray
     source_path: Path | None = None
+    xacro_args: tuple[tuple[str, str], ...] = ()
 
     def __post_init__(self):
         if self.source_path is None:
             object.__setattr__(self, "source_path", self.urdf_path)
+
+    @property
+    def tip_frame_id(self) -> int:
+        """Pinocchio frame id of the tip link: its body frame, whatever else shares its name
+        (a URDF may name a joint as a link, as the SO-100's ``gripper``)."""
+        return self.model.getFrameId(self.tip_frame, pin.FrameType.BODY)
 
     @property
     def n_joints(self) -> int:
@@ -92,15 +101,14 @@ class Robot:
 
     def tip_placement(self) -> pin.SE3:
         """Placement of the tip frame in the last chain joint frame."""
-        frame = self.model.frames[self.model.getFrameId(self.tip_frame, pin.FrameType.BODY)]
-        return frame.placement
+        return self.model.frames[self.tip_frame_id].placement
 
     def with_model(self, model: pin.Model) -> Robot:
         """A copy of this robot on another model of the same structure."""
         return Robot(
             self.name, self.urdf_path, self.package_dirs, model, self.joint_names,
             self.joint_ids, self.tip_frame, self.lower.copy(), self.upper.copy(),
-            self.source_path,
+            self.source_path, self.xacro_args,
         )
 
 

@@ -12,7 +12,13 @@ variable. For each folder ``D``, in order, package ``pkg`` is:
 
 The package is known by its folder name (ROS's convention); the ``<name>``
 inside ``package.xml`` is not read, and the search does not crawl deeper
-than two levels, so a large tree costs little.
+than two levels, so a large tree costs little. A package name is one folder
+name (not ``.`` or ``..``), and a ``package://pkg/rel`` URI names a file
+inside the package folder: a ``rel`` that leaves it (``../../x``, an
+absolute path) is refused, so that a URDF cannot make the viewer read files
+outside its packages. The check is on the path as written, not on where
+symbolic links inside the package lead (a ``colcon --symlink-install``
+workspace links its package files into the sources).
 """
 
 from __future__ import annotations
@@ -85,6 +91,13 @@ def _candidates(name: str, package_dirs: Iterable[str | Path]) -> Iterator[Path]
             yield found
 
 
+def _check_name(name: str, source: str | Path | None) -> None:
+    """Refuse a package name that is not one folder name (empty, ``.``, ``..``, a separator)."""
+    if name in ("", ".", "..") or "/" in name or "\\" in name:
+        raise RobotModelError(source if source is not None else name,
+                              f"{name!r} is not a package name (one folder name, not . or ..)")
+
+
 def find_package(name: str, package_dirs: Sequence[str | Path] = (), source: str | Path | None = None) -> Path:
     """The folder of package ``name`` (see the module docstring for the search order).
 
@@ -95,7 +108,9 @@ def find_package(name: str, package_dirs: Sequence[str | Path] = (), source: str
 
     Raises:
         PackageNotFoundError: in none of the folders.
+        RobotModelError: ``name`` is not a folder name (``..``, ``a/b``).
     """
+    _check_name(name, source)
     for folder in _candidates(name, package_dirs):
         return folder
     raise PackageNotFoundError(name, tuple(str(d) for d in _search_dirs(package_dirs)), source)
@@ -106,17 +121,23 @@ def resolve_package_uri(uri: str, package_dirs: Sequence[str | Path] = ()) -> Pa
 
     ``package://pkg/rel`` is ``rel`` in the first folder of package ``pkg``
     (:func:`find_package`'s search: ``package_dirs``, then ``ROS_PACKAGE_PATH``)
-    that has it; a plain path is returned as is.
+    that has it, ``rel`` staying inside the package folder; a plain path is
+    returned as is.
 
     Raises:
         PackageNotFoundError: the package is in no folder.
-        RobotModelError: no folder of the package has the file.
+        RobotModelError: ``rel`` leaves the package folder, ``pkg`` is not a
+            folder name, or no folder of the package has the file.
     """
     if uri.startswith(_FILE_SCHEME):
         return Path(uri[len(_FILE_SCHEME):])
     if not uri.startswith(_PACKAGE_SCHEME):
         return Path(uri)
     name, _, rel = uri[len(_PACKAGE_SCHEME):].partition("/")
+    _check_name(name, uri)
+    inside = os.path.normpath(rel) if rel else ""
+    if rel.startswith("/") or inside == ".." or inside.startswith("../"):
+        raise RobotModelError(uri, f"the path {rel!r} leaves the package folder of {name!r}: refused")
     roots = list(dict.fromkeys(_candidates(name, package_dirs)))
     if not roots:
         raise PackageNotFoundError(name, tuple(str(d) for d in _search_dirs(package_dirs)), uri)

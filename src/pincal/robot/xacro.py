@@ -1,4 +1,11 @@
-"""xacro input: expand a ``.xacro`` file in-process, and spot xacro left in a ``.urdf``.
+"""xacro input: expand a ``.xacro`` file in-process when the user allows it, and spot xacro left in a ``.urdf``.
+
+A xacro file is a program: xacro evaluates the Python in its ``${...}``
+expressions and reads any file it names (``xacro.load_yaml``,
+``<xacro:include>``). So it is run only when the user says so
+(``--allow-xacro``, ``allow_xacro=True``: :func:`check_xacro_allowed`); its
+``$(arg name)`` values come from ``--xacro-arg name:=value``
+(:func:`parse_xacro_args`).
 
 The ``xacro`` package (PyPI, 2.1) does the expansion; its ``$(find pkg)``,
 which looks in the ROS 2 ament index (``substitution_args._eval_find``), is
@@ -27,11 +34,45 @@ from lxml import etree
 from ..errors import RobotModelError
 from .packages import find_package
 
-__all__ = ["XACRO_HINT", "check_not_xacro", "expand_xacro", "expanded_urdf_file"]
+__all__ = [
+    "XACRO_HINT", "XACRO_REFUSED", "check_not_xacro", "check_xacro_allowed", "expand_xacro", "expanded_urdf_file",
+    "parse_xacro_args",
+]
 
 _XACRO_NS = "http://www.ros.org/wiki/xacro"
 #: The hint given for a ``.urdf`` that holds xacro.
-XACRO_HINT = "it holds xacro macros: give pincal the file with a .xacro suffix to expand it"
+XACRO_HINT = "it holds xacro macros: give pincal the file with a .xacro suffix, and --allow-xacro, to expand it"
+#: Why a xacro file is not expanded unasked, and what to add.
+XACRO_REFUSED = ("a xacro file is a program (xacro evaluates the Python in its ${...} and reads any file it names): "
+                 "pincal runs it only when asked; add --allow-xacro (allow_xacro=True in Python)")
+
+
+def check_xacro_allowed(path: str | Path, allow: bool) -> None:
+    """Refuse to expand the xacro file ``path`` unless ``allow``.
+
+    Raises:
+        RobotModelError: not allowed, with :data:`XACRO_REFUSED`.
+    """
+    if not allow:
+        raise RobotModelError(path, XACRO_REFUSED)
+
+
+def parse_xacro_args(texts) -> tuple[tuple[str, str], ...]:
+    """``("name:=value", ...)`` as ``((name, value), ...)``, in order; a repeated name is an error.
+
+    Raises:
+        ValueError: an item without ``:=``, an empty name, a name given twice.
+    """
+    out: dict[str, str] = {}
+    for text in texts:
+        name, sep, value = str(text).partition(":=")
+        name = name.strip()
+        if not sep or not name or any(c.isspace() for c in name):
+            raise ValueError(f"expected name:=value, got {text!r}")
+        if name in out:
+            raise ValueError(f"{name!r} given twice ({name}:={out[name]} and {text})")
+        out[name] = value
+    return tuple(out.items())
 
 
 _XACRO_LOCK = threading.Lock()  # xacro keeps its state in module globals; also guards the folder
@@ -65,12 +106,17 @@ def _own_error(exc: BaseException | None) -> RobotModelError | None:
     return None
 
 
-def expand_xacro(path: str | Path, package_dirs: tuple[str, ...] | list[str] = ()) -> str:
+def expand_xacro(
+    path: str | Path, package_dirs: tuple[str, ...] | list[str] = (), args: tuple[tuple[str, str], ...] = ()
+) -> str:
     """The URDF text of a xacro file, expanded in-process by the ``xacro`` package.
 
-    ``$(find pkg)`` resolves by ``packages.find_package``
-    (``package_dirs``, then ``ROS_PACKAGE_PATH``); xacro's own lookup (the
-    ROS 2 ament index) is not used. xacro's messages are swallowed.
+    This runs the file (see the module docstring): callers ask the user first
+    (:func:`check_xacro_allowed`). ``$(arg name)`` takes the values of ``args``
+    (``(name, value)`` pairs, :func:`parse_xacro_args`); ``$(find pkg)``
+    resolves by ``packages.find_package`` (``package_dirs``, then
+    ``ROS_PACKAGE_PATH``); xacro's own lookup (the ROS 2 ament index) is not
+    used. xacro's messages are swallowed.
 
     Raises:
         PackageNotFoundError: a ``$(find pkg)`` names a package in no folder.
@@ -93,7 +139,7 @@ def expand_xacro(path: str | Path, package_dirs: tuple[str, ...] | list[str] = (
         subst._eval_find = subst._eval_dict["find"] = find
         try:
             with redirect_stderr(io.StringIO()), redirect_stdout(io.StringIO()):
-                doc = xacro.process_file(str(path.absolute()), verbosity=0)
+                doc = xacro.process_file(str(path.absolute()), mappings=dict(args), verbosity=0)
             return doc.toprettyxml(indent="  ")
         except Exception as exc:  # xacro raises XacroException, expat, OSError, NameError...
             own = _own_error(exc)
