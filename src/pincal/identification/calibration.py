@@ -17,7 +17,7 @@ import numpy as np
 from ..geometry.dh import PARALLEL_THRESHOLD, ChainBatch, DHChain, as_arrays, extract_chain, extract_chains, pair_kinds
 from ..geometry.kinematics import SerialChain
 from ..geometry.lines import Line, Plane
-from ..geometry.spatial import wrap_angle
+from ..geometry.spatial import perpendicular_basis, wrap_angle
 from ..measurements import Measurements
 from ..robot.model import Robot, nominal_axes
 from ..util.arrays import distinct
@@ -90,6 +90,16 @@ class Calibration:
     rejected_lines: tuple[int, ...] = ()
     heading_point: np.ndarray | None = None
     thinned: dict = dataclasses.field(default_factory=dict)
+
+    def __repr__(self) -> str:
+        """One line: robot, rows (sweeps, base, poses), targets, method, refined or not, outliers; no arrays."""
+        meas = self.measurements
+        targets = f"targets {', '.join(meas.targets)}" if meas.targets else "1 target"
+        refined = "refined" if self.refinement is not None else "not refined"
+        return (f"Calibration(robot={self.robot.name!r}, {self.robot.n_joints} joints, {len(meas)} rows from "
+                f"{meas.source!r}: {len(self.sweeps)} sweeps, {len(meas.base_rows())} base, "
+                f"{len(meas.pose_rows())} pose; {targets}; method {self.method!r}, {refined}, "
+                f"{len(self.rejected_lines)} outliers rejected)")
 
     @property
     def point_in_last(self) -> np.ndarray:
@@ -211,8 +221,9 @@ def calibration_from_axes(
         for pair in zip(pair_kinds(nom_axes, parallel_threshold), pair_kinds(axes, parallel_threshold))
     ]
     root_plane = Plane(np.array([0.0, 0.0, 1.0]), 0.0)
-    # Nominal DH frames first, with a provisional point: frames 1..n do not depend on it.
-    provisional = nom_frames[-1][:3, 3] + nom_frames[-1][:3, 0] * 0.1
+    # Nominal DH frames first, with a provisional point: frames 1..n do not depend on it. It must
+    # be off the last axis, which is any direction of the last joint frame (x on the Z1), not just z.
+    provisional = nom_frames[-1][:3, 3] + perpendicular_basis(nom_axes[-1].direction)[0] * 0.1
     nominal = extract_chain(nom_axes, root_plane, provisional, kinds, x_base=np.array([1.0, 0.0, 0.0]))
     if heading_point is not None:
         heading_point = np.asarray(heading_point, dtype=float)
