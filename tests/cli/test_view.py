@@ -56,3 +56,22 @@ def test_run_view_draws_a_measurement_file(kr5_case, tmp_path):
     paths = objects(decode_page(out.read_text(encoding="utf-8")))
     assert {p.split("/")[2] for p in paths} == LAYERS
     assert np.allclose(transforms(decode_page(out.read_text(encoding="utf-8")))["/meshcat/nominal"], np.eye(4))
+
+
+def test_view_takes_the_nominal_robot_by_name(kr5_case, tmp_path):
+    """``pincal view --robot kr5 CALIBRATED --html``: the same scene as with the KR5's URDF path."""
+    nominal, _, path = kr5_case
+    by_name, by_path = tmp_path / "name.html", tmp_path / "path.html"
+    assert cli.main(["view", "--robot", "KR5", str(path), "--offset", "0.5", "--html", str(by_name)]) == 0
+    assert cli.main(["view", str(nominal.urdf_path), str(path), "--offset", "0.5", "--html", str(by_path)]) == 0
+    named, pathed = (transforms(decode_page(p.read_text(encoding="utf-8"))) for p in (by_name, by_path))
+    assert named.keys() == pathed.keys() and all(np.allclose(named[k], pathed[k]) for k in named)
+
+
+def test_view_wants_the_nominal_robot_once(kr5_case, tmp_path, capsys):
+    nominal, _, path = kr5_case
+    out = tmp_path / "v.html"
+    status = cli.main(["view", "--robot", "kr5", str(nominal.urdf_path), str(path), "--html", str(out)])
+    err = capsys.readouterr().err
+    assert status == 2 and err.count("\n") == 1 and not out.exists()
+    assert "give the nominal robot once" in err and "(got nominal, robot)" in err

@@ -11,7 +11,7 @@ import numpy as np
 
 from ..errors import PincalError
 from .options import (
-    add_dh_convention,
+    add_robot,
     floats,
     load_nominal,
 )
@@ -20,7 +20,8 @@ from .options import (
 def add_parser(sub) -> None:
     p = sub.add_parser("view", help="show nominal and calibrated robots side by side in meshcat",
                        description="Both robots in one meshcat scene (127.0.0.1 only), or a self-contained HTML page.")
-    p.add_argument("nominal", type=Path, metavar="NOMINAL.urdf", nargs="?", help="nominal URDF (or give --dh)")
+    p.add_argument("nominal", type=Path, metavar="NOMINAL.urdf", nargs="?",
+                   help="nominal URDF (or give --robot, --urdf or --dh)")
     p.add_argument("calibrated", type=Path, metavar="CALIBRATED.urdf")
     p.add_argument("--q", type=floats, metavar="DEG,...", help="joint readings to show [deg] (default zero)")
     p.add_argument("--offset", type=float, default=0.0, metavar="M",
@@ -31,15 +32,33 @@ def add_parser(sub) -> None:
                    help="also identify this file against the nominal robot and show its points, circles, axes "
                    "and DH frames")
     p.add_argument("--open", action="store_true", help="open the live page in a web browser")
-    p.add_argument("--dh", metavar="TABLE.csv", type=Path, help="the nominal robot's DH table instead of NOMINAL.urdf")
-    add_dh_convention(p)
+    add_robot(p, required=False)
+
+
+def _robots(args: argparse.Namespace):
+    """The nominal robot (given once: NOMINAL.urdf, --robot, --urdf or --dh) and the calibrated one,
+    its chain ending at the nominal robot's tip link."""
+    from ..robot.load import load_robot
+
+    given = [name for name in ("nominal", "robot", "urdf", "dh") if getattr(args, name, None) is not None]
+    if len(given) != 1:
+        raise PincalError("give the nominal robot once: NOMINAL.urdf, --robot NAME, --urdf PATH or --dh TABLE.csv"
+                          + (f" (got {', '.join(given)})" if given else ""))
+    nominal = load_nominal(argparse.Namespace(**{
+        **vars(args), "robot": getattr(args, "robot", None), "dh": getattr(args, "dh", None),
+        "urdf": args.nominal if args.nominal is not None else getattr(args, "urdf", None)}))
+    package_dirs = getattr(args, "package_dir", None) or []
+    return nominal, load_robot(args.calibrated, tip=nominal.tip_frame, package_dirs=package_dirs)
 
 
 def run(args: argparse.Namespace, out: TextIO | None = None) -> int:
     """``pincal view``; returns the exit status.
 
     ``args`` attributes (missing optional ones count as not given):
-        nominal, calibrated: the two URDF paths.
+        nominal, calibrated: the two URDF paths; instead of ``nominal``, one of
+            ``robot`` (a name), ``urdf`` or ``dh`` (with ``dh_convention``), as
+            the other commands take them (``package_dir``, ``tip``,
+            ``allow_xacro``, ``xacro_arg`` too).
         q: joint readings [deg] (sequence of n floats), or ``None`` for zero.
         offset: shift of the nominal robot along y [m].
         html: write the static page there instead of serving, or ``None``.
@@ -51,13 +70,10 @@ def run(args: argparse.Namespace, out: TextIO | None = None) -> int:
 
     Serving blocks until Ctrl-C.
     """
-    from ..robot.load import load_robot
     from ..viewer import demo_motion, show_side_by_side
 
     out = sys.stdout if out is None else out
-    if (getattr(args, "dh", None) is None) == (args.nominal is None):
-        raise PincalError("give the nominal robot as NOMINAL.urdf or as --dh TABLE.csv (one of the two)")
-    nominal = load_nominal(args) if getattr(args, "dh", None) is not None else load_robot(args.nominal)
+    nominal, calibrated = _robots(args)
     calibration = None
     measurements = getattr(args, "measurements", None)
     if measurements is not None:
@@ -72,7 +88,7 @@ def run(args: argparse.Namespace, out: TextIO | None = None) -> int:
         q = np.deg2rad(np.asarray(q, dtype=float))
     html = getattr(args, "html", None)
     view = show_side_by_side(
-        nominal, args.calibrated, calibration=calibration, q=q,
+        nominal, calibrated, calibration=calibration, q=q,
         offset=float(getattr(args, "offset", 0.0) or 0.0), html=None if html is None else Path(html),
         open=bool(getattr(args, "open", False)) and html is None,
     )

@@ -268,7 +268,8 @@ def show_side_by_side(
     Args:
         nominal_urdf: The nominal robot: a URDF path, a robot name or a ``Robot``.
         calibrated_urdf: The calibrated robot (e.g. ``urdf.write_calibrated_urdf``'s
-            output), with the same chain joints.
+            output), with the same chain joints (a path: its chain ends at the
+            nominal robot's tip link).
         package_dirs: Folders where ``package://`` mesh URIs resolve, searched
             before each robot's own (``Robot.package_dirs``).
         calibration: Draw its measured points, circles, axes and DH frames.
@@ -283,8 +284,9 @@ def show_side_by_side(
         ImportError: meshcat is not installed (with the install command).
     """
     import_meshcat()  # fail early, with the install command
-    robots = [r if isinstance(r, Robot) else load_robot(r) for r in (nominal_urdf, calibrated_urdf)]
-    nominal_robot, calibrated_robot = robots
+    nominal_robot = nominal_urdf if isinstance(nominal_urdf, Robot) else load_robot(nominal_urdf)
+    calibrated_robot = (calibrated_urdf if isinstance(calibrated_urdf, Robot)
+                        else load_robot(calibrated_urdf, tip=nominal_robot.tip_frame))
     if nominal_robot.joint_names != calibrated_robot.joint_names:
         raise RobotModelError(
             calibrated_robot.urdf_path,
