@@ -272,7 +272,8 @@ def test_urscript_refused_for_other_robots(tmp_path):
 
 
 def test_a_lock_in_collision_is_refused(tmp_path):
-    code, out, err = _run(["plan", "--robot", "ur5", "--write-joints", str(tmp_path / "j.csv")])
+    """An explicit --lock is never replaced (without one, tests/planning/test_lock.py)."""
+    code, out, err = _run(["plan", "--robot", "ur5", "--lock", "zero", "--write-joints", str(tmp_path / "j.csv")])
     assert code == 2 and len(err.strip().splitlines()) == 1
     assert "lock configuration" in err and "floor" in err
     assert not list(tmp_path.iterdir())

@@ -41,9 +41,27 @@ def _add_campaign(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--force", action="store_true", help="replace existing output files")
 
 
+def _campaign(args, robot, plan, checker):
+    """The campaign about --lock, or without one about the default rule's lock (``planning.lock``), and the
+    line saying which (``None`` for an explicit --lock); plan, with the lock used."""
+    import dataclasses
+
+    from ..planning.campaign import plan_campaign
+    from ..planning.lock import plan_default_campaign
+
+    margin, step = np.deg2rad(args.margin), np.deg2rad(args.check_step)
+    try:
+        if args.lock is not None:
+            return plan_campaign(robot, plan, checker, margin, step, args.seed), None, plan
+        campaign, choice = plan_default_campaign(robot, plan, checker, margin, step, args.seed)
+    except ValueError as exc:
+        raise PincalError(str(exc)) from None
+    return campaign, choice.note(), dataclasses.replace(plan, lock=choice.lock)
+
+
 def _plan_campaign(args, robot, plan) -> int:
     from ..planning import plan_calibration, predict_campaign
-    from ..planning.campaign import plan_campaign, pose_predictions, pose_table, write_joints
+    from ..planning.campaign import pose_predictions, pose_table, write_joints
     from ..planning.collision import build_collision_checker
     from ..planning.urscript import urscript_program
     from ..reports.report import plan_table
@@ -65,10 +83,7 @@ def _plan_campaign(args, robot, plan) -> int:
     if args.write_joints is not None:
         check_writable(args.write_joints, args.force)
     checker = build_collision_checker(robot, args.floor, np.array(plan.fixture), args.fixture_radius * 1e-3)
-    try:
-        campaign = plan_campaign(robot, plan, checker, np.deg2rad(args.margin), np.deg2rad(args.check_step), args.seed)
-    except ValueError as exc:
-        raise PincalError(str(exc)) from None
+    campaign, lock_note, plan = _campaign(args, robot, plan, checker)
     result = predict_campaign(robot, campaign.q, campaign.kind, plan, plan.noise, plan.noise_kind, seed=args.seed)
     if args.pose_table or args.target_rms is not None:
         counts = (0, 10, 30, 100) if args.target_rms is None else (0, 5, 10, 20, 30, 50, 100, 200, 500)
@@ -80,6 +95,8 @@ def _plan_campaign(args, robot, plan) -> int:
         with atomic_file(args.program_out) as tmp:
             tmp.write_text(program, encoding="utf-8")
     drawn = plan_calibration(robot, plan, plan.noise, noise_kind=plan.noise_kind, seed=args.seed)
+    if lock_note is not None:
+        print(lock_note)
     print(campaign.summary())
     if checker.removed_pairs:
         print("left out of the checks, in contact at zero readings already (mesh artefacts, the mounting): "
@@ -101,10 +118,15 @@ def add_parser(sub) -> None:
                        description="Before measuring: from the plan and the device noise, predict the calibrated "
                        "robot's position error and name the weakest sweep. With --write-joints (or --program): the "
                        "configurations to drive, inside the limits, free of self-collision and above the floor, "
-                       "in execution order, and the accuracy of that campaign.")
+                       "in execution order, and the accuracy of that campaign. Without --lock the campaign is planned "
+                       "about zero readings or, when they are not free, about the first free pose of a fixed rule "
+                       "(joint 2, then 3, ... turned from zero by +30, -30, +60, -60, +90, -90 deg), printed; an "
+                       "explicit --lock that is not free is an error.")
     add_robot(p)
     add_plan(p)
     _add_campaign(p)
+    # No --lock: zero readings, or (with --write-joints / --program) the first free pose of planning.lock's rule.
+    p.set_defaults(lock=None)
 
 
 def run(args) -> int:
@@ -112,7 +134,7 @@ def run(args) -> int:
     from ..reports.report import plan_table
 
     robot = load_nominal(args)
-    plan = sweep_plan(args, robot)
+    plan = sweep_plan(argparse.Namespace(**{**vars(args), "lock": args.lock or "zero"}), robot)
     if args.write_joints is None and args.program is None:
         result = plan_calibration(robot, plan, plan.noise, noise_kind=plan.noise_kind, seed=args.seed)
         print(plan_table(result))

@@ -12,6 +12,7 @@ from .campaign import (
     write_joints,
 )
 from .collision import CollisionChecker, UnsafeConfigurationError, build_collision_checker, interpolate
+from .lock import LockChoice, NoFreeLockError, plan_default_campaign
 from .plan import PlanResult, plan_calibration, predict_campaign
 from .urscript import urscript_program, write_urscript
 
@@ -22,8 +23,11 @@ __all__ = [
     "CollisionChecker",
     "DroppedConfiguration",
     "interpolate",
+    "LockChoice",
+    "NoFreeLockError",
     "plan_calibration",
     "plan_campaign",
+    "plan_default_campaign",
     "PlanResult",
     "pose_predictions",
     "pose_table",
