@@ -2,7 +2,7 @@
 
 Modules: ``scene`` (the view and its layers), ``_meshes`` (geometry for
 meshcat), ``_recorder`` (the self-contained page), ``_server`` (meshcat on
-127.0.0.1 only).
+127.0.0.1 only, for local names only, ending with its parent).
 """
 
 from ._server import LOCALHOST

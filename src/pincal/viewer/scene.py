@@ -27,7 +27,9 @@ both apart.
 
 Serving: a meshcat server in a child process, its web and ZeroMQ sockets
 bound to 127.0.0.1 only (meshcat 0.3.2's own server binds its web port to
-every interface). With ``html=...`` no server runs at all: the scene is
+every interface), answering only requests addressed to 127.0.0.1 or
+localhost (DNS rebinding gets 403), and ending with the process that started
+it, however that ends (``_server``). With ``html=...`` no server runs at all: the scene is
 recorded in memory and written as one self-contained page (three.js viewer
 and meshes inlined, about 2 MB for the KR5).
 
