@@ -314,6 +314,8 @@ def test_xacro_args_on_a_plain_urdf_are_refused(tmp_path):
     urdf.write_text(_plain_arm("x.stl"))
     with pytest.raises(RobotModelError, match="not a .xacro file"):
         load_robot(urdf, allow_xacro=True, xacro_args=(("a", "1"),))
+    with pytest.raises(RobotModelError, match="a robot name, not a .xacro file"):
+        load_robot("kr5", allow_xacro=True, xacro_args=(("a", "1"),))
 
 
 # --- package:// stays inside its package ----------------------------------------------------------

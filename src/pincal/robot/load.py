@@ -167,6 +167,8 @@ def _resolve_source(source: str | Path, package_dirs: tuple[str, ...], allow_xac
         if xacro_args:
             raise RobotModelError(path, "xacro arguments are given, but this is not a .xacro file")
         return _Source(path.stem, path, mesh_package_dirs(dirs))
+    if xacro_args:
+        raise RobotModelError(text, "xacro arguments are given, but this is a robot name, not a .xacro file")
     key = text.lower()
     if key == "kr5":
         kuka = _rtb_data_kuka_dir()
