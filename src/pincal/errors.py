@@ -44,6 +44,31 @@ class MeasurementUnitsError(MeasurementFileError):
     """The values are not in the spec's units (metres, radians)."""
 
 
+class BagError(MeasurementFileError):
+    """A ROS bag cannot be joined into a measurement file (``pincal.measurements.bag``).
+
+    Attributes:
+        path: The bag (a rosbag2 folder or a ROS 1 ``.bag`` file).
+        topic: The topic at fault, or ``None`` for the bag as a whole.
+        stamp: The message's header stamp [ns], or ``None`` if not tied to one message.
+        cause: What is wrong, in words (``reason`` adds the topic and the stamp).
+        line: Always ``None`` (a bag has no lines).
+    """
+
+    def __init__(self, path: str | Path, topic: str | None, stamp: int | None, cause: str):
+        self.topic = topic
+        self.stamp = stamp
+        self.cause = cause
+        where = " ".join(p for p in (topic, None if stamp is None else f"at stamp {format_stamp(stamp)}") if p)
+        super().__init__(path, None, f"{where}: {cause}" if where else cause)
+
+
+def format_stamp(stamp: int) -> str:
+    """A ROS stamp [ns] as exact seconds (``1700000000.250000000 s``)."""
+    sign = "-" if stamp < 0 else ""
+    return f"{sign}{abs(stamp) // 10**9}.{abs(stamp) % 10**9:09d} s"
+
+
 class DegenerateSweepError(PincalError):
     """A sweep cannot define a joint axis.
 

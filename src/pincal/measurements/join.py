@@ -113,6 +113,10 @@ class JoinedMeasurements:
     def __len__(self) -> int:
         return len(self.rows)
 
+    def joined_by(self) -> str:
+        """How rows and points were paired, as the ``# joined by`` comment says it."""
+        return "name" if self.by_name else "order"
+
     def header(self) -> str:
         """The column header line."""
         return ",".join(["sweep", *(["target"] if self.has_target else []), *self.joint_names, "x", "y", "z"])
@@ -127,7 +131,7 @@ class JoinedMeasurements:
             *(f"# {c}" for c in self.comments),
             f"# source: joint readings {printable(log.path)} (sha256 {log.sha256})",
             f"# source: points {printable(points.path)} (sha256 {points.sha256})",
-            f"# joined by {'name' if self.by_name else 'order'} (pincal {__version__} join)",
+            f"# joined by {self.joined_by()} (pincal {__version__} join)",
             self.header(),
             *self.rows,
         ]
