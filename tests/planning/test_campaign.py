@@ -60,7 +60,7 @@ def planned(name: str):
     """(rows (N, n) [rad], labels, stdout, program text or None) of `pincal plan --write-joints` for a robot."""
     joints = _TMP / f"{name}.csv"
     argv = ["plan", "--robot", name, "--points", str(POINTS), "--poses", "4", "--check-step", "6",
-            "--write-joints", str(joints), "--force"]
+            "--candidates", "150", "--write-joints", str(joints), "--force"]
     program = None
     if name == "ur5":
         program = _TMP / "ur5.script"
@@ -79,6 +79,20 @@ def planned(name: str):
     if name == "kr5":
         q = np.deg2rad(q)
     return q, labels, out, None if program is None else program.read_text()
+
+
+@functools.cache
+def planned_poses(name: str):
+    """(rows (N, n) [rad], labels, stdout) of `pincal plan --no-sweep all --poses 10 --write-joints` (the UR5
+    with its pose table)."""
+    joints = _TMP / f"{name}_poses.csv"
+    argv = ["plan", "--robot", name, "--no-sweep", "all", "--poses", "10", "--candidates", "150", "--check-step", "6",
+            "--write-joints", str(joints), "--force"] + ([] if name == "ur5" else ["--no-pose-table"])
+    code, out, err = _run(argv)
+    assert code == 0, err
+    with open(joints, newline="") as f:
+        table = list(csv.reader(f))
+    return np.array([[float(v) for v in r[1:]] for r in table[1:]]), [r[0] for r in table[1:]], out
 
 
 # --------------------------------------------------------------------------- the independent oracle
@@ -138,6 +152,44 @@ def test_every_written_configuration_is_safe(name):
     assert np.all(q >= r.lower + MARGIN - 1e-9) and np.all(q <= r.upper - MARGIN + 1e-9)
     bad = [i for i, qi in enumerate(q) if not oracle(name).free(qi)]
     assert not bad, f"rows in contact: {bad}"
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_every_pose_of_a_campaign_of_poses_is_safe_and_reachable(name):
+    """--no-sweep all: poses alone, each inside the margin, free, and its straight move from the start
+    configuration free (the oracle along the move, at the spacing checked)."""
+    q, labels, out = planned_poses(name)
+    r = robot(name)
+    assert labels == ["pose"] * 10 and "0 sweep, 10 pose" in out
+    assert np.all(q >= r.lower + MARGIN - 1e-9) and np.all(q <= r.upper - MARGIN + 1e-9)
+    start = np.deg2rad([float(v) for v in re.search(r"start configuration \(no sweep\): \(([^)]*)\)", out)
+                        .group(1).split(",")])
+    assert oracle(name).free(start)
+    for i, qi in enumerate(q):
+        assert oracle(name).free(qi), f"pose {i + 1} in contact"
+        count = int(np.ceil(np.max(np.abs(qi - start)) / STEP))
+        for t in np.linspace(0, 1, count + 1)[1:-1]:
+            assert oracle(name).free(start + t * (qi - start)), f"the move to pose {i + 1} in contact"
+
+
+def test_the_pose_table_counts_the_campaigns_own_poses_first():
+    _, _, out = planned_poses("ur5")
+    campaign = float(re.search(r"predicted RMS error: ([0-9.eE+-]+) mm for this campaign", out).group(1))
+    table = dict(re.findall(r"^\s+(\d+) poses: (\S+)", out, re.M))
+    assert table["0"] == "not" and float(table["10"]) == campaign
+    assert campaign > float(table["30"]) > float(table["100"])
+    assert "chosen for observability (greedy D-optimal) among 150 random free configurations" in out
+
+
+@pytest.mark.parametrize("argv,words", [
+    (["--no-sweep", "all"], "--no-sweep: a joint without a sweep is identified from poses; give --poses N"),
+    (["--no-sweep", "joint_a9", "--poses", "3"], "--no-sweep: 'joint_a9' is neither a chain joint"),
+    (["--poses", "3", "--candidates", "0"], "--candidates 0: must be positive"),
+])
+def test_bad_pose_options_exit_2(tmp_path, argv, words):
+    code, out, err = _run(["plan", "--robot", "kr5", "--write-joints", str(tmp_path / "j.csv"), *argv])
+    assert code == 2 and len(err.strip().splitlines()) == 1 and words in err, err
+    assert not list(tmp_path.iterdir())
 
 
 def test_the_oracle_can_fail():

@@ -11,6 +11,7 @@ from ..errors import PincalError
 from .options import (
     add_plan,
     add_robot,
+    joint_list,
     load_nominal,
     sweep_plan,
 )
@@ -39,6 +40,16 @@ def _add_campaign(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--program-out", type=Path, metavar="PROG.script", help="the program file (with --program)")
     g.add_argument("--dwell", type=float, default=1.0, metavar="S", help="wait before each measurement [s] (default 1)")
     g.add_argument("--force", action="store_true", help="replace existing output files")
+    p = parser.add_argument_group("poses", "--poses N: N configurations chosen for observability among random free "
+                                  "ones, each greedily the one that adds most to the determinant of the refinement's "
+                                  "information (D-optimal), the sweeps' information the prior")
+    p.add_argument("--no-sweep", metavar="JOINT[,JOINT...]|all",
+                   help="joints without a sweep, identified from the poses (needs --poses N); all: a campaign of "
+                   "poses alone")
+    p.add_argument("--candidates", type=int, default=500, metavar="K",
+                   help="random free configurations the poses are chosen among (default 500)")
+    p.add_argument("--pose-choice", choices=("d-optimal", "random"), default="d-optimal",
+                   help="d-optimal (default), or random: the candidates in the order drawn (to compare)")
 
 
 def _campaign(args, robot, plan, checker):
@@ -50,10 +61,11 @@ def _campaign(args, robot, plan, checker):
     from ..planning.lock import plan_default_campaign
 
     margin, step = np.deg2rad(args.margin), np.deg2rad(args.check_step)
+    poses = {"candidates": args.candidates, "criterion": args.pose_choice}
     try:
         if args.lock is not None:
-            return plan_campaign(robot, plan, checker, margin, step, args.seed), None, plan
-        campaign, choice = plan_default_campaign(robot, plan, checker, margin, step, args.seed)
+            return plan_campaign(robot, plan, checker, margin, step, args.seed, **poses), None, plan
+        campaign, choice = plan_default_campaign(robot, plan, checker, margin, step, args.seed, **poses)
     except ValueError as exc:
         raise PincalError(str(exc)) from None
     return campaign, choice.note(), dataclasses.replace(plan, lock=choice.lock)
@@ -61,7 +73,7 @@ def _campaign(args, robot, plan, checker):
 
 def _plan_campaign(args, robot, plan) -> int:
     from ..planning import plan_calibration, predict_campaign
-    from ..planning.campaign import pose_predictions, pose_table, write_joints
+    from ..planning.campaign import write_joints
     from ..planning.collision import build_collision_checker
     from ..planning.urscript import urscript_program
     from ..reports.report import plan_table
@@ -71,9 +83,11 @@ def _plan_campaign(args, robot, plan) -> int:
     for name, value, ok in (("--margin", args.margin, args.margin >= 0),
                             ("--check-step", args.check_step, args.check_step > 0),
                             ("--fixture-radius", args.fixture_radius, args.fixture_radius >= 0),
-                            ("--dwell", args.dwell, args.dwell >= 0)):
+                            ("--dwell", args.dwell, args.dwell >= 0),
+                            ("--candidates", args.candidates, args.candidates > 0)):
         if not ok:
-            raise PincalError(f"{name} {value:g}: must be {'positive' if name == '--check-step' else 'non-negative'}")
+            sign = "positive" if name in ("--check-step", "--candidates") else "non-negative"
+            raise PincalError(f"{name} {value:g}: must be {sign}")
     if args.program is not None:
         if args.program_out is None:
             raise PincalError("--program needs --program-out PROG.script")
@@ -87,7 +101,7 @@ def _plan_campaign(args, robot, plan) -> int:
     result = predict_campaign(robot, campaign.q, campaign.kind, plan, plan.noise, plan.noise_kind, seed=args.seed)
     if args.pose_table or args.target_rms is not None:
         counts = (0, 10, 30, 100) if args.target_rms is None else (0, 5, 10, 20, 30, 50, 100, 200, 500)
-        predictions = pose_predictions(robot, campaign, checker, plan.noise, plan.noise_kind, counts, seed=args.seed)
+        predictions = _pose_predictions(args, robot, campaign, checker, plan, counts)
     program = urscript_program(campaign, dwell=args.dwell) if args.program is not None else None
     if args.write_joints is not None:
         write_joints(args.write_joints, campaign, args.angle_unit)
@@ -106,6 +120,8 @@ def _plan_campaign(args, robot, plan) -> int:
     print("predicted accuracy of this campaign, as written:")
     print(plan_table(result))
     if args.pose_table or args.target_rms is not None:
+        from ..planning.pose_table import pose_table
+
         print(pose_table(predictions, None if args.target_rms is None else args.target_rms * 1e-3))
     for path in (args.write_joints, args.program_out if args.program else None):
         if path is not None:
@@ -129,13 +145,33 @@ def add_parser(sub) -> None:
     p.set_defaults(lock=None)
 
 
+def _pose_predictions(args, robot, campaign, checker, plan, counts):
+    from ..planning.pose_table import pose_predictions
+
+    return pose_predictions(robot, campaign, checker, plan.noise, plan.noise_kind, counts, seed=args.seed,
+                            candidates=args.candidates)
+
+
+def _with_poses(args, robot, plan):
+    """``plan`` with --no-sweep; refuses joints without a sweep and no poses to identify them."""
+    import dataclasses
+
+    no_sweep = joint_list(args.no_sweep, robot, "--no-sweep")
+    if no_sweep and args.poses <= 0:
+        raise PincalError("--no-sweep: a joint without a sweep is identified from poses; give --poses N (N > 0)")
+    if args.poses < 0:
+        raise PincalError(f"--poses {args.poses}: must be 0 or more")
+    return dataclasses.replace(plan, no_sweep=no_sweep)
+
+
 def run(args) -> int:
     from ..planning import plan_calibration
     from ..reports.report import plan_table
 
     robot = load_nominal(args)
     plan = sweep_plan(argparse.Namespace(**{**vars(args), "lock": args.lock or "zero"}), robot)
-    if args.write_joints is None and args.program is None:
+    plan = _with_poses(args, robot, plan)
+    if args.write_joints is None and args.program is None and plan.poses == 0:
         result = plan_calibration(robot, plan, plan.noise, noise_kind=plan.noise_kind, seed=args.seed)
         print(plan_table(result))
         return 0

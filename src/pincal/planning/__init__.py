@@ -6,14 +6,14 @@ from .campaign import (
     DroppedConfiguration,
     ShiftedConfiguration,
     plan_campaign,
-    pose_predictions,
-    pose_table,
     random_free_poses,
     write_joints,
 )
 from .collision import CollisionChecker, UnsafeConfigurationError, build_collision_checker, interpolate
 from .lock import LockChoice, NoFreeLockError, plan_default_campaign
 from .plan import PlanResult, plan_calibration, predict_campaign
+from .pose_table import pose_predictions, pose_table
+from .poses import PoseSelection, select_poses
 from .urscript import urscript_program, write_urscript
 
 __all__ = [
@@ -30,9 +30,11 @@ __all__ = [
     "plan_default_campaign",
     "PlanResult",
     "pose_predictions",
+    "PoseSelection",
     "pose_table",
     "predict_campaign",
     "random_free_poses",
+    "select_poses",
     "ShiftedConfiguration",
     "UnsafeConfigurationError",
     "urscript_program",

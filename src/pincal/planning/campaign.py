@@ -12,8 +12,10 @@ drivable:
    checked at ``step`` spacing; the first blocked reading ends that side,
    and the readings beyond it are *dropped*. So every kept sweep point is
    reachable from the lock configuration by moving its own joint alone;
-3. poses are random configurations inside the margin whose straight move
-   from the lock configuration is free;
+3. poses are chosen for observability among random free configurations
+   inside the margin (``poses.select_poses``: greedy D-optimal, the sweeps'
+   information as the prior), each one's straight move from the lock
+   configuration free;
 4. the order: sweeps one after the other, each next sweep (and its
    direction, reversed when that is nearer) the one starting nearest where
    the robot is; then the poses, nearest first. A move between consecutive
@@ -40,6 +42,7 @@ from ..simulation import CampaignPlan, sweep_angles
 from ..util.arrays import distinct
 from ..util.output import atomic_file
 from .collision import CollisionChecker, UnsafeConfigurationError
+from .poses import PoseSelection, free_candidates, select_poses
 
 __all__ = [
     "ANGLE_UNITS",
@@ -47,8 +50,6 @@ __all__ = [
     "DroppedConfiguration",
     "ShiftedConfiguration",
     "plan_campaign",
-    "pose_predictions",
-    "pose_table",
     "random_free_poses",
     "write_joints",
 ]
@@ -57,6 +58,8 @@ __all__ = [
 ANGLE_UNITS = ("rad", "deg")
 #: Fewest points a sweep keeps (a circle needs three).
 MIN_SWEEP_POINTS = 3
+#: Random free configurations the poses are chosen among.
+POSE_CANDIDATES = 500
 
 
 @dataclass(frozen=True, eq=False)
@@ -107,6 +110,7 @@ class Campaign:
         shifted: Planned configurations moved inside the margin.
         blocked: Row indices ``i`` whose move from row ``i - 1`` (from the lock for ``i = 0``)
             is not free as a straight joint-space move: drive it through the lock configuration.
+        poses: How the pose rows were chosen among their candidates, or ``None`` without poses.
     """
 
     robot: str
@@ -121,6 +125,7 @@ class Campaign:
     dropped: tuple[DroppedConfiguration, ...]
     shifted: tuple[ShiftedConfiguration, ...]
     blocked: tuple[int, ...]
+    poses: PoseSelection | None = None
 
     def __len__(self) -> int:
         return len(self.kind)
@@ -147,7 +152,8 @@ class Campaign:
             f"the {self.plan.base_points} base-plane points are measured by the device on the base plane, "
             "not by the robot: no rows for them (for `pincal join`, add a `base` row with empty joint cells "
             "per base point)",
-            "lock configuration: (" + ", ".join(f"{v:.4g}" for v in deg(self.lock)) + ") deg",
+            ("lock configuration: (" if (self.kind >= 0).any() else "start configuration (no sweep): (")
+            + ", ".join(f"{v:.4g}" for v in deg(self.lock)) + ") deg",
         ]
         for j, name in enumerate(self.joint_names):
             rows = np.flatnonzero(self.kind == j)
@@ -157,6 +163,13 @@ class Campaign:
                 hint = "; another --lock may keep more" if len(rows) < planned / 2 else ""
                 lines.append(f"  sweep {name}: {len(rows)} of {planned} planned points, "
                              f"{deg(span[0]):.4g} -> {deg(span[-1]):.4g} deg{hint}")
+        if self.poses is not None and len(self.poses):
+            how = "greedy D-optimal" if self.poses.criterion == "d-optimal" else "in the order drawn"
+            start = "lock" if (self.kind >= 0).any() else "start"
+            lines.append(f"  poses: {len(self.poses)} chosen for observability ({how}) among "
+                         f"{len(self.poses.candidates)} random free configurations"
+                         + (f"; {len(self.poses.refused)} passed over, their move from the {start} configuration "
+                            "blocked" if self.poses.refused else ""))
         lines.append(f"largest joint move between consecutive rows: {deg(self.steps.max()):.4g} deg")
         beyond = 0
         for k, d in enumerate(self.dropped):
@@ -261,16 +274,20 @@ def plan_campaign(
     margin: float = np.deg2rad(2.0),
     step: float = np.deg2rad(3.0),
     seed: int | None = 0,
+    candidates: int = POSE_CANDIDATES,
+    criterion: str = "d-optimal",
 ) -> Campaign:
     """The safe, ordered campaign of ``plan`` (see the module docstring).
 
     Args:
         robot: The nominal robot.
-        plan: Sweeps (points, arc, lock) and ``plan.poses`` random poses.
+        plan: Sweeps (points, arc, lock; none for ``plan.no_sweep``) and ``plan.poses`` poses.
         checker: Collision queries of ``robot`` (floor and fixture ball included).
         margin: Distance kept from every joint limit [rad].
         step: Spacing of the configurations checked along every move [rad].
-        seed: Seed of the poses.
+        seed: Seed of the pose candidates.
+        candidates: Random free configurations the poses are chosen among.
+        criterion: How (``poses.CRITERIA``): greedy D-optimal, or the candidates in the order drawn.
 
     Raises:
         UnsafeConfigurationError: the lock configuration is not free.
@@ -292,12 +309,10 @@ def plan_campaign(
         raise UnsafeConfigurationError("the lock configuration", lock, contacts)
 
     sweeps = [_free_sweep(robot, plan, checker, planned_lock, lock, j, (lower, upper), step, shifted, dropped)
-              for j in range(robot.n_joints)]
-
-    poses = random_free_poses(robot, checker, plan.poses, np.random.default_rng(seed), margin, lock, step)
-    if len(poses) < plan.poses:
-        dropped.append(DroppedConfiguration(
-            "pose", lock, f"only {len(poses)} of {plan.poses} random poses found free and reachable"))
+              for j in range(robot.n_joints) if j not in plan.no_sweep]
+    chosen = _choose_poses(robot, plan, checker, sweeps, lock, (margin, step), np.random.default_rng(seed),
+                           (candidates, criterion), dropped) if plan.poses else None
+    poses = chosen.q if chosen is not None else np.zeros((0, robot.n_joints))
     blocks = _order(lock, sweeps, list(poses))
     q = np.vstack([b[0] for b in blocks])
     kind = np.concatenate([b[1] for b in blocks])
@@ -309,8 +324,26 @@ def plan_campaign(
     return Campaign(
         robot=robot.name, joint_names=tuple(robot.joint_names), q=q, kind=kind, lock=lock,
         plan=dataclasses.replace(plan, poses=len(poses)), margin=float(margin), floor=checker.floor,
-        step=float(step), dropped=tuple(dropped), shifted=tuple(shifted), blocked=blocked,
+        step=float(step), dropped=tuple(dropped), shifted=tuple(shifted), blocked=blocked, poses=chosen,
     )
+
+
+def _choose_poses(robot: Robot, plan: CampaignPlan, checker: CollisionChecker, sweeps: list, lock: np.ndarray,
+                  spacing: tuple[float, float], rng: np.random.Generator, how: tuple[int, str],
+                  dropped: list[DroppedConfiguration]) -> PoseSelection:
+    """``plan.poses`` poses chosen (``select_poses``) among ``how = (candidates, criterion)``'s count of
+    random free configurations, the sweeps' rows the prior, each pose's straight move from ``lock`` free;
+    spacing: (margin, step) [rad]. Too few found: said in ``dropped``."""
+    (margin, step), (candidates, criterion) = spacing, how
+    pool = free_candidates(robot, checker, max(candidates, plan.poses), rng, margin, lock)
+    prior = np.vstack([q for q, _ in sweeps]) if sweeps else None
+    point = robot.tip_placement().act(np.asarray(plan.fixture, dtype=float))[None]
+    chosen = select_poses(robot, pool, plan.poses, point, prior=prior, criterion=criterion,
+                          eligible=lambda q: checker.path_free(lock, q, step))
+    if len(chosen) < plan.poses:
+        dropped.append(DroppedConfiguration("pose", lock, f"only {len(chosen)} of {plan.poses} poses found free and "
+                                            f"reachable among {len(pool)} free candidates"))
+    return chosen
 
 
 def _free_sweep(robot: Robot, plan: CampaignPlan, checker: CollisionChecker, planned_lock: np.ndarray,
@@ -361,52 +394,3 @@ def write_joints(path: str | Path, campaign: Campaign, angle_unit: str = "rad") 
         lines.append(",".join([campaign.label(i), *(repr(float(v)) for v in row)]))
     with atomic_file(path) as tmp, open(tmp, "w", encoding="utf-8", newline="\n") as f:
         f.write("\n".join(lines) + "\n")
-
-
-def pose_predictions(
-    robot: Robot,
-    campaign: Campaign,
-    checker: CollisionChecker,
-    noise: float,
-    noise_kind: str = "uniform",
-    counts: tuple[int, ...] = (0, 10, 30, 100),
-    seed: int | None = 0,
-    n_eval: int = 1000,
-) -> tuple[tuple[int, float], ...]:
-    """Predicted RMS position error [m] of the campaign's sweeps with each count of poses.
-
-    The poses are the campaign's own, then random free ones inside the margin
-    (checked where they stand; a pose the user adds needs its move checked too).
-
-    Returns:
-        ((count, predicted RMS [m]), ...) in the order of ``counts``.
-    """
-    from .plan import predict_campaign
-
-    sweeps = campaign.kind >= 0
-    own = campaign.q[~sweeps]
-    extra = random_free_poses(robot, checker, max(0, max(counts) - len(own)),
-                              np.random.default_rng(None if seed is None else seed + 1), campaign.margin)
-    pool = np.vstack([own, extra])
-    out = []
-    for c in counts:
-        q = np.vstack([campaign.q[sweeps], pool[:c]])
-        kind = np.concatenate([campaign.kind[sweeps], np.full(min(c, len(pool)), POSE)])
-        result = predict_campaign(robot, q, kind, campaign.plan, noise, noise_kind, seed=seed, n_eval=n_eval)
-        out.append((min(c, len(pool)), result.predicted_rms))
-    return tuple(out)
-
-
-def pose_table(predictions: tuple[tuple[int, float], ...], target_rms: float | None = None) -> str:
-    """Printable lines of :func:`pose_predictions` [mm], and the fewest poses for ``target_rms`` [m]."""
-    lines = ["predicted RMS error with random poses beside the sweeps:"]
-    lines += [f"  {count:>4} poses: {rms * 1e3:.4g} mm" for count, rms in predictions]
-    if target_rms is not None:
-        enough = [count for count, rms in predictions if rms <= target_rms]
-        if enough:
-            lines.append(f"for a predicted RMS error of {target_rms * 1e3:g} mm: {min(enough)} poses "
-                         f"(--poses {min(enough)})")
-        else:
-            lines.append(f"a predicted RMS error of {target_rms * 1e3:g} mm needs more than "
-                         f"{predictions[-1][0]} poses, or a better device")
-    return "\n".join(lines)

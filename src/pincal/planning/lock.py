@@ -102,11 +102,13 @@ def plan_default_campaign(
     margin: float = np.deg2rad(2.0),
     step: float = np.deg2rad(3.0),
     seed: int | None = 0,
+    **poses,
 ) -> tuple[Campaign, LockChoice]:
     """``plan_campaign`` about the first candidate lock it plans about (``plan.lock`` is ignored).
 
     Args:
         robot, plan, checker, margin, step, seed: As ``plan_campaign``'s.
+        poses: ``plan_campaign``'s ``candidates`` and ``criterion``.
 
     Returns:
         The campaign, and the lock chosen with why.
@@ -121,7 +123,8 @@ def plan_default_campaign(
         if (rank == 0 and zero_contacts) or (rank > 0 and not checker.is_free(lock)):
             continue
         try:
-            campaign = plan_campaign(robot, dataclasses.replace(plan, lock=tuple(lock)), checker, margin, step, seed)
+            campaign = plan_campaign(robot, dataclasses.replace(plan, lock=tuple(lock)), checker, margin, step, seed,
+                                     **poses)
         except DegenerateSweepError:
             continue
         return campaign, LockChoice(tuple(float(v) for v in lock), tuple(robot.joint_names), zero_contacts, rank)

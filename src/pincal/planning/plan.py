@@ -23,13 +23,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..geometry.lines import Plane
+from ..identification.calibration import Calibration, calibration_from_axes
 from ..identification.circle_point import identify
 from ..measurements import BASE, Measurements
 from ..refinement.model import AxisModel
 from ..refinement.solver import FixedParameter, fit_model
 from ..refinement.uncertainty import ErrorPrediction, SweepImpact, Uncertainty
-from ..robot.model import Robot
-from ..simulation import CampaignPlan, base_plane_points, simulate
+from ..robot.model import Robot, nominal_axes
+from ..simulation import CampaignPlan, base_plane_points, simulate, target_offsets
 from ..util.noise import check_noise_kind
 
 __all__ = ["PlanResult", "plan_calibration", "predict_campaign"]
@@ -167,6 +169,20 @@ def predict_campaign(
     return _predict(robot, meas, dataclasses.replace(plan, poses=poses), noise, noise_kind, seed, n_eval)
 
 
+def _about(robot: Robot, meas: Measurements, plan: CampaignPlan) -> Calibration:
+    """The calibration the prediction is linearised about: the circle point analysis of the noise-free
+    rows (the nominal robot, to rounding) or, for a campaign of poses alone, the nominal robot itself:
+    its zero-reading axes, the plan's targets and the root's x-y plane (the device frame is the root)."""
+    if (meas.kind >= 0).any():
+        return identify(meas, robot, method="sweep")
+    axes, frames = nominal_axes(robot)
+    fixture = np.asarray(plan.fixture, dtype=float)
+    tip = robot.tip_placement()
+    in_last = np.array([tip.act(fixture + offset) for offset in target_offsets(plan.targets)])
+    points = in_last @ frames[-1][:3, :3].T + frames[-1][:3, 3]
+    return calibration_from_axes(robot, meas, (), axes, Plane(np.array([0.0, 0.0, 1.0]), 0.0), points, "sweep")
+
+
 def _check_noise(noise: float, noise_kind: str) -> None:
     check_noise_kind(noise_kind)
     if not noise > 0:
@@ -178,7 +194,7 @@ def _predict(
     seed: int | None, n_eval: int,
 ) -> PlanResult:
     """The prediction from noise-free measurements ``meas`` of the nominal robot (root = device frame)."""
-    cal = identify(meas, robot, method="sweep")
+    cal = _about(robot, meas, plan)
     fit = fit_model(AxisModel.from_calibration(cal), meas, noise=noise, noise_kind=noise_kind, iterate=False)
     rng = np.random.default_rng(seed)
     q_eval = rng.uniform(robot.lower, robot.upper, (n_eval, robot.n_joints))
