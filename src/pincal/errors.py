@@ -125,13 +125,92 @@ class IdentificationError(PincalError):
     """The measurements do not determine the kinematics (e.g. a point on an axis)."""
 
 
-class OutputExistsError(PincalError):
+class OutputRefusedError(PincalError):
+    """An output path cannot be written or replaced without losing or hiding something.
+
+    Attributes:
+        path: The output path.
+        reason: Why, in words: what would be lost (an input, the current folder, files pincal
+            did not write), or what stands in the way (a symbolic link, a file where a folder goes).
+    """
+
+    def __init__(self, path: str | Path, reason: str):
+        self.path = str(path)
+        self.reason = reason
+        super().__init__(f"{self.path}: {reason}")
+
+
+class OutputExistsError(OutputRefusedError):
     """An output path exists and ``force`` was not given.
 
     Attributes:
         path: The existing path.
+        reason: ``"exists; pass --force to replace it"``, or what else to do.
     """
 
-    def __init__(self, path: str | Path):
-        self.path = str(path)
-        super().__init__(f"{self.path}: exists; pass --force to replace it")
+    def __init__(self, path: str | Path, reason: str = "exists; pass --force to replace it"):
+        super().__init__(path, reason)
+
+
+class OutputBusyError(OutputRefusedError):
+    """Another pincal run holds the output's lock (it is writing the same path).
+
+    Attributes:
+        path: The output path.
+        holder: What the lock file says of its owner (``"pid 1234, pincal identify"``), or ``""``.
+    """
+
+    def __init__(self, path: str | Path, holder: str):
+        self.holder = holder
+        who = f"({holder}) " if holder else ""
+        super().__init__(path, f"another pincal run {who}is writing it; wait for it to finish or choose another path")
+
+
+class OutputSpaceError(OutputRefusedError):
+    """The output's filesystem, or the process's file size limit, cannot take what a command will write.
+
+    Attributes:
+        path: The output path.
+        needed: What the command will write [bytes], at least (``limit`` free space) or in its
+            largest file (``limit`` file size).
+        available: The free space for it, or the file size limit [bytes].
+        limit: ``"free space"`` or ``"file size"`` (``ulimit -f``, RLIMIT_FSIZE).
+    """
+
+    def __init__(self, path: str | Path, needed: int, available: int, limit: str = "free space"):
+        self.needed, self.available, self.limit = int(needed), int(available), limit
+        if limit == "free space":
+            reason = (f"pincal will write about {_size(needed)} there and its filesystem has {_size(available)} "
+                      "free; free some space or write elsewhere")
+        else:
+            reason = (f"pincal will write a file of about {_size(needed)} there and the file size limit "
+                      f"(ulimit -f) is {_size(available)}; raise it or write elsewhere")
+        super().__init__(path, reason)
+
+
+class ChainTooLongError(PincalError):
+    """A chain too long for the joint refinement's memory, refused before any heavy work.
+
+    Attributes:
+        n_joints: Joints in the chain.
+        needed: Memory the refinement would need [bytes].
+        limit: The memory it may use [bytes] (the machine's total RAM).
+    """
+
+    def __init__(self, n_joints: int, needed: int, limit: int):
+        self.n_joints, self.needed, self.limit = int(n_joints), int(needed), int(limit)
+        super().__init__(f"a chain of {n_joints} joints: the joint refinement would need about {_size(needed)} "
+                         f"of memory, more than this machine's {_size(limit)} of RAM (the limit); calibrate a "
+                         "shorter chain (--tip LINK)")
+
+
+def _size(count: int) -> str:
+    """``count`` bytes in words: ``"700 bytes"``, ``"12 KiB"``, ``"3.4 GiB"``."""
+    if count < 1024:
+        return f"{int(count)} bytes"
+    value, unit = float(count) / 1024, "KiB"
+    for larger in ("MiB", "GiB", "TiB"):
+        if value < 1024:
+            break
+        value, unit = value / 1024, larger
+    return f"{value:.3g} {unit}"

@@ -8,6 +8,7 @@ from contextlib import contextmanager
 
 import pytest
 
+from pincal.util.marker import MARKER
 from pincal.util.output import atomic_file, current_umask, staged_directory
 
 
@@ -41,18 +42,19 @@ def test_staged_directory_has_the_umask_permissions(tmp_path, mask, directory_mo
 
 
 def test_replaced_directory_gets_the_umask_permissions_too(tmp_path):
-    (tmp_path / "out").mkdir(mode=0o700)
-    (tmp_path / "out" / "old.txt").write_text("old")
+    with staged_directory(tmp_path / "out") as d:  # a previous result, then made private
+        (d / "old.txt").write_text("old")
+    os.chmod(tmp_path / "out", 0o700)
     with umask(0o022):
         with staged_directory(tmp_path / "out", force=True) as d:
             (d / "new.txt").write_text("new")
     assert mode(tmp_path / "out") == 0o755
-    assert [p.name for p in (tmp_path / "out").iterdir()] == ["new.txt"]
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == [MARKER, "new.txt"]
 
 
 def test_failure_leaves_the_old_directory_and_no_temporary(tmp_path):
-    (tmp_path / "out").mkdir()
-    (tmp_path / "out" / "old.txt").write_text("old")
+    with staged_directory(tmp_path / "out") as d:
+        (d / "old.txt").write_text("old")
     with pytest.raises(RuntimeError):
         with staged_directory(tmp_path / "out", force=True) as d:
             (d / "new.txt").write_text("new")
