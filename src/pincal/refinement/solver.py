@@ -31,6 +31,7 @@ from ..geometry.spatial import perpendicular_basis
 from ..measurements import Measurements
 from ..util.noise import noise_sigma
 from .linalg import jacobi_scaled, pivoted_qr
+from .memory import check_refinement_memory
 from .model import AxisModel, parameter_names
 from .normal_equations import CHUNK_ROWS, NormalEquations, Problem, group_names
 
@@ -288,7 +289,9 @@ def fit_model(
     Raises:
         IdentificationError: the data determine no parameter, or too few
             residuals to estimate the noise.
+        ChainTooLongError: the chain needs more memory than the machine has (``memory``).
     """
+    check_refinement_memory(meas.n_joints, meas.n_targets)  # before any array of that size
     problem = Problem.build(meas, model)
     names = parameter_names(meas.joint_names, meas.targets or ("",))
     plane_known = meas.base_frame != "plane"  # the device's own plane, or the nominal convention
