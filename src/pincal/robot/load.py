@@ -40,6 +40,11 @@ __all__ = [
     "ARM_LOADERS", "expand_xacro", "load_robot", "parse_urdf_xml", "resolve_package_uri", "robot_names",
 ]
 
+#: The deepest joint tree loaded (joints from the root to the farthest link). Pinocchio's URDF
+#: parser recurses once per level and overflows the stack between 3000 and 4000 levels (8 MiB,
+#: the usual stack); no arm comes near 1000.
+MAX_TREE_DEPTH = 1000
+
 #: URDFs shipped with pincal (a link to the repository's top-level ``urdf/``).
 _PINCAL_URDF_DIR = Path(__file__).resolve().parent.parent / "urdf"
 
@@ -248,11 +253,36 @@ def _build_model(resolved: _Source, urdf: Path) -> tuple[etree._ElementTree, pin
         raise
     if resolved.xacro is None:
         check_not_xacro(tree, urdf)
+    _check_tree_depth(tree, urdf)
     xml = etree.tostring(tree, encoding="unicode")
     try:
         return tree, pin.buildModelFromXML(xml)
     except (RuntimeError, ValueError) as exc:
         raise RobotModelError(urdf, f"Pinocchio cannot build the model: {exc}") from None
+
+
+def _check_tree_depth(tree: etree._ElementTree, urdf: Path) -> None:
+    """Refuse a joint tree deeper than ``MAX_TREE_DEPTH`` (or with a loop) before Pinocchio sees it."""
+    parent = {}
+    for joint in tree.getroot().findall("joint"):
+        p, c = joint.find("parent"), joint.find("child")
+        if p is not None and c is not None:
+            parent[c.get("link")] = p.get("link")
+    depth: dict[str, int] = {}
+    for link in parent:
+        path = []
+        while link in parent and link not in depth:
+            path.append(link)
+            link = parent[link]
+            if len(path) > len(parent):
+                raise RobotModelError(urdf, f"the joints form a loop through link {link!r}: not a tree")
+        known = depth.get(link, 0)
+        for k, name in enumerate(reversed(path), start=1):
+            depth[name] = known + k
+    deepest = max(depth.values(), default=0)
+    if deepest > MAX_TREE_DEPTH:
+        raise RobotModelError(urdf, f"its joint tree is {deepest} joints deep; pincal loads trees up to "
+                              f"{MAX_TREE_DEPTH} deep (Pinocchio's URDF parser recurses once per level)")
 
 
 def _chain_to(model: pin.Model, tree: etree._ElementTree, urdf: Path, tip: str) -> list[int]:

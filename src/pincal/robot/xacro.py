@@ -7,7 +7,8 @@ then ``ROS_PACKAGE_PATH``). xacro keeps its state in module globals, so
 expansions are serialised by a lock.
 
 The expanded URDF goes to a file in one temporary folder per process,
-named by the text's hash and removed at exit: ``Robot.urdf_path`` stays a
+named by the text's hash and removed at exit (``util.locks`` work folder: a
+later run removes it if its process was killed): ``Robot.urdf_path`` stays a
 plain URDF file that the URDF writer and the viewer read again.
 """
 
@@ -16,8 +17,6 @@ from __future__ import annotations
 import atexit
 import hashlib
 import io
-import shutil
-import tempfile
 import threading
 from contextlib import redirect_stderr, redirect_stdout
 from pathlib import Path
@@ -25,6 +24,7 @@ from pathlib import Path
 from lxml import etree
 
 from ..errors import RobotModelError
+from ..util.locks import make_work_folder, remove_work_folder
 from .packages import find_package
 
 __all__ = ["XACRO_HINT", "check_not_xacro", "expand_xacro", "expanded_urdf_file"]
@@ -43,8 +43,8 @@ def expanded_urdf_file(stem: str, xml: str) -> Path:
     digest = hashlib.sha256(xml.encode()).hexdigest()[:16]
     with _XACRO_LOCK:
         if not _EXPANDED_DIR:
-            folder = Path(tempfile.mkdtemp(prefix="pincal-xacro-"))
-            atexit.register(shutil.rmtree, folder, ignore_errors=True)
+            folder = make_work_folder("xacro")
+            atexit.register(remove_work_folder, folder)
             _EXPANDED_DIR.append(folder)
         path = _EXPANDED_DIR[0] / f"{stem}-{digest}.urdf"
         if not path.is_file():  # written whole, then renamed: never seen half-written
