@@ -217,7 +217,7 @@ def profile(path: Path, top: int = 40) -> str:
         write_outputs(calibrate(meas, robot), folder)  # warm
         prof = cProfile.Profile()
         prof.enable()
-        write_outputs(calibrate(meas, robot), folder)
+        write_outputs(calibrate(meas, robot), folder, force=True)
         prof.disable()
     text = io.StringIO()
     pstats.Stats(prof, stream=text).sort_stats("cumulative").print_stats(top)

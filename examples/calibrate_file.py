@@ -18,7 +18,7 @@ out = Path(sys.argv[2]) if len(sys.argv) > 2 else Path("kr5_result")
 robot = pincal.load_robot("kr5")                 # or load_robot("my_robot.urdf")
 meas = pincal.read_measurements(path, robot)     # validated; SI units inside
 cal = pincal.calibrate(meas, robot)              # outliers, circle point analysis, refinement
-out.mkdir(parents=True, exist_ok=True)
-pincal.write_outputs(cal, out)                   # dh.csv, report.json, calibrated.urdf
+pincal.write_outputs(cal, out, force=True)       # dh.csv, report.json, calibrated.urdf; replaces
+                                                 # a previous result, never a folder holding anything else
 print(refinement_summary(cal.refinement))
 print(f"wrote {out}/calibrated.urdf")

@@ -79,6 +79,7 @@ def test_notebook_runs_on_a_file_without_pose_rows(tmp_path):
 
     out = tmp_path / "kr5_calibration"
     names = {p.name for p in out.iterdir()}
-    assert {"dh.csv", "report.json", "calibrated.urdf", "view.html"} <= names
+    assert {"dh.csv", "report.json", "calibrated.urdf", ".pincal-result"} <= names
+    assert (tmp_path / "kr5_calibration_view.html").stat().st_size > 1 << 20
     report = json.loads((out / "report.json").read_text())
     assert np.isclose(report["refinement"]["noise_sigma_m"], float(sigma))

@@ -125,19 +125,41 @@ def _without(meas: Measurements, rows: np.ndarray) -> Measurements:
     return meas.subset(keep)
 
 
-def write_outputs(cal: Calibration, directory: str | Path, plots: bool = False, tip=None) -> list[Path]:
-    """Write every output of ``cal`` into ``directory``; returns the paths written, in order.
+def write_outputs(cal: Calibration, directory: str | Path, plots: bool = False, tip=None,
+                  force: bool = False) -> list[Path]:
+    """Write every output of ``cal`` as the folder ``directory``; returns the paths written, in order.
 
     ``dh.csv``, ``report.json``, ``calibrated.urdf``; the controller exports
     of the calibrated URDF (``exports.write_exports``: ``dh_standard.csv``,
     ``dh_modified.csv``, ``ur_kinematics.yaml`` for UR arms); with ``plots``,
     the PNG figures. ``tip``: the identified tip frame
     (``tip_frame.fit_tip_frame``) to write into the URDF; ``None``: nominal.
+
+    The folder appears complete or not at all, with its marker (``util.output.staged_directory``).
+    It may be absent or an empty folder; an existing one is replaced only with ``force``, and
+    only if it holds a pincal result and nothing else; never one that is or holds the
+    measurement file, the URDF, or the current folder. Inside a staging folder (the CLI's), the
+    files are written in place.
+
+    Raises:
+        OutputExistsError: ``directory`` is a non-empty folder and not ``force``.
+        OutputRefusedError: see ``util.output.claim_outputs``.
     """
+    from .util.output import staged_directory
+
+    sources = [None if cal.measurements.source == "<memory>" else cal.measurements.source,
+               cal.robot.urdf_path, cal.robot.source_path]
+    directory = Path(directory)
+    with staged_directory(directory, force, empty_ok=True, inputs=sources, command="pincal.write_outputs") as tmp:
+        written = _write_files(cal, tmp, plots, tip)
+    return [directory / p.relative_to(tmp) for p in written]
+
+
+def _write_files(cal: Calibration, directory: Path, plots: bool, tip) -> list[Path]:
+    """Write the outputs of ``cal`` into the folder ``directory``; returns their paths."""
     from .exports import write_exports
     from .robot.load import load_robot
 
-    directory = Path(directory)
     written = [directory / "dh.csv", directory / "report.json", directory / "calibrated.urdf"]
     written[0].write_text(dh_csv(cal), encoding="utf-8")
     write_json(report_dict(cal, tip), written[1])

@@ -15,7 +15,8 @@ def test_identify_writes_outputs(kr5_files, tmp_path, capsys):
     out = tmp_path / "out"
     assert main(["identify", str(meas), "--robot", "kr5", "--out", str(out), "--no-refine"]) == 0
     written = ["dh.csv", "report.json", "calibrated.urdf", "dh_standard.csv", "dh_modified.csv"]
-    assert sorted(p.name for p in out.iterdir()) == sorted(written)
+    assert sorted(p.name for p in out.iterdir()) == sorted([*written, ".pincal-result"])
+    assert sorted(json.loads((out / ".pincal-result").read_text())["files"]) == sorted(written)
     report = json.loads((out / "report.json").read_text())
     assert [s["joint"] for s in report["sweeps"]] == [f"joint_a{i}" for i in range(1, 7)]
     for entry in report["sweeps"]:
@@ -44,14 +45,27 @@ def test_identify_urdf_path_equals_robot_name(kr5_files, tmp_path):
 def test_existing_output_needs_force(kr5_files, tmp_path, capsys):
     meas, _ = kr5_files
     out = tmp_path / "out"
+    command = ["identify", str(meas), "--robot", "kr5", "--out", str(out), "--no-refine"]
+    assert main(command) == 0
+    first = (out / "dh.csv").read_text()
+    capsys.readouterr()
+    assert main(command) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "a pincal result" in err[0] and "--force" in err[0]
+    assert main([*command[:-1], "--force"]) == 0  # refined this time: another result
+    assert (out / "dh.csv").read_text() != first and (out / "calibrated.urdf").is_file()
+
+
+def test_force_replaces_no_folder_that_is_not_a_pincal_result(kr5_files, tmp_path, capsys):
+    meas, _ = kr5_files
+    out = tmp_path / "out"
     out.mkdir()
     (out / "keep.txt").write_text("mine")
-    assert main(["identify", str(meas), "--robot", "kr5", "--out", str(out), "--no-refine"]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "--force" in err[0]
-    assert (out / "keep.txt").read_text() == "mine"
-    assert main(["identify", str(meas), "--robot", "kr5", "--out", str(out), "--no-refine", "--force"]) == 0
-    assert not (out / "keep.txt").exists() and (out / "calibrated.urdf").is_file()
+    for force in ([], ["--force"]):
+        assert main(["identify", str(meas), "--robot", "kr5", "--out", str(out), "--no-refine", *force]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "not a pincal result" in err[0], err
+    assert [p.name for p in out.iterdir()] == ["keep.txt"] and (out / "keep.txt").read_text() == "mine"
 
 
 def test_failure_leaves_no_output(tmp_path, capsys):

@@ -147,7 +147,7 @@ def test_cli_simulate_identify_reaches_the_predicted_accuracy(tmp_path, table, c
     assert main(["simulate", *dh, "--out", str(meas), "--truth", str(truth_dir), "--noise", "0.01", "--seed", "4"]) == 0
     assert main(["identify", str(meas), *dh, "--out", str(out), "--noise", "0.01"]) == 0
     written = {"calibrated.urdf", "dh.csv", "dh_modified.csv", "dh_standard.csv", "nominal.urdf", "report.json"}
-    assert {p.name for p in out.iterdir()} == written
+    assert {p.name for p in out.iterdir()} == written | {".pincal-result"}
     nominal = load_robot(out / "nominal.urdf", tip=TIP_LINK)
     report = json.loads((out / "report.json").read_text())
     predicted = report["refinement"]["predicted_position_error_m"]["rms"]

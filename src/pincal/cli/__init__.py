@@ -1,8 +1,11 @@
 """The ``pincal`` command line: simulate, join, identify, demo, plan, view (one module per command).
 
-Each command module has ``add_parser(sub)`` and ``run(args) -> int``.
+Each command module has ``add_parser(sub)``, ``outputs(args)`` and ``inputs(args)`` (what it
+writes and reads, claimed before it starts: ``session``) and ``run(args) -> int``.
 Exit status: 0 on success; 2 on bad input (measurement file, URDF, options,
-existing output), with one line on stderr and no output left behind.
+existing output), a file system error (full, read-only, permissions, links) or memory exhausted,
+with one line on stderr and no output left behind; 130 on Ctrl-C, 128 + the signal's number on
+SIGTERM or SIGHUP, the same.
 """
 
 from __future__ import annotations
@@ -10,9 +13,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-import tempfile
 import warnings
-from pathlib import Path
 
 # One BLAS thread unless the environment says otherwise (read when numpy loads, so set before it):
 # the command's linear algebra is on matrices of about 30 columns, where OpenBLAS's threads cost
@@ -21,12 +22,12 @@ from pathlib import Path
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 from .._version import __version__  # noqa: E402
-from ..errors import PincalError, PincalWarning  # noqa: E402
+from ..errors import PincalWarning  # noqa: E402
+from ..util.output import commit_outputs  # noqa: E402
 from . import demo, identify, join, plan, simulate, view  # noqa: E402
+from .session import EXIT_BAD_INPUT, command_session, failure, unwinding_signals  # noqa: E402
 
 __all__ = ["EXIT_BAD_INPUT", "main", "run"]
-
-EXIT_BAD_INPUT = 2
 
 #: The subcommands, in the order ``pincal --help`` lists them.
 COMMANDS = {"simulate": simulate, "join": join, "identify": identify, "demo": demo, "plan": plan, "view": view}
@@ -48,17 +49,24 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Run ``pincal`` with ``argv`` (default: the process arguments); returns the exit status."""
     args = build_parser().parse_args(argv)
+    command = COMMANDS[args.command]
+    written: list = []
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DeprecationWarning)
         warnings.simplefilter("always", PincalWarning)
         warnings.showwarning = _show_warning
         try:
-            with tempfile.TemporaryDirectory(prefix="pincal-") as work:
-                args.work_dir = Path(work)
-                return COMMANDS[args.command].run(args)
-        except PincalError as exc:
-            print(f"pincal {args.command}: error: {exc}", file=sys.stderr)
-            return EXIT_BAD_INPUT
+            with unwinding_signals(), command_session(args, command.outputs(args), command.inputs(args)) as written:
+                status = command.run(args)
+                if status == 0:
+                    commit_outputs()
+                return status
+        except BaseException as exc:
+            ending = failure(args.command, exc, tuple(written))
+            if ending is None:
+                raise
+            print(ending[0], file=sys.stderr)
+            return ending[1]
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from ..util.output import FOLDER, Output
+
 
 def add_parser(sub) -> None:
     p = sub.add_parser("demo", help="the KUKA KR5 case of the paper's Table 2, end to end",
@@ -16,8 +18,23 @@ def add_parser(sub) -> None:
     p.add_argument("--force", action="store_true", help="replace an existing --out directory")
 
 
+def outputs(args) -> list[Output]:
+    return [] if args.out is None else [Output(args.out, FOLDER, "--out")]
+
+
+def inputs(args) -> list:
+    return []
+
+
 def run(args) -> int:
     from ..demo import run_demo
+    from ..robot.load import load_robot
+    from ..util.output import commit_outputs, reserve_space
+    from .identify import result_bytes
 
-    print(run_demo(points=args.points, seed=args.seed, out=args.out, force=args.force))
+    if args.out is not None:
+        reserve_space(args.out, *result_bytes(load_robot("kr5")))
+    text = run_demo(points=args.points, seed=args.seed, out=args.out, force=args.force)
+    commit_outputs()
+    print(text)
     return 0

@@ -8,11 +8,13 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import PincalError
+from ..util.output import FOLDER, Output
 from .options import (
     add_robot,
     couplings_of,
     floats,
     load_nominal,
+    robot_inputs,
 )
 
 
@@ -53,15 +55,36 @@ def add_parser(sub) -> None:
     p.add_argument("--force", action="store_true", help="replace an existing output directory")
 
 
+def outputs(args) -> list[Output]:
+    return [Output(args.out, FOLDER, "--out")]
+
+
+def inputs(args) -> list:
+    return [args.measurements, args.fixture, *robot_inputs(args)]
+
+
+def result_bytes(robot, dh: bool = False) -> tuple[int, int]:
+    """At least what a result folder of ``robot`` takes [bytes], in all and in its largest file:
+    the calibrated URDF is about the nominal one, ``report.json`` about 2 KiB a joint, the
+    tables a few hundred bytes a joint (measured: 66 KiB for a 20-joint chain, 770 KiB for 160)."""
+    n, urdf = robot.n_joints, robot.urdf_path.stat().st_size
+    report = 4096 + 2048 * n
+    return (2 if dh else 1) * urdf + report + 700 * n + 8192, max(urdf, report)
+
+
 def run(args) -> int:
     from ..identification.tip_frame import fit_tip_frame, nominal_tip_note, read_fixture, tip_note, tip_urdf_edit
     from ..measurements import read_measurements
     from ..pipeline import calibrate, write_outputs
     from ..reports.report import calibration_notes, refinement_summary, table2
-    from ..util.output import check_writable, staged_directory
+    from ..util.output import commit_outputs, reserve_space, staged_directory
 
-    check_writable(args.out, args.force)
     robot = load_nominal(args)
+    if not args.no_refine:
+        from ..refinement.memory import check_refinement_memory
+
+        check_refinement_memory(robot.n_joints)
+    reserve_space(args.out, *result_bytes(robot, args.dh is not None))
     couplings = couplings_of(args, robot)
     fixture = None if args.fixture is None else read_fixture(args.fixture)
     try:
@@ -84,6 +107,7 @@ def run(args) -> int:
         if args.dh is not None:
             shutil.copyfile(robot.urdf_path, tmp / "nominal.urdf")
             names.append("nominal.urdf")
+    commit_outputs()
     std = cal.refinement.parameter_std() if cal.refinement is not None else None
     print(table2(robot.joint_names, {"nominal": cal.nominal, "identified": cal.identified}, reference="nominal",
                  std=std))

@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
+from ..util.output import FILE, Output
 from .options import (
     add_robot,
     couplings_of,
     load_nominal,
+    robot_inputs,
 )
 
 
@@ -28,13 +31,24 @@ def add_parser(sub) -> None:
     p.add_argument("--force", action="store_true", help="replace an existing output")
 
 
+def outputs(args) -> list[Output]:
+    return [Output(args.out, FILE, "--out")]
+
+
+def inputs(args) -> list:
+    return [args.joints, args.points, *robot_inputs(args)]
+
+
 def run(args) -> int:
     from ..measurements.join import join_files
-    from ..util.output import check_writable
+    from ..util.output import commit_outputs, reserve_space
 
-    check_writable(args.out, args.force)
     robot = load_nominal(args)
+    # The file copies the exports' numbers as written: at least half their size.
+    sizes = [os.stat(p).st_size for p in (args.joints, args.points) if os.path.isfile(p)]
+    reserve_space(args.out, sum(sizes) // 2)
     joined = join_files(args.joints, args.points, args.out, robot, length_unit=args.length_unit,
                         angle_unit=args.angle_unit, force=args.force, couplings=couplings_of(args, robot))
+    commit_outputs()
     print(f"wrote {args.out} ({len(joined)} rows, joined by {'name' if joined.by_name else 'order'})")
     return 0

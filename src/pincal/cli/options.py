@@ -10,7 +10,7 @@ import numpy as np
 from ..errors import PincalError
 
 __all__ = ["add_dh_convention", "add_plan", "add_robot", "couplings_of", "floats", "joint_list", "load_nominal",
-           "lock_readings", "sweep_plan"]
+           "lock_readings", "robot_inputs", "sweep_plan"]
 
 
 def floats(text: str) -> tuple[float, ...]:
@@ -74,6 +74,11 @@ def joint_list(text: str | None, robot, option: str) -> tuple[int, ...]:
             raise PincalError(f"{option}: {item!r} is neither a chain joint ({', '.join(robot.joint_names)}) "
                               f"nor an index 1..{robot.n_joints}")
     return tuple(sorted(set(out)))
+
+
+def robot_inputs(args) -> list[Path | None]:
+    """The files and folders the robot options read (``--urdf``, ``--dh``, ``--package-dir``)."""
+    return [getattr(args, "urdf", None), getattr(args, "dh", None), *getattr(args, "package_dir", [])]
 
 
 def load_nominal(args):

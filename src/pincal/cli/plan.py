@@ -8,10 +8,12 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import PincalError
+from ..util.output import FILE, Output
 from .options import (
     add_plan,
     add_robot,
     load_nominal,
+    robot_inputs,
     sweep_plan,
 )
 
@@ -48,7 +50,7 @@ def _plan_campaign(args, robot, plan) -> int:
     from ..planning.urscript import urscript_program
     from ..reports.report import plan_table
     from ..robot.model import is_universal_robot
-    from ..util.output import atomic_file, check_writable
+    from ..util.output import atomic_file, commit_outputs
 
     for name, value, ok in (("--margin", args.margin, args.margin >= 0),
                             ("--check-step", args.check_step, args.check_step > 0),
@@ -61,9 +63,7 @@ def _plan_campaign(args, robot, plan) -> int:
             raise PincalError("--program needs --program-out PROG.script")
         if not is_universal_robot(robot.joint_names):
             raise PincalError(f"--program urscript: {robot.name} is not a Universal Robots arm")
-        check_writable(args.program_out, args.force)
-    if args.write_joints is not None:
-        check_writable(args.write_joints, args.force)
+    _reserve(args, robot)
     checker = build_collision_checker(robot, args.floor, np.array(plan.fixture), args.fixture_radius * 1e-3)
     try:
         campaign = plan_campaign(robot, plan, checker, np.deg2rad(args.margin), np.deg2rad(args.check_step), args.seed)
@@ -79,6 +79,7 @@ def _plan_campaign(args, robot, plan) -> int:
     if program is not None:
         with atomic_file(args.program_out) as tmp:
             tmp.write_text(program, encoding="utf-8")
+    commit_outputs()
     drawn = plan_calibration(robot, plan, plan.noise, noise_kind=plan.noise_kind, seed=args.seed)
     print(campaign.summary())
     if checker.removed_pairs:
@@ -96,6 +97,27 @@ def _plan_campaign(args, robot, plan) -> int:
     return 0
 
 
+def outputs(args) -> list[Output]:
+    program = args.program_out if args.program is not None else None
+    return [Output(path, FILE, option) for path, option in ((args.write_joints, "--write-joints"),
+                                                            (program, "--program-out")) if path is not None]
+
+
+def inputs(args) -> list:
+    return robot_inputs(args)
+
+
+def _reserve(args, robot) -> None:
+    """Refuse now files their filesystems cannot take: at least a few bytes a value of every row."""
+    from ..util.output import reserve_space
+
+    rows = robot.n_joints * args.points + args.base_points + args.poses
+    if args.write_joints is not None:
+        reserve_space(args.write_joints, rows * (3 * robot.n_joints + 8))
+    if args.program is not None:
+        reserve_space(args.program_out, rows * (4 * robot.n_joints + 40))
+
+
 def add_parser(sub) -> None:
     p = sub.add_parser("plan", help="predict the accuracy a measurement plan will reach",
                        description="Before measuring: from the plan and the device noise, predict the calibrated "
@@ -109,9 +131,11 @@ def add_parser(sub) -> None:
 
 def run(args) -> int:
     from ..planning import plan_calibration
+    from ..refinement.memory import check_refinement_memory
     from ..reports.report import plan_table
 
     robot = load_nominal(args)
+    check_refinement_memory(robot.n_joints)
     plan = sweep_plan(args, robot)
     if args.write_joints is None and args.program is None:
         result = plan_calibration(robot, plan, plan.noise, noise_kind=plan.noise_kind, seed=args.seed)

@@ -8,11 +8,13 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import PincalError
+from ..util.output import FILE, FOLDER, Output
 from .options import (
     add_plan,
     add_robot,
     joint_list,
     load_nominal,
+    robot_inputs,
     sweep_plan,
 )
 
@@ -85,15 +87,35 @@ def add_parser(sub) -> None:
     p.add_argument("--force", action="store_true", help="replace existing outputs")
 
 
+def outputs(args) -> list[Output]:
+    truth = [] if args.truth is None else [Output(args.truth, FOLDER, "--truth")]
+    return [Output(args.out, FILE, "--out"), *truth]
+
+
+def inputs(args) -> list:
+    return robot_inputs(args)
+
+
+def _reserve(args, robot) -> None:
+    """Refuse now outputs their filesystems cannot take: at least a few bytes a value of every row."""
+    from ..util.output import reserve_space
+
+    n = robot.n_joints
+    sweep = args.points + (500 if args.stream else 0)  # a stream's dwells and ramps: 5 s at 100 Hz
+    rows = (n * sweep + args.poses) * max(1, args.targets) + args.base_points
+    size = rows * (3 * n + 40)
+    reserve_space(args.out, size)
+    if args.truth is not None:
+        reserve_space(args.truth, robot.urdf_path.stat().st_size + 512 * n + 2048)
+
+
 def run(args) -> int:
     from ..measurements import write_measurements
     from ..simulation import perturb_robot, simulate
-    from ..util.output import check_writable
+    from ..util.output import commit_outputs
 
-    check_writable(args.out, args.force)
-    if args.truth is not None:
-        check_writable(args.truth, args.force)
     robot = load_nominal(args)
+    _reserve(args, robot)
     truth, perturbation = perturb_robot(
         robot, args.perturb_mm * 1e-3, np.deg2rad(args.perturb_deg), seed=args.seed
     )
@@ -104,5 +126,6 @@ def run(args) -> int:
 
         write_truth(args.truth, robot, truth, perturbation, campaign, force=args.force)
     write_measurements(campaign.measurements, args.out, units=units)
+    commit_outputs()
     print(f"wrote {args.out} ({len(campaign.measurements)} rows)")
     return 0

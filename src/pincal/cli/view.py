@@ -10,6 +10,7 @@ from typing import TextIO
 import numpy as np
 
 from ..errors import PincalError
+from ..util.output import FILE, Output
 from .options import (
     add_dh_convention,
     floats,
@@ -33,6 +34,15 @@ def add_parser(sub) -> None:
     p.add_argument("--open", action="store_true", help="open the live page in a web browser")
     p.add_argument("--dh", metavar="TABLE.csv", type=Path, help="the nominal robot's DH table instead of NOMINAL.urdf")
     add_dh_convention(p)
+    p.add_argument("--force", action="store_true", help="replace an existing --html file")
+
+
+def outputs(args) -> list[Output]:
+    return [] if args.html is None else [Output(args.html, FILE, "--html")]
+
+
+def inputs(args) -> list:
+    return [args.nominal, args.calibrated, args.dh, args.measurements]
 
 
 def run(args: argparse.Namespace, out: TextIO | None = None) -> int:
@@ -52,7 +62,6 @@ def run(args: argparse.Namespace, out: TextIO | None = None) -> int:
     Serving blocks until Ctrl-C.
     """
     from ..robot.load import load_robot
-    from ..viewer import demo_motion, show_side_by_side
 
     out = sys.stdout if out is None else out
     if (getattr(args, "dh", None) is None) == (args.nominal is None):
@@ -63,7 +72,9 @@ def run(args: argparse.Namespace, out: TextIO | None = None) -> int:
     if measurements is not None:
         from ..measurements import read_measurements
         from ..pipeline import calibrate
+        from ..refinement.memory import check_refinement_memory
 
+        check_refinement_memory(nominal.n_joints)
         calibration = calibrate(read_measurements(measurements, nominal), nominal)
     q = getattr(args, "q", None)
     if q is not None:
@@ -71,18 +82,11 @@ def run(args: argparse.Namespace, out: TextIO | None = None) -> int:
             raise PincalError(f"--q: {len(q)} values for {nominal.n_joints} joints")
         q = np.deg2rad(np.asarray(q, dtype=float))
     html = getattr(args, "html", None)
-    view = show_side_by_side(
-        nominal, args.calibrated, calibration=calibration, q=q,
-        offset=float(getattr(args, "offset", 0.0) or 0.0), html=None if html is None else Path(html),
-        open=bool(getattr(args, "open", False)) and html is None,
-    )
-    if getattr(args, "animate", False):
-        view.animate(demo_motion(nominal), dt=1 / 30, repetitions=1)
-        if html is not None:
-            view.save_html(html)  # again, with the animation
     if html is not None:
+        _write_page(args, nominal, calibration, q, Path(html))
         out.write(f"wrote {html}\n")
         return 0
+    view = _show(args, nominal, calibration, q, None)
     out.write(f"meshcat: {view.url} (127.0.0.1 only; layers: {', '.join(view.layer_names)}); Ctrl-C to stop\n")
     out.flush()
     try:
@@ -92,3 +96,29 @@ def run(args: argparse.Namespace, out: TextIO | None = None) -> int:
     finally:
         view.close()
     return 0
+
+
+def _show(args, nominal, calibration, q, html: Path | None):
+    """The scene (served, or recorded for the page ``html``), animated with ``--animate``."""
+    from ..viewer import demo_motion, show_side_by_side
+
+    view = show_side_by_side(
+        nominal, args.calibrated, calibration=calibration, q=q,
+        offset=float(getattr(args, "offset", 0.0) or 0.0), html=html,
+        open=bool(getattr(args, "open", False)) and html is None,
+    )
+    if getattr(args, "animate", False):
+        view.animate(demo_motion(nominal), dt=1 / 30, repetitions=1)
+        if html is not None:
+            view.save_html(html)  # again, with the animation
+    return view
+
+
+def _write_page(args, nominal, calibration, q, html: Path) -> None:
+    """The static page, written whole to ``html`` (staged: ``pincal.util.output``)."""
+    from ..util.output import atomic_file, commit_outputs, reserve_space
+
+    reserve_space(html, 1 << 20)  # meshcat's page and scripts alone are over a megabyte
+    with atomic_file(html) as tmp:
+        _show(args, nominal, calibration, q, tmp)
+    commit_outputs([html])
