@@ -54,7 +54,8 @@ from .output_checks import (
     reserve_space,
     what_would_be_lost,
 )
-from .renames import output_path, recover, remove, rename_noreplace, sibling, swap
+from .renames import output_path as _unstaged
+from .renames import recover, remove, rename_noreplace, sibling, swap
 
 __all__ = [
     "FILE", "FOLDER", "Output", "atomic_file", "check_writable", "claim_outputs", "commit_outputs",
@@ -79,6 +80,7 @@ _CLAIMS: dict[Path, _Claim] = {}   # this process's claimed outputs, by absolute
 _STAGING: dict[Path, Path] = {}    # this process's staging folders and files -> their output
 _PENDING: dict[Path, Path] = {}    # output -> its complete staging, waiting for commit_outputs
 _COMMITTED: list[Path] = []        # claimed outputs already moved into place
+_GIVEN: dict[Path, Path] = {}      # every staging of this process -> its output as the caller named it
 
 
 def current_umask() -> int:
@@ -91,6 +93,16 @@ def current_umask() -> int:
     mask = os.umask(0o077)
     os.umask(mask)
     return mask
+
+
+def output_path(path: str | Path) -> str:
+    """``path`` as a message shows it: inside a staging folder or file of this process, the
+    output as its caller named it (``.out.pincal-12.new/dh.csv`` -> ``out/dh.csv``)."""
+    absolute = _absolute(path)
+    for staged, given in _GIVEN.items():
+        if absolute == staged or staged in absolute.parents:
+            return str(given / absolute.relative_to(staged))
+    return _unstaged(path)
 
 
 def _absolute(path: str | Path) -> Path:
@@ -207,6 +219,7 @@ def _staged(claim: _Claim) -> Iterator[Path]:
         tmp = sibling(path, "tmp")
         remove(tmp)
     _STAGING[tmp] = path
+    _GIVEN[tmp] = Path(claim.output.path)
     try:
         yield tmp
         if claim.output.kind == FOLDER:

@@ -135,8 +135,7 @@ def reserve_space(path: str | Path, total: int, largest: int | None = None) -> N
     """
     import resource
 
-    path = Path(os.path.abspath(path))
-    folder = path.parent
+    folder = Path(os.path.abspath(path)).parent
     while not folder.is_dir():
         folder = folder.parent
     stat = os.statvfs(folder)
