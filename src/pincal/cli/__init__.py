@@ -56,7 +56,8 @@ def main(argv: list[str] | None = None) -> int:
         warnings.simplefilter("always", PincalWarning)
         warnings.showwarning = _show_warning
         try:
-            with unwinding_signals(), command_session(args, command.outputs(args), command.inputs(args)) as written:
+            outputs, inputs = _declared(command, "outputs", args), _declared(command, "inputs", args)
+            with unwinding_signals(), command_session(args, outputs, inputs) as written:
                 status = command.run(args)
                 if status == 0:
                     commit_outputs()
@@ -67,6 +68,13 @@ def main(argv: list[str] | None = None) -> int:
                 raise
             print(ending[0], file=sys.stderr)
             return ending[1]
+
+
+def _declared(command, what: str, args) -> list:
+    """A command's ``outputs(args)`` or ``inputs(args)``; none for a command that declares none
+    (its writers still claim their outputs when they write: ``pincal.util.output``)."""
+    function = getattr(command, what, None)
+    return [] if function is None else function(args)
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:

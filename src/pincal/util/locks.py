@@ -85,8 +85,10 @@ def acquire_lock(path: str | Path, owner: str) -> LockFile:
             break
         os.close(fd)
     try:
-        os.ftruncate(fd, 0)
-        os.pwrite(fd, f"pid {os.getpid()}, {owner}\n".encode(), 0)
+        text, size = f"pid {os.getpid()}, {owner}\n".encode(), os.fstat(fd).st_size
+        os.pwrite(fd, text, 0)
+        if size > len(text):  # a longer text of a dead owner (never truncated to 0: ext4 then flushes at close)
+            os.ftruncate(fd, len(text))
     except BaseException:
         release_lock(LockFile(path, fd))
         raise
