@@ -1,8 +1,9 @@
 """Filesystems that fail as real ones do, for the fault tests, and what pincal leaves beside an output.
 
 The tests run as root, and root ignores permission bits: a folder is made really unwritable by
-mounting a read-only tmpfs on it (root), else by its mode (other users); a full filesystem is a
-small tmpfs (root), else the process's file size limit (RLIMIT_FSIZE) stands in for it. Each
+mounting a read-only tmpfs on it (root), else by ``chattr +i``, else by its mode (other users); a
+full filesystem is a small tmpfs (root), else the process's file size limit (RLIMIT_FSIZE) stands
+in for it. Each
 helper checks that writing really fails before a test relies on it.
 """
 
@@ -57,20 +58,30 @@ def small_filesystem(folder: Path, size: int) -> Iterator[bool]:
             _unmount(folder)
 
 
+def _immutable(folder: Path, on: bool) -> bool:
+    """``chattr +i`` (or ``-i``) on ``folder``: unwritable for root too, where the filesystem has it."""
+    if shutil.which("chattr") is None:
+        return False
+    return subprocess.run(["chattr", "+i" if on else "-i", str(folder)], capture_output=True).returncode == 0
+
+
 @contextmanager
 def read_only_folder(folder: Path) -> Iterator[Path]:
-    """The new folder ``folder``, in which nobody (root included) can create anything."""
+    """The new folder ``folder``, in which nobody (root included) can create anything: a read-only
+    tmpfs mounted on it, else the immutable attribute, else (not root) its mode."""
     folder.mkdir()
-    mounted = _mount(folder, "ro,size=64k")
-    if not mounted:
+    how = "mount" if _mount(folder, "ro,size=64k") else "chattr" if _immutable(folder, True) else "mode"
+    if how == "mode":
         folder.chmod(0o555)
     try:
         if _writable(folder):
-            pytest.fail(f"cannot make {folder} read-only here (mount as root, or a non-root mode)")
+            pytest.fail(f"cannot make {folder} read-only here (a tmpfs mount or chattr +i as root, a mode otherwise)")
         yield folder
     finally:
-        if mounted:
+        if how == "mount":
             _unmount(folder)
+        elif how == "chattr":
+            _immutable(folder, False)
         else:
             folder.chmod(0o755)
 

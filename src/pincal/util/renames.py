@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import functools
 import os
 import re
 import shutil
@@ -90,12 +91,20 @@ def _recover_old(path: Path, shown: Path, pid: int, old: Path) -> None:
                              "and remove the other")
 
 
+@functools.cache
+def _renameat2():
+    """The C library's ``renameat2``, or ``None`` (not glibc 2.28 or later)."""
+    import ctypes
+
+    return getattr(ctypes.CDLL(None, use_errno=True), "renameat2", None)
+
+
 def rename_noreplace(source: Path, target: Path) -> None:
     """Rename ``source`` to ``target`` unless ``target`` exists (FileExistsError), atomically where
     the system can (``renameat2``), else by a check and a rename."""
     import ctypes
 
-    renameat2 = getattr(ctypes.CDLL(None, use_errno=True), "renameat2", None)
+    renameat2 = _renameat2()
     if renameat2 is not None:
         at_cwd, noreplace = -100, 1
         if renameat2(at_cwd, os.fsencode(source), at_cwd, os.fsencode(target), noreplace) == 0:
