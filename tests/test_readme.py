@@ -99,7 +99,7 @@ def test_the_notebook_runs_as_the_readme_says(tmp_path):
                          text=True, timeout=600, env=dict(os.environ, MPLBACKEND="Agg"))
     assert run.returncode == 0, run.stderr
     assert (tmp_path / "notebooks" / "kr5_calibration" / "calibrated.urdf").is_file()
-    assert (tmp_path / "notebooks" / "kr5_calibration" / "view.html").is_file()
+    assert (tmp_path / "notebooks" / "kr5_calibration_view.html").is_file()  # beside the result, not in it
 
 
 def _listed_arms() -> list[str]:
