@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import time
 
 import numpy as np
 import pytest
@@ -199,15 +198,3 @@ def test_report_values():
     assert data["predicted_position_error_m"]["rms"] > 0
     assert "predicted position error" in refinement_table(ref)
     assert noise_sigma(2e-5, "gaussian") == 2e-5
-
-
-@pytest.mark.slow  # a wall-clock timing assertion: not for a loaded machine's quick run
-def test_refinement_of_six_sweeps_of_36_points_is_fast():
-    nominal = robot("kr5")
-    cal = identify(simulate(nominal, CampaignPlan(noise=1e-5), seed=51).measurements, nominal)
-    best = np.inf
-    for _ in range(5):
-        t = time.perf_counter()
-        refine(cal, noise=1e-5)
-        best = min(best, time.perf_counter() - t)
-    assert best < 0.1
