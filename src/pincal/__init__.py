@@ -49,6 +49,7 @@ _LAZY = {
     "perturb_robot": ".simulation.simulate",
     "simulate": ".simulation.simulate",
     "plan_calibration": ".planning.plan",
+    "compensate": ".compensation",
     "show_side_by_side": ".viewer",
     "calibrate": ".pipeline",
     "write_outputs": ".pipeline",
@@ -59,6 +60,7 @@ __all__ = [
     "calibrate",
     "Calibration",
     "CampaignPlan",
+    "compensate",
     "DegenerateSweepError",
     "DHTableError",
     "fit_tip_frame",
@@ -106,6 +108,7 @@ def __dir__() -> list[str]:
 
 
 if TYPE_CHECKING:  # for type checkers and IDEs: the names as plain imports
+    from .compensation import compensate
     from .errors import (
         DegenerateSweepError,
         DHTableError,

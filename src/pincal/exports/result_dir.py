@@ -7,6 +7,13 @@ the joint origins) and one fixed frame per target on the last chain link (``meas
 device frame (``device_pose_of_base``). Together they predict, from the controller's readings,
 every point the device would measure, nothing refitted: what ``pincal validate`` and
 ``pincal compensate`` need of a result.
+
+``load_nominal`` finds the nominal robot the result was calibrated from (what a controller
+without the calibration computes): ``nominal.urdf`` in the folder (a result made from a DH
+table), else the URDF ``report.json`` names, else, when that file has moved (another machine),
+pincal's robot of the same name whose URDF has the same file name; it must have the calibrated
+chain (joint names, axes, limits, tip link). ``CalibrationResult.couplings`` are the report's
+couplings: the model angles as functions of the controller's readings.
 """
 
 from __future__ import annotations
@@ -19,14 +26,19 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import PincalError, RobotModelError
-from ..robot.load import load_robot
+from ..measurements.directives import check_couplings, parse_coupling
+from ..measurements.value import Coupling
+from ..robot.load import load_robot, robot_names
 from ..robot.model import Robot
 from .urdf import MEASURED_POINT
 
-__all__ = ["CALIBRATED_URDF", "REPORT_JSON", "CalibrationResult", "ResultDirectoryError", "load_result"]
+__all__ = ["CALIBRATED_URDF", "NOMINAL_URDF", "REPORT_JSON", "CalibrationResult", "ResultDirectoryError",
+           "load_nominal", "load_result"]
 
 CALIBRATED_URDF = "calibrated.urdf"
 REPORT_JSON = "report.json"
+#: The nominal URDF ``pincal identify --dh`` writes beside the outputs.
+NOMINAL_URDF = "nominal.urdf"
 
 
 class ResultDirectoryError(PincalError):
@@ -67,6 +79,26 @@ class CalibrationResult:
     @property
     def joint_names(self) -> tuple[str, ...]:
         return self.robot.joint_names
+
+    @property
+    def couplings(self) -> tuple[Coupling, ...]:
+        """The report's couplings (``J += K * I``): model angle of J = reading(J) + K * reading(I).
+
+        Raises:
+            ResultDirectoryError: ``report.json``'s ``couplings`` is not a list of couplings of the chain.
+        """
+        path = self.directory / REPORT_JSON
+        texts = self.report.get("couplings", [])
+        if not isinstance(texts, list) or not all(isinstance(t, str) for t in texts):
+            raise ResultDirectoryError(path, "'couplings' is not a list of 'J += K * I' texts")
+        try:
+            out = tuple(parse_coupling(text, self.joint_names) for text in texts)
+        except ValueError as exc:
+            raise ResultDirectoryError(path, f"'couplings': {exc}") from None
+        problem = check_couplings(out, self.joint_names)
+        if problem:
+            raise ResultDirectoryError(path, f"'couplings': {problem}")
+        return out
 
     def predict(self, q: np.ndarray, target: np.ndarray | int = 0) -> np.ndarray:
         """(N, 3) the point of ``target`` (an index, or one per row (N,)) at the model angles
@@ -167,3 +199,73 @@ def _matrix(value, path: Path, key: str) -> np.ndarray:
         raise ResultDirectoryError(path, f"'{key}' is not a rigid placement (rotation not orthonormal "
                                    "with determinant 1, or last row not 0 0 0 1)")
     return matrix
+
+
+def load_nominal(result: CalibrationResult, source: str | Path | None = None) -> Robot:
+    """The nominal robot ``result`` was calibrated from, its chain ending at the same tip link.
+
+    Args:
+        result: The result read back.
+        source: A robot name or URDF to take instead of the folder's own record.
+
+    Without ``source``: ``nominal.urdf`` in the folder (a result made from a DH table), else
+    the URDF ``report.json`` names (``urdf``), else, when that file is not there (the folder
+    came from another machine), pincal's robot of the report's name (``robot``) if its URDF has
+    the recorded file name.
+
+    Raises:
+        ResultDirectoryError: no nominal robot can be found, it cannot be loaded, or its chain is
+            not the calibrated one (joint names, axes, limits).
+    """
+    report_path = result.directory / REPORT_JSON
+    tip = result.robot.tip_frame
+    if source is None:
+        source, where = _nominal_source(result)
+    else:
+        where = Path(source) if Path(source).is_file() else str(source)
+    try:
+        nominal = load_robot(source, tip=tip)
+    except RobotModelError as exc:
+        raise ResultDirectoryError(where, f"cannot load the nominal robot of {report_path}: {exc.reason}") from None
+    problem = _chain_difference(nominal, result.robot)
+    if problem:
+        raise ResultDirectoryError(where, f"not the nominal robot of {result.directory}: {problem}")
+    return nominal
+
+
+def _nominal_source(result: CalibrationResult) -> tuple[str | Path, str | Path]:
+    """(what to load, what to name in an error) of the result's own record of its nominal robot."""
+    folder_copy = result.directory / NOMINAL_URDF
+    if folder_copy.is_file():
+        return folder_copy, folder_copy
+    report_path = result.directory / REPORT_JSON
+    recorded = result.report.get("urdf")
+    if not isinstance(recorded, str) or not recorded:
+        raise ResultDirectoryError(report_path, "no 'urdf' (the nominal URDF) and no nominal.urdf in the folder: "
+                                   "give the nominal robot")
+    if Path(recorded).is_file():
+        return Path(recorded), Path(recorded)
+    name = result.report.get("robot")
+    if isinstance(name, str) and name.lower() in robot_names():
+        try:
+            same_file = load_robot(name).urdf_path.name == Path(recorded).name
+        except RobotModelError:
+            same_file = False
+        if same_file:
+            return name, report_path
+    raise ResultDirectoryError(report_path, f"the nominal URDF it names, {recorded}, is not there and the folder "
+                               "holds no nominal.urdf: give the nominal robot")
+
+
+def _chain_difference(nominal: Robot, calibrated: Robot) -> str | None:
+    """How ``nominal``'s chain differs from ``calibrated``'s in what calibration keeps, or None."""
+    if nominal.joint_names != calibrated.joint_names:
+        return f"its chain {list(nominal.joint_names)} is not the calibrated {list(calibrated.joint_names)}"
+    for name, a, b in zip(nominal.joint_names, nominal.chain().axes, calibrated.chain().axes):
+        if not np.array_equal(a, b):
+            return f"joint {name!r} turns about {a.tolist()}, the calibrated one about {b.tolist()}"
+    for name, lo, hi, clo, chi in zip(nominal.joint_names, nominal.lower, nominal.upper, calibrated.lower,
+                                      calibrated.upper):
+        if abs(lo - clo) > 1e-12 or abs(hi - chi) > 1e-12:
+            return f"joint {name!r} has limits [{lo:.6g}, {hi:.6g}] rad, the calibrated one [{clo:.6g}, {chi:.6g}]"
+    return None
