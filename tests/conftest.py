@@ -67,3 +67,22 @@ def kr5_case(tmp_path_factory):
     path = tmp_path_factory.mktemp("view") / "kr5_calibrated.urdf"
     write_calibrated_urdf(cal, path)
     return nominal, cal, path
+
+
+@pytest.fixture(scope="session")
+def nominal_folders(tmp_path_factory):
+    """{robot: a result folder whose calibrated robot is the nominal one} (tests/compensation/, tests/cli/)."""
+    from helpers.compensation import nominal_result
+
+    base = tmp_path_factory.mktemp("nominal_results")
+    return {name: nominal_result(base / name, name) for name in ("kr5", "ur5")}
+
+
+@pytest.fixture(scope="session")
+def calibrated_cases(tmp_path_factory):
+    """{robot: a perturbed robot calibrated from a simulated campaign: result folder, truth, campaign}
+    (tests/compensation/, tests/cli/)."""
+    from helpers.compensation import calibrated_result
+
+    base = tmp_path_factory.mktemp("calibrated_results")
+    return {name: calibrated_result(base / name, name) for name in ("kr5", "ur5")}

@@ -114,36 +114,56 @@ def _tcp_frame(ctx: _Context, target: Target) -> str:
     return frame
 
 
-def _seed(ctx: _Context, target: Target, previous: np.ndarray | None) -> tuple[np.ndarray, bool]:
-    """(seed (n,) [rad], whether it is the nominal zero)."""
+def _seeds(ctx: _Context, target: Target, previous: np.ndarray | None) -> tuple[list[np.ndarray], str | None]:
+    """(seeds to try in turn, what the note says of them: None for a seed of the program's)."""
     if target.readings is not None:
-        return target.readings, False
+        return [target.readings], None
     if target.seed == "previous" and previous is not None:
-        return previous, False
+        return [previous], None
     robot = ctx.nominal.robot
-    return np.clip(np.zeros(robot.n_joints), robot.lower, robot.upper), True
+    middle = np.where(robot.upper - robot.lower >= 2 * np.pi, 0.0, (robot.lower + robot.upper) / 2)
+    return [np.clip(np.zeros(robot.n_joints), robot.lower, robot.upper), middle], "no seed"
 
 
-def _nominal_solution(ctx: _Context, target: Target, goal: np.ndarray, tcp: np.ndarray, seed: np.ndarray,
-                      oriented: bool) -> np.ndarray:
-    """The readings the nominal controller takes for ``goal`` (4, 4) from ``seed``: with KUKA flags,
-    the solution that has them (the seed's, or its wrist flipped)."""
-    seeds = [seed] if target.branch is None else kuka.branch_seeds(ctx.nominal, seed, target.branch[1])
-    found = None
-    for start in seeds:
-        solution = solve_ik(ctx.nominal, goal, tcp, start, oriented)
-        if not solution.reached:
-            continue
-        found = solution.readings
-        if target.branch is None or kuka.status_turn(ctx.nominal, found) == target.branch:
-            return found
+def _nominal_solution(ctx: _Context, target: Target, goal: np.ndarray, tcp: np.ndarray, seeds: list[np.ndarray],
+                      oriented: bool) -> tuple[np.ndarray, int]:
+    """(the readings the nominal controller takes for ``goal`` (4, 4), the seed they came from):
+    the first seed's solution inside the joint limits; with KUKA flags, the one that has them
+    (from the seed, or its wrist flipped)."""
+    robot, found = ctx.nominal.robot, None
+    for k, seed in enumerate(seeds):
+        starts = [seed] if target.branch is None else kuka.branch_seeds(ctx.nominal, seed, target.branch[1])
+        for start in starts:
+            solution = solve_ik(ctx.nominal, goal, tcp, start, oriented)
+            if not solution.reached:
+                continue
+            readings = _nearest_turn(ctx.nominal, solution.readings, start)
+            if not np.all((readings >= robot.lower) & (readings <= robot.upper)):
+                continue
+            found = readings
+            if target.branch is None or kuka.status_turn(ctx.nominal, found) == target.branch:
+                return found, k
     if found is None:
-        solution = solve_ik(ctx.nominal, goal, tcp, seed, oriented)
+        solution = solve_ik(ctx.nominal, goal, tcp, seeds[0], oriented)
+        if solution.reached:
+            _refuse(ctx, target, "the nominal solution from its seed is past a joint limit ("
+                    + ", ".join(f"{v:.4g}" for v in np.rad2deg(solution.readings)) + " deg)")
         _refuse(ctx, target, f"out of reach of the nominal model from its seed (it comes within "
                 f"{solution.residual_m * 1e3:.4g} mm{_turn_text(solution.residual_rad)})")
     s, t = kuka.status_turn(ctx.nominal, found)
     _refuse(ctx, target, f"the program asks S {target.branch[0]} T {target.branch[1]}, and the nominal solution "
             f"from its seed has S {s} T {t}: move to an axis point (E6AXIS) on its branch before it")
+
+
+def _nearest_turn(arm: Arm, readings: np.ndarray, seed: np.ndarray) -> np.ndarray:
+    """``readings`` with each joint moved by whole turns (the same pose) to the value nearest ``seed``
+    inside its limits, as a controller takes the solution nearest where the arm is."""
+    out = np.array(readings, dtype=float)
+    turns = np.round((seed - out) / (2 * np.pi))
+    moved = out + 2 * np.pi * turns
+    inside = (moved >= arm.robot.lower) & (moved <= arm.robot.upper)
+    out[inside] = moved[inside]
+    return out
 
 
 def _turn_text(angle: float) -> str:
@@ -164,15 +184,15 @@ def _check(ctx: _Context, target: Target, solution, start: np.ndarray, tcp: np.n
             _refuse(ctx, target, f"joint {name} at {np.rad2deg(angles[j]):.4f} deg is {where} "
                     f"[{np.rad2deg(robot.lower[j]):.4g}, {np.rad2deg(robot.upper[j]):.4g}] deg less "
                     f"{np.rad2deg(ctx.margin):.3g} deg")
+    distance = singularity_distance(ctx.calibrated, solution.readings, tcp, oriented)
+    if distance < ctx.singular:
+        _refuse(ctx, target, f"{np.rad2deg(distance):.3g} deg from a singular configuration (closer than "
+                f"{np.rad2deg(ctx.singular):.3g} deg)")
     moved = np.abs(solution.readings - start)
     if moved.max() > BRANCH_LIMIT:
         j = int(np.argmax(moved))
         _refuse(ctx, target, f"the calibrated solution leaves the nominal one's branch (joint "
                 f"{robot.joint_names[j]} moves {np.rad2deg(moved[j]):.3g} deg)")
-    distance = singularity_distance(ctx.calibrated, solution.readings, tcp, oriented)
-    if distance < ctx.singular:
-        _refuse(ctx, target, f"{np.rad2deg(distance):.3g} deg from a singular configuration (closer than "
-                f"{np.rad2deg(ctx.singular):.3g} deg)")
     if target.branch is not None and kuka.status_turn(ctx.nominal, solution.readings) != target.branch:
         _refuse(ctx, target, "the compensated readings change KUKA's S and T: at a branch boundary")
 
@@ -192,19 +212,23 @@ def _solve_target(ctx: _Context, target: Target, previous: np.ndarray | None) ->
         goal = ctx.nominal.tcp_pose(start, nom_tcp)
     else:
         goal = ctx.frame_in_root @ target.pose
-        seed, from_zero = _seed(ctx, target, previous)
-        start = _nominal_solution(ctx, target, goal, nom_tcp, seed, oriented)
-        if from_zero:
+        seeds, unseeded = _seeds(ctx, target, previous)
+        start, which = _nominal_solution(ctx, target, goal, nom_tcp, seeds, oriented)
+        if unseeded:
             path, line = ctx.program.where(target)
             flags = ""
             if ctx.program.format == "krl":
                 flags = "; S {} T {}".format(*kuka.status_turn(ctx.nominal, start))
-            note = (f"{target.name} ({path.name}:{line}): no seed; from the nominal zero the nominal solution is "
+            origin = ("the nominal zero", "the middle of the joint ranges (from zero: past a limit)")[which]
+            note = (f"{target.name} ({path.name}:{line}): no seed; from {origin} the nominal solution is "
                     f"[{', '.join(f'{v:.3f}' for v in np.rad2deg(start))}] deg{flags}")
     solution = solve_ik(ctx.calibrated, goal, cal_tcp, start, oriented)
     _check(ctx, target, solution, start, cal_tcp, oriented)
     back = np.linalg.inv(ctx.frame_in_root)
     commanded = back @ ctx.nominal.tcp_pose(solution.readings, nom_tcp)
+    if not oriented:  # a position: the orientation is the one the nominal controller has there
+        goal = goal.copy()
+        goal[:3, :3] = ctx.nominal.tcp_pose(start, nom_tcp)[:3, :3]
     wanted = back @ goal
     correction = pose_change(wanted, commanded)
     if target.kind == JOINTS:

@@ -110,7 +110,7 @@ def _header(cells: list[str], joint_names: tuple[str, ...], path: Path, line: in
         present = [c for c in group if c in header]
         if present and len(present) < len(group):
             missing = [c for c in group if c not in header]
-            raise TargetFileError(path, line, f"{what} lacks the column(s) {', '.join(missing)}")
+            raise TargetFileError(path, line, f"{what}: no column {', '.join(missing)}")
     if "qw" in header and "x" not in header:
         raise TargetFileError(path, line, "an orientation (qw,qx,qy,qz) without a position (x,y,z)")
     if "x" not in header and joint_names[0] not in header:
