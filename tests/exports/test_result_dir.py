@@ -11,7 +11,8 @@ import pytest
 
 from helpers import robot, urdf_measured_points
 from pincal import calibrate, write_outputs
-from pincal.exports.result_dir import ResultDirectoryError, load_result
+from pincal.exports.result_dir import ResultDirectoryError, load_nominal, load_result
+from pincal.measurements import Coupling
 from pincal.simulation import CampaignPlan, perturb_robot, simulate
 
 
@@ -71,3 +72,77 @@ def test_a_folder_that_is_not_a_readable_result_is_named(results, tmp_path, edit
 def test_a_missing_folder_is_named(tmp_path):
     with pytest.raises(ResultDirectoryError, match="not a folder"):
         load_result(tmp_path / "nowhere")
+
+
+def _copy_with_report(folder, tmp_path, **changes):
+    copy = tmp_path / "copy"
+    shutil.copytree(folder, copy)
+    report = json.loads((copy / "report.json").read_text())
+    report.update(changes)
+    (copy / "report.json").write_text(json.dumps(report))
+    return copy
+
+
+def _same_chain(a, b):
+    np.testing.assert_allclose(a.chain().placements, b.chain().placements, atol=0)
+    assert a.joint_names == b.joint_names and a.tip_frame == b.tip_frame
+
+
+def test_the_nominal_robot_is_the_urdf_the_report_names(results):
+    cal, folder = results["ur5"]
+    nominal = load_nominal(load_result(folder))
+    assert nominal.urdf_path == cal.robot.urdf_path
+    _same_chain(nominal, robot("ur5"))
+
+
+def test_the_folders_nominal_urdf_comes_first(results, tmp_path):
+    copy = _copy_with_report(results["kr5"][1], tmp_path, urdf="/nowhere/kr5.urdf")
+    shutil.copyfile(robot("kr5").urdf_path, copy / "nominal.urdf")
+    nominal = load_nominal(load_result(copy))
+    assert nominal.urdf_path == copy / "nominal.urdf"
+    _same_chain(nominal, robot("kr5"))
+
+
+def test_a_moved_urdf_of_pincals_robot_is_found_by_name(results, tmp_path):
+    copy = _copy_with_report(results["kr5"][1], tmp_path, urdf="/another/machine/urdf/kr5_arc.urdf")
+    _same_chain(load_nominal(load_result(copy)), robot("kr5"))
+
+
+@pytest.mark.parametrize("changes, source, match", [
+    ({"urdf": "/another/machine/my_kr5.urdf"}, None, "my_kr5.urdf, is not there and the folder holds no nominal"),
+    ({"urdf": None}, None, "no 'urdf'"),
+    ({}, "ur5", "not the nominal robot of .*: tip link .link_6. is not in the model"),
+    ({}, "panda", "not the nominal robot of .*: tip link .link_6. is not in the model"),
+])
+def test_a_nominal_robot_that_cannot_be_found_or_is_not_the_chain_is_refused(results, tmp_path, changes, source,
+                                                                             match):
+    copy = _copy_with_report(results["kr5"][1], tmp_path, **changes)
+    with pytest.raises(ResultDirectoryError, match=match):
+        load_nominal(load_result(copy), source)
+
+
+def test_the_couplings_are_read_from_the_report(results, tmp_path):
+    result = load_result(_copy_with_report(results["kr5"][1], tmp_path, couplings=["joint_a3 += 1.0 * joint_a2"]))
+    assert result.couplings == (Coupling(2, 1.0, 1),)
+    assert load_result(results["kr5"][1]).couplings == ()
+    bad = load_result(_copy_with_report(results["kr5"][1], tmp_path / "b", couplings=["joint_a9 += 1 * joint_a2"]))
+    with pytest.raises(ResultDirectoryError, match="'couplings': coupling .* joint 'joint_a9' is not in the chain"):
+        _ = bad.couplings
+
+
+def _joint_a6_axis_y(text):
+    head, tail = text.split('<joint name="joint_a6"', 1)
+    return head + '<joint name="joint_a6"' + tail.replace('<axis xyz="0 0 1"/>', '<axis xyz="0 1 0"/>', 1)
+
+
+@pytest.mark.parametrize("edit, match", [
+    (_joint_a6_axis_y, "joint 'joint_a6' turns about \\[0.0, 1.0, 0.0\\]"),
+    (lambda t: t.replace('lower="-2.2689280275926285"', 'lower="-2.0"'), "joint 'joint_a5' has limits \\[-2, "),
+])
+def test_a_nominal_urdf_whose_chain_is_not_the_calibrated_one_is_refused(results, tmp_path, edit, match):
+    copy = _copy_with_report(results["kr5"][1], tmp_path)
+    text = robot("kr5").urdf_path.read_text()
+    assert edit(text) != text
+    (copy / "nominal.urdf").write_text(edit(text))
+    with pytest.raises(ResultDirectoryError, match=match):
+        load_nominal(load_result(copy))

@@ -173,7 +173,7 @@ def compensated_csv(table: Compensation, provenance: str) -> str:
                      *OUTPUT_COLUMNS])
     for i, target in enumerate(program.targets):
         commanded = table.commanded[i]
-        row = [target.name, *(repr(float(v / ANGLE_UNITS[angle])) for v in table.readings[i]),
+        row = [target.name, *("" if np.isnan(v) else repr(float(v / ANGLE_UNITS[angle])) for v in table.readings[i]),
                *(repr(float(v / LENGTH_UNITS[length])) for v in commanded[:3, 3])]
         if oriented:
             old = np.array(target.old) if len(target.old) == 4 else None

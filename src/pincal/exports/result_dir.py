@@ -226,7 +226,11 @@ def load_nominal(result: CalibrationResult, source: str | Path | None = None) ->
     try:
         nominal = load_robot(source, tip=tip)
     except RobotModelError as exc:
-        raise ResultDirectoryError(where, f"cannot load the nominal robot of {report_path}: {exc.reason}") from None
+        try:
+            load_robot(source)
+        except RobotModelError:
+            raise ResultDirectoryError(where, f"cannot load the nominal robot of {report_path}: {exc.reason}") from None
+        raise ResultDirectoryError(where, f"not the nominal robot of {result.directory}: {exc.reason}") from None
     problem = _chain_difference(nominal, result.robot)
     if problem:
         raise ResultDirectoryError(where, f"not the nominal robot of {result.directory}: {problem}")
