@@ -248,3 +248,23 @@ def test_a_ptp_point_takes_the_branch_its_s_and_t_name(tmp_path, calibrated_case
     assert status_turn(nominal, table.nominal_readings[xp1]) == asked == status_turn(nominal, flipped)
     assert status_turn(nominal, table.readings[xp1]) == asked
     np.testing.assert_allclose(table.nominal_readings[xp1], flipped, atol=1e-4)  # 3 decimals written
+
+
+def test_a_joint_error_map_plugs_into_the_calibrated_arm(tmp_path, nominal_folders):
+    """The seam a joint-error model uses: its map in the calibrated Arm. With the nominal geometry and
+    a sinusoidal joint error, the readings written put Pinocchio's TCP, at the mapped angles, on the
+    targets; the nominal controller's targets change by what the error moves."""
+    from helpers.compensation import SinusoidalJointMap
+    from pincal.compensation import controller_arms
+
+    result = load_result(nominal_folders["kr5"])
+    calibrated, nominal = controller_arms(result)
+    joint_map = SinusoidalJointMap(6)
+    q = path_configurations("kr5", 4, seed=111)
+    path = _csv(tmp_path / "j.csv", [[f"j{k}", *np.rad2deg(qi)] for k, qi in enumerate(q)], ["name", *KR5])
+    table = compensate(result, path, arms=(Arm(calibrated.robot, joint_map), nominal))
+    assert set(table.status) == {"compensated"}
+    for qi, readings in zip(q, table.readings):
+        reached = frame_poses(robot("kr5"), "link_6", joint_map.angles(readings))[0]
+        wanted = frame_poses(robot("kr5"), "link_6", qi)[0]
+        np.testing.assert_allclose(reached, wanted, atol=1e-9)

@@ -5,10 +5,10 @@ kinematics, puts the real arm where the program meant: ``compensate(result, targ
 Modules: ``model`` (readings -> model angles -> Pinocchio, the joint map seam), ``ik`` (damped
 least squares from a seed), ``targets`` (targets with their text spans), one module a format
 (``csvfile``, ``urscript``, ``krl`` with ``kuka``'s conventions), ``programs`` (read and write
-by format), ``table`` (the result), ``compensate`` (the steps).
+by format), ``table`` (the result), ``compensator`` (the steps: ``compensate``).
 """
 
-from .compensate import LIMIT_MARGIN, SINGULARITY_MARGIN, compensate, controller_arms
+from .compensator import LIMIT_MARGIN, SINGULARITY_MARGIN, compensate, controller_arms
 from .ik import IKSolution, singularity_distance, solve_ik
 from .model import Arm, LinearJointMap, TCPFrameError
 from .programs import output_paths, program_texts, provenance, read_targets

@@ -123,8 +123,6 @@ def _tcp_at(tcps, offset: int) -> np.ndarray:
     return current
 
 
-# Reads better whole: one walk over the moves, sorting each first argument into a target, a
-# variable to resolve or a motion kept, with the offsets that give the run's order.
 def read_urscript(path: str | Path, joint_names: tuple[str, ...], text: str | None = None) -> TargetProgram:
     """The targets of a URScript program (module docstring).
 

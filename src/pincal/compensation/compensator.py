@@ -197,7 +197,6 @@ def _check(ctx: _Context, target: Target, solution, start: np.ndarray, tcp: np.n
         _refuse(ctx, target, "the compensated readings change KUKA's S and T: at a branch boundary")
 
 
-# Reads better whole: the steps of one target, in the order the module docstring gives them.
 def _solve_target(ctx: _Context, target: Target, previous: np.ndarray | None) -> _Row:
     n = ctx.calibrated.n_joints
     if target.kind == POSE and n < 6:
@@ -268,7 +267,8 @@ def _frame_in_root(result: CalibrationResult, program: TargetProgram, frame: str
 def compensate(calibration: CalibrationResult | str | Path, targets: TargetProgram | str | Path, *,
                tcp: str | None = None, frame: str = "root", format: str | None = None,
                nominal: str | Path | None = None, margin: float = LIMIT_MARGIN,
-               singular: float = SINGULARITY_MARGIN, skip_unreachable: bool = False) -> Compensation:
+               singular: float = SINGULARITY_MARGIN, skip_unreachable: bool = False,
+               arms: tuple[Arm, Arm] | None = None) -> Compensation:
     """The targets of a program compensated for a calibration (module docstring).
 
     Args:
@@ -285,6 +285,8 @@ def compensate(calibration: CalibrationResult | str | Path, targets: TargetProgr
         singular: Closest distance to a singular configuration [rad].
         skip_unreachable: Leave the targets that cannot be compensated as written (listed in
             the notes) instead of refusing the program.
+        arms: (calibrated, nominal) models to use instead of ``controller_arms``'s: the seam of a
+            joint-error model, whose map goes into the calibrated ``Arm``.
 
     Raises:
         TargetFileError: the file breaks its format, a frame or pose cannot serve.
@@ -293,7 +295,7 @@ def compensate(calibration: CalibrationResult | str | Path, targets: TargetProgr
         TCPFrameError: ``tcp`` is not a frame of the calibrated URDF on its last link.
     """
     result = calibration if isinstance(calibration, CalibrationResult) else load_result(calibration)
-    calibrated, nominal_arm = controller_arms(result, nominal)
+    calibrated, nominal_arm = controller_arms(result, nominal) if arms is None else arms
     program = targets if isinstance(targets, TargetProgram) else read_targets(targets, result.joint_names, format)
     if tcp is not None and any(not np.array_equal(t.tcp, np.eye(4)) for t in program.targets):
         raise TargetFileError(program.paths[0], None, f"the program sets its TCP (set_tcp) and --tcp {tcp} "
