@@ -24,6 +24,7 @@ the stored output is ``benchmarks/results/compensation.txt``.
 from __future__ import annotations
 
 import argparse
+import csv
 import os
 import sys
 import tempfile
@@ -109,8 +110,8 @@ def run_case(name: str, noise: float, seed: int, count: int, work: Path) -> dict
     elapsed = time.perf_counter() - start
     if status != 0:
         raise RuntimeError(f"pincal compensate exited {status}")
-    done = np.array([row.split(",")[-1] != "skipped" and not row.split(",")[-1].startswith("skipped:")
-                     for row in out.read_text().splitlines() if row.startswith("t")])
+    rows = [r for r in csv.reader(out.read_text().splitlines()) if r and not r[0].startswith("#")][1:]
+    done = np.array([not row[-1].startswith("skipped") for row in rows])
     skipped = [line for line in printed.getvalue().splitlines() if line.startswith("skipped")]
     wanted = np.array([t.pose[:3, 3] for t in read_targets(table, nominal_robot.joint_names).targets])
     compensated = np.linalg.norm(truth_device(_execute(nominal, tcp, result.base_in_device, out, seeds)) - wanted,

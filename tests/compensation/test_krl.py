@@ -111,3 +111,24 @@ def test_a_point_declared_in_neither_file_is_kept_and_listed(tmp_path):
     program = read_krl(path, KR5)
     assert len(program.targets) == 1 and [(k.line, k.text) for k in program.kept] == [(2, "PTP XHOME")]
     np.testing.assert_allclose(program.targets[0].readings, axis_readings([0, -90, 90, 0, 30, 0], KR5))
+
+
+def test_s_and_t_are_rewritten_when_the_compensated_readings_have_others(files):
+    """A point whose axis crosses 0 when compensated: its T says so, in the file's own notation."""
+    from pincal.compensation.krl import rewrite_krl
+
+    path, src, dat = files
+    text = dat.replace(",S {},T {}".format(*read_krl(path, KR5).targets[2].branch), ",S 'B010',T 'B000010'")
+    path.with_suffix(".dat").write_text(text)
+    program = read_krl(path, KR5)
+    xp1 = [t.name for t in program.targets].index("XP1")
+    assert program.targets[xp1].branch == (2, 2)
+    flags = [None] * len(program.targets)
+    flags[xp1] = (2, 34)
+    changed = np.zeros(len(program.targets), dtype=bool)
+    changed[xp1] = True
+    commanded = np.array([np.eye(4)] * len(program.targets))
+    commanded[xp1] = program.targets[xp1].pose
+    new_dat = rewrite_krl(program, changed, np.zeros((5, 6)), commanded, "p", flags)[1]
+    line = new_dat.splitlines()[program.targets[xp1].line]  # one comment line above
+    assert ",S 'B010',T 'B100010'," in line and line.count("'B") == 2

@@ -19,6 +19,7 @@ from pincal.compensation.kuka import (
     axis_values,
     branch_seeds,
     elbow_angle,
+    flags_match,
     status_turn,
 )
 
@@ -112,3 +113,12 @@ def test_the_flipped_wrist_seed_is_the_same_pose():
     for p in poses:
         np.testing.assert_allclose(p, poses[0], atol=1e-12)
     assert any(s[4] < 0 for s in seeds) and any(np.allclose(s, seed) for s in seeds)
+
+
+def test_a_flag_on_its_boundary_matches_either_way():
+    arm, names = _kr5(), robot("kr5").joint_names
+    on_zero = axis_readings([10, -80, 95, 15, 45, 1e-4], names)  # A6 at 0, written rounded
+    s, t = status_turn(arm, on_zero)
+    assert flags_match(arm, on_zero, (s, t)) and flags_match(arm, on_zero, (s, t | 0b100000))
+    clear = axis_readings([10, -80, 95, 15, 45, 1.0], names)
+    assert not flags_match(arm, clear, (s, t | 0b100000)) and not flags_match(arm, clear, (s ^ 0b100, t))

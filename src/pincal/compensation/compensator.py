@@ -14,7 +14,8 @@ Per target, in the program's run order:
    joint limit less ``margin``, within ``singular`` of a singular configuration, or off the seed's
    branch (a joint moving more than ``BRANCH_LIMIT``); with ``skip_unreachable`` left as
    written and listed instead;
-5. the target for the nominal controller: the nominal TCP at those readings.
+5. the target for the nominal controller: the nominal TCP at those readings (with KUKA flags,
+   the S and T of those readings: an axis near 0 may change sides, and T says which).
 
 The controllers' kinematics are ``model.Arm``: readings -> model angles (``joint_map``, the
 couplings today; joint-error terms plug in there) -> Pinocchio.
@@ -91,6 +92,7 @@ class _Row:
     correction: tuple[float, float]
     residual: tuple[float, float]
     note: str | None = None
+    flags: tuple[int, int] | None = None
 
 
 def _refuse(ctx: _Context, target: Target, cause: str):
@@ -141,7 +143,7 @@ def _nominal_solution(ctx: _Context, target: Target, goal: np.ndarray, tcp: np.n
             if not np.all((readings >= robot.lower) & (readings <= robot.upper)):
                 continue
             found = readings
-            if target.branch is None or kuka.status_turn(ctx.nominal, found) == target.branch:
+            if target.branch is None or kuka.flags_match(ctx.nominal, found, target.branch):
                 return found, k
     if found is None:
         solution = solve_ik(ctx.nominal, goal, tcp, seeds[0], oriented)
@@ -193,8 +195,6 @@ def _check(ctx: _Context, target: Target, solution, start: np.ndarray, tcp: np.n
         j = int(np.argmax(moved))
         _refuse(ctx, target, f"the calibrated solution leaves the nominal one's branch (joint "
                 f"{robot.joint_names[j]} moves {np.rad2deg(moved[j]):.3g} deg)")
-    if target.branch is not None and kuka.status_turn(ctx.nominal, solution.readings) != target.branch:
-        _refuse(ctx, target, "the compensated readings change KUKA's S and T: at a branch boundary")
 
 
 def _solve_target(ctx: _Context, target: Target, previous: np.ndarray | None) -> _Row:
@@ -234,8 +234,9 @@ def _solve_target(ctx: _Context, target: Target, previous: np.ndarray | None) ->
         same = np.abs(solution.readings - start).max() <= TOLERANCE_RAD
     else:
         same = correction[0] <= TOLERANCE_M and (not oriented or correction[1] <= TOLERANCE_RAD)
+    flags = None if target.branch is None else kuka.status_turn(ctx.nominal, solution.readings)
     return _Row(UNCHANGED if same else COMPENSATED, wanted, start, solution.readings, commanded, correction,
-                (solution.residual_m, solution.residual_rad), note)
+                (solution.residual_m, solution.residual_rad), note, flags)
 
 
 def _skipped(ctx: _Context, target: Target, cause: str) -> _Row:
@@ -330,5 +331,5 @@ def _table(ctx: _Context, rows: list[_Row], frame_name: str) -> Compensation:
         program, tuple(r.status for r in rows), stack("goal"), stack("nominal_readings"), stack("readings"),
         stack("commanded"), np.array([r.correction[0] for r in rows]), np.array([r.correction[1] for r in rows]),
         np.array([r.residual[0] for r in rows]), np.array([r.residual[1] for r in rows]), tuple(notes),
-        (", ".join(frames), frame_name),
+        (", ".join(frames), frame_name), tuple(r.flags for r in rows),
     )

@@ -138,8 +138,9 @@ def _point(text: str, code: str, brace: int, name: str, file: int, path: Path, j
         values = np.array([_number(text, components[k], path, k) for k in POSE_KEYS])
         placement = pose(values[:3] * 1e-3, abc_rotation(values[3:]))
         spans = tuple(components[k] for k in POSE_KEYS)
-        return Target(name, file, line, POSE, placement, None, seed="previous", spans=spans,
-                      branch=_flags(text, components, path), old=tuple(values))
+        flags = _flags(text, components, path)
+        return Target(name, file, line, POSE, placement, None, seed="previous", spans=spans, branch=flags,
+                      branch_spans=() if flags is None else (components["S"], components["T"]), old=tuple(values))
     return None
 
 
@@ -253,8 +254,16 @@ def _header_end(text: str) -> int:
     return pos
 
 
+def _flag_text(old: str, value: int) -> str:
+    """``value`` written as ``old`` was: an integer, or a ``'B...'`` literal of at least as many digits."""
+    binary = re.fullmatch(r"'([Bb])([01]+)'", old.strip())
+    if binary is None:
+        return str(value)
+    return f"'{binary.group(1)}{value:0{len(binary.group(2))}b}'"
+
+
 def rewrite_krl(program: TargetProgram, changed, readings: np.ndarray, commanded: np.ndarray,
-                provenance: str) -> tuple[str, ...]:
+                provenance: str, flags=None) -> tuple[str, ...]:
     """The program's texts (``.src``, ``.dat``) with only the changed points' numbers rewritten
     and ``provenance`` as a comment after each file's ``&`` header lines.
 
@@ -264,6 +273,8 @@ def rewrite_krl(program: TargetProgram, changed, readings: np.ndarray, commanded
         readings: (N, n) axis points' readings to write [rad].
         commanded: (N, 4, 4) Cartesian points' poses to write, program frame [m].
         provenance: One line of text.
+        flags: (N,) the (S, T) of the readings written, or None: written where they differ from the
+            point's own.
     """
     from ..exports.xmltext import apply_edits
 
@@ -278,6 +289,9 @@ def rewrite_krl(program: TargetProgram, changed, readings: np.ndarray, commanded
             texts = [format_number(v, MM_DECIMALS) for v in commanded[i][:3, 3] * 1e3]
             texts += [format_number(v, DEG_DECIMALS) for v in abc]
         edits[target.file] += [(a, b, t) for (a, b), t in zip(target.spans, texts)]
+        if flags is not None and flags[i] is not None and target.branch_spans and flags[i] != target.branch:
+            text = program.texts[target.file]
+            edits[target.file] += [(a, b, _flag_text(text[a:b], v)) for (a, b), v in zip(target.branch_spans, flags[i])]
     out = []
     for text, file_edits in zip(program.texts, edits):
         newline = "\r\n" if "\r\n" in text else "\n"

@@ -17,7 +17,9 @@ by C, B, A). Written back, of the two triples of a rotation the one nearer the o
 the wrist point (where A4, A5, A6 meet) is behind axis 1 (negative x in the A1 frame: overhead
 area); bit 1: A3 at or past the stretched elbow, ``A3 >= φ`` (φ the A3 at which the wrist point
 lies on the line from A2 through A3, from the URDF); bit 2: ``A5 <= 0``. ``status_turn`` computes
-them from the readings, so that a compensated point keeps its program's S and T.
+them from the readings: a ``PTP`` point's nominal solution must have its program's S and T
+(``flags_match``: a bit whose axis sits on its boundary, written rounded, counts as either), and
+its compensated point is written with the S and T of the compensated readings.
 """
 
 from __future__ import annotations
@@ -27,9 +29,12 @@ import numpy as np
 from ..geometry.spatial import wrap_angle
 from .model import Arm
 
-__all__ = ["KUKA_AXES", "abc_near", "abc_rotation", "axis_readings", "axis_values", "branch_seeds",
-           "elbow_angle", "status_turn"]
+__all__ = ["FLAG_TOLERANCE", "KUKA_AXES", "abc_near", "abc_rotation", "axis_readings", "axis_values",
+           "branch_seeds", "elbow_angle", "flags_match", "status_turn"]
 
+#: A flag whose quantity (an axis, A3 - φ, the wrist point's x over the reach) is this close to its
+#: boundary [rad] may be either: a point on the boundary, written rounded, lands on both sides.
+FLAG_TOLERANCE = np.deg2rad(0.01)
 #: (KRL axis, URDF joint, sign, offset [rad]): reading = sign * radians(axis value) + offset.
 KUKA_AXES = (
     ("A1", "joint_a1", 1.0, 0.0),
@@ -106,14 +111,31 @@ def elbow_angle(arm: Arm) -> float:
     return float(wrap_angle(-beta))
 
 
-def status_turn(arm: Arm, readings: np.ndarray) -> tuple[int, int]:
-    """KUKA's (S, T) of the nominal readings ``readings`` (6,) [rad] (module docstring)."""
+def _flag_margins(arm: Arm, readings: np.ndarray) -> tuple[tuple[int, int], np.ndarray]:
+    """((S, T), (9,) how far each flag's quantity is from its boundary: the wrist point's x in the A1
+    frame / the reach, A3 - φ, A5 [rad], then A1..A6 [rad])."""
     values = np.deg2rad(axis_values(readings, arm.robot.joint_names))
     turn = sum(1 << i for i, v in enumerate(values) if v < 0)
     frames = arm.robot.chain().joint_frames(arm.angles(readings)[None])[0]
-    wrist_in_a1 = np.linalg.inv(frames[0]) @ np.r_[frames[4, :3, 3], 1.0]
-    status = int(wrist_in_a1[0] < 0) | int(values[2] >= elbow_angle(arm)) << 1 | int(values[4] <= 0) << 2
-    return status, turn
+    wrist_x = (np.linalg.inv(frames[0]) @ np.r_[frames[4, :3, 3], 1.0])[0]
+    elbow = values[2] - elbow_angle(arm)
+    status = int(wrist_x < 0) | int(elbow >= 0) << 1 | int(values[4] <= 0) << 2
+    return (status, turn), np.r_[wrist_x / arm.robot.reach, elbow, values[4], values]
+
+
+def status_turn(arm: Arm, readings: np.ndarray) -> tuple[int, int]:
+    """KUKA's (S, T) of the nominal readings ``readings`` (6,) [rad] (module docstring)."""
+    return _flag_margins(arm, readings)[0]
+
+
+def flags_match(arm: Arm, readings: np.ndarray, flags: tuple[int, int], tolerance: float = FLAG_TOLERANCE) -> bool:
+    """Whether ``readings`` (6,) [rad] have the (S, T) ``flags``, bits whose quantity is within
+    ``tolerance`` [rad] of its boundary (an axis at 0 written rounded) counting as either."""
+    (status, turn), margins = _flag_margins(arm, readings)
+    clear = np.abs(margins) > tolerance
+    s_mask = sum(1 << i for i in range(3) if clear[i])
+    t_mask = sum(1 << i for i in range(6) if clear[3 + i])
+    return (status ^ flags[0]) & s_mask == 0 and (turn ^ flags[1]) & t_mask == 0
 
 
 def branch_seeds(arm: Arm, seed: np.ndarray, turn: int) -> list[np.ndarray]:

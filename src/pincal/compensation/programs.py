@@ -46,7 +46,7 @@ def program_texts(table: Compensation, comment: str) -> tuple[str, ...]:
         return (compensated_csv(table, comment),)
     if program.format == "urscript":
         return (rewrite_urscript(program, table.changed, table.readings, table.commanded, comment),)
-    return rewrite_krl(program, table.changed, table.readings, table.commanded, comment)
+    return rewrite_krl(program, table.changed, table.readings, table.commanded, comment, table.flags)
 
 
 def output_paths(program: TargetProgram, out: str | Path) -> tuple[Path, ...]:

@@ -40,6 +40,8 @@ class Compensation:
         notes: What the summary says besides the numbers: seeds taken from the nominal zero
             (with the branch found), motions left as written, targets skipped.
         tcp: The TCP frame named, and the program frame (``"root"``, ``"base"``, ``"device"``).
+        flags: (N,) per target the configuration flags of ``readings`` (KUKA's S, T) when its
+            program gives them, else None.
     """
 
     program: TargetProgram
@@ -54,6 +56,7 @@ class Compensation:
     residual_rad: np.ndarray
     notes: tuple[str, ...] = ()
     tcp: tuple[str, str] = ("", "root")
+    flags: tuple[tuple[int, int] | None, ...] = ()
 
     def __len__(self) -> int:
         return len(self.status)

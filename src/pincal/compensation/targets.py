@@ -64,6 +64,8 @@ class Target:
         tcp_frame: The URDF frame the TCP is on; ``None``: the command's ``--tcp`` or default.
         branch: Configuration flags the controller selects a solution by (KUKA ``S``, ``T``),
             or ``None``.
+        branch_spans: (start, end) of each flag's text, rewritten when the compensated readings
+            have other flags.
         old: The values as written, in the format's units (numbers chosen near them when rewritten).
     """
 
@@ -79,6 +81,7 @@ class Target:
     tcp: np.ndarray = field(default_factory=lambda: np.eye(4))
     tcp_frame: str | None = None
     branch: tuple[int, int] | None = None
+    branch_spans: tuple[tuple[int, int], ...] = ()
     old: tuple[float, ...] = ()
 
 
