@@ -268,3 +268,27 @@ def test_a_joint_error_map_plugs_into_the_calibrated_arm(tmp_path, nominal_folde
         reached = frame_poses(robot("kr5"), "link_6", joint_map.angles(readings))[0]
         wanted = frame_poses(robot("kr5"), "link_6", qi)[0]
         np.testing.assert_allclose(reached, wanted, atol=1e-9)
+
+
+@pytest.mark.parametrize("name", ["kr5", "ur5"])
+def test_windows_line_endings_and_other_bytes_are_kept(tmp_path, calibrated_cases, name):
+    """A program with CRLF line endings (KUKA's editor writes them) and non-ASCII bytes in a comment:
+    only the targets' numbers and the provenance line differ, byte for byte."""
+    if name == "kr5":
+        src, dat = krl_program(path_configurations("kr5", 5, seed=121))
+        files = {"c.src": src.replace("; start", "; Stra\xdfe \xb0"), "c.dat": dat}
+        encoding = "latin-1"
+    else:
+        files = {"c.script": urscript_program("ur5", path_configurations("ur5", 8, seed=122)).replace(
+            "# last", "# dernier \u00e9tat")}
+        encoding = "utf-8"
+    for file, text in files.items():
+        (tmp_path / file).write_bytes(text.replace("\n", "\r\n").encode(encoding))
+    table = compensate(calibrated_cases[name].folder, tmp_path / next(iter(files)))
+    assert table.changed.all()
+    for (file, text), new in zip(files.items(), program_texts(table, "PROVENANCE")):
+        old_lines = text.replace("\n", "\r\n").encode(encoding).split(b"\r\n")
+        new_lines = [line for line in new.encode(encoding).split(b"\r\n") if b"PROVENANCE" not in line]
+        assert len(new_lines) == len(old_lines) and b"\n" not in b"".join(new_lines)
+        changed = {k + 1 for k, (a, b) in enumerate(zip(old_lines, new_lines)) if a != b}
+        assert changed == {t.line for t in table.program.targets if table.program.paths[t.file].name == file}

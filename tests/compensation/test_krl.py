@@ -132,3 +132,14 @@ def test_s_and_t_are_rewritten_when_the_compensated_readings_have_others(files):
     new_dat = rewrite_krl(program, changed, np.zeros((5, 6)), commanded, "p", flags)[1]
     line = new_dat.splitlines()[program.targets[xp1].line]  # one comment line above
     assert ",S 'B010',T 'B100010'," in line and line.count("'B") == 2
+
+
+def test_declarations_no_move_goes_to_are_not_read_as_points(tmp_path):
+    """A partial FRAME and an FDAT in the .dat stay as they are; only points moved to must be complete."""
+    path = _bad(tmp_path, "DEF p( )\nPTP XP1\nEND\n", "DEFDAT p\nDECL FRAME OFFSET1={X 10}\n"
+                "DECL FDAT FP1={TOOL_NO 1,BASE_NO 0}\nDECL E6AXIS XP1={A1 0,A2 -90,A3 90,A4 0,A5 30,A6 0}\nENDDAT\n")
+    program = read_krl(path, KR5)
+    assert [(t.name, t.line) for t in program.targets] == [("XP1", 4)]
+    bad = _bad(tmp_path, "DEF p( )\nPTP FP1\nEND\n", "DEFDAT p\nDECL FDAT FP1={TOOL_NO 1,BASE_NO 0}\nENDDAT\n")
+    with pytest.raises(TargetFileError, match="FDAT FP1 is no point: a move goes to it"):
+        read_krl(bad, KR5)

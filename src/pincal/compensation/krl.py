@@ -144,25 +144,30 @@ def _point(text: str, code: str, brace: int, name: str, file: int, path: Path, j
     return None
 
 
-def _definitions(texts, codes, paths, joint_names) -> dict[str, Target]:
-    """{NAME: its point} of every point declared or assigned in the files (one place each)."""
+def _definitions(codes) -> dict[str, list[tuple[int, int, str, str]]]:
+    """{NAME: [(file, offset of its '{', name as written, declared type or ''), ...]} of every
+    aggregate declared or assigned to a name in the files (points, and FDAT, PDAT... alike)."""
     out = {}
-    for file, (text, code, path) in enumerate(zip(texts, codes, paths)):
+    for file, code in enumerate(codes):
         for m in _DEFINITION.finditer(code):
-            kind, name = (m.group(1) or "").upper(), m.group(2)
-            if kind and kind not in POINT_TYPES:
-                continue
-            point = _point(text, code, m.end() - 1, name, file, path, joint_names)
-            if point is None:
-                if kind:
-                    raise TargetFileError(path, line_at(text, m.start(2)), f"{kind} {name}: no complete point")
-                continue
-            if name.upper() in out:
-                first = out[name.upper()]
-                raise TargetFileError(path, point.line, f"{name} is defined twice (first in "
-                                      f"{paths[first.file].name}, line {first.line}): which one is the target?")
-            out[name.upper()] = point
+            kind = (m.group(1) or "").upper()
+            out.setdefault(m.group(2).upper(), []).append((file, m.end() - 1, m.group(2), kind))
     return out
+
+
+def _defined_point(texts, codes, paths, places, joint_names) -> Target:
+    """The point a name of the program is defined as: once, a complete point."""
+    (file, brace, name, kind), *others = places
+    text, path = texts[file], paths[file]
+    if others:
+        again = others[0]
+        raise TargetFileError(paths[again[0]], line_at(texts[again[0]], again[1]), f"{name} is defined twice "
+                              f"(first in {path.name}, line {line_at(text, brace)}): which one is the target?")
+    point = _point(text, codes[file], brace, name, file, path, joint_names) if kind in ("", *POINT_TYPES) else None
+    if point is None:
+        raise TargetFileError(path, line_at(text, brace), f"{kind or 'the aggregate'} {name} is no point: a move "
+                              "goes to it")
+    return point
 
 
 def _dat_beside(src: Path) -> Path | None:
@@ -174,9 +179,10 @@ def _dat_beside(src: Path) -> Path | None:
 
 def _read(path: Path) -> str:
     """The file's text, each byte one character (KUKA's editor writes Windows-1252: written back
-    in the same encoding, every byte is kept)."""
+    in the same encoding, every byte is kept), line endings as they are."""
     try:
-        return path.read_text(encoding=ENCODING)
+        with open(path, encoding=ENCODING, newline="") as f:
+            return f.read()
     except OSError as exc:
         raise TargetFileError(path, None, f"cannot read: {exc.strerror or exc}") from None
 
@@ -207,9 +213,10 @@ def _motions(texts, codes, paths, definitions, joint_names) -> tuple[dict, list[
             continue
         key = name.group(1).upper()
         if key in definitions:
-            point = targets.get(key) or replace(definitions[key], order=m.start(), branch=None)
+            defined = _defined_point(texts, codes, paths, definitions[key], joint_names)
+            point = targets.get(key) or replace(defined, order=m.start(), branch=None)
             if ptp and point.branch is None:
-                point = replace(point, branch=definitions[key].branch)
+                point = replace(point, branch=defined.branch)
             targets[key] = point
         elif len(paths) == 1:
             raise TargetFileError(src, line, f"{command} {name.group(1)}: {name.group(1)} is not declared in "
@@ -233,7 +240,7 @@ def read_krl(path: str | Path, joint_names: tuple[str, ...], text: str | None = 
     paths = (src,) if dat is None else (src, dat)
     texts = (_read(src) if text is None else text, *(() if dat is None else (_read(dat),)))
     codes = tuple(_mask(t) for t in texts)
-    definitions = _definitions(texts, codes, paths, joint_names)
+    definitions = _definitions(codes)
     targets, kept = _motions(texts, codes, paths, definitions, joint_names)
     if not targets:
         raise TargetFileError(src, None, "no target: no PTP or LIN to a point (an aggregate or a declared "

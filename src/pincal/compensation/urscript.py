@@ -133,7 +133,8 @@ def read_urscript(path: str | Path, joint_names: tuple[str, ...], text: str | No
     path = Path(path)
     if text is None:
         try:
-            text = path.read_text(encoding="utf-8")
+            with open(path, encoding="utf-8", newline="") as f:  # line endings as they are
+                text = f.read()
         except (OSError, UnicodeDecodeError) as exc:
             raise TargetFileError(path, None, f"cannot read: {getattr(exc, 'strerror', None) or exc}") from None
     code, n = _mask(text), len(joint_names)
