@@ -3,7 +3,7 @@ reader's fast paths, the folders the tests read.
 
 Every test folder imports them as ``from helpers import ...`` (``tests/`` is on the path:
 ``pythonpath`` in pyproject.toml's pytest options); fixtures and hooks live in the conftest files.
-Thematic helpers are in ``helpers.measurements`` and ``helpers.viewer``.
+Thematic helpers are in ``helpers.measurements``, ``helpers.viewer`` and ``helpers.compensation``.
 """
 
 from __future__ import annotations
