@@ -7,6 +7,10 @@ import pinocchio as pin
 
 from ..errors import RobotModelError
 from ..robot.model import Robot
+from ..util.numbers import format_number
+
+#: Values below this [m, rad] are rounding noise (``cos(π/2)`` = 6e-17): written ``0``.
+NOISE = 1e-15
 
 
 def read_only(array) -> np.ndarray:
@@ -56,5 +60,6 @@ def xyzrpy_to_pose(values) -> np.ndarray:
 
 
 def fmt(value: float) -> str:
-    """Full-precision text of a float (``repr``, round-trips exactly)."""
-    return repr(float(value))
+    """Text of a length [m] or an angle [rad] in an export: ``util.numbers.format_number``, values
+    below ``NOISE`` as ``0``."""
+    return format_number(value, zero_below=NOISE)

@@ -1,7 +1,9 @@
 """The export files, written beside ``calibrated.urdf``.
 
 ``dh_standard.csv`` and ``dh_modified.csv``: comment lines (``#``), then one
-CSV table, SI units (m, rad), floats in full precision (``repr``)::
+CSV table, SI units (m, rad), numbers as ``util.numbers.format_number``
+writes them (the shortest text that round-trips; ``-10``, not
+``-9.99999999999999``; below 1e-15 ``0``)::
 
     joint,kind,d,theta,a,alpha,beta,x,y,z,roll,pitch,yaw        (dh_standard.csv)
     joint,kind,alpha,a,beta,theta,d,x,y,z,roll,pitch,yaw        (dh_modified.csv)
@@ -21,8 +23,9 @@ tip(q) = base · A_1(q_1) · ... · A_n(q_n) · tool.
 
 ``ur_kinematics.yaml`` (UR arms only): ur_description's
 ``default_kinematics.yaml`` layout, ``kinematics: {shoulder: {x, y, z,
-roll, pitch, yaw}, ..., wrist_3: {...}, hash: calib_...}``; comments state
-the chain and the tool transform (``pincal.exports.ur``).
+roll, pitch, yaw}, ..., wrist_3: {...}, hash: calib_...}``, numbers as floats
+(``util.numbers.yaml_number``); comments state the chain, the layout and the
+tool transform (``pincal.exports.ur``).
 """
 
 from __future__ import annotations
@@ -32,8 +35,9 @@ import io
 from pathlib import Path
 
 from ..robot.model import Robot, is_universal_robot
+from ..util.numbers import yaml_number
 from ..util.output import atomic_file
-from ._frames import fmt, pose_to_xyzrpy
+from ._frames import NOISE, fmt, pose_to_xyzrpy
 from .dh_tables import ModifiedDHTable, StandardDHTable, modified_dh_table, standard_dh_table
 from .ur import POSE_KEYS, UR_ENTRIES, URKinematics, ur_kinematics
 
@@ -116,29 +120,22 @@ def modified_dh_csv(table: ModifiedDHTable, source: str = "") -> str:
     )
 
 
-def _yaml_float(value: float) -> str:
-    """A float YAML 1.1 readers (PyYAML, xacro) take as a float: ``1e-05`` -> ``1.0e-05``."""
-    text = repr(float(value))
-    if "." not in text and "e" in text:
-        mantissa, exponent = text.split("e")
-        text = f"{mantissa}.0e{exponent}"
-    return text
-
-
 def ur_kinematics_yaml(kin: URKinematics, source: str = "") -> str:
     """Text of ``ur_kinematics.yaml`` (ur_description's default_kinematics.yaml layout)."""
-    tool = " ".join(_yaml_float(v) for v in pose_to_xyzrpy(kin.tool))
+    tool = " ".join(yaml_number(v, zero_below=NOISE) for v in pose_to_xyzrpy(kin.tool))
     lines = [
         f"# ur_description kinematics{' of ' + source if source else ''}, from pincal; units m, rad",
         "# base_link * Rz(pi) * shoulder * Rz(q1) * upper_arm * Rz(q2) * forearm * Rz(q3)",
         "#   * wrist_1 * Rz(q4) * wrist_2 * Rz(q5) * wrist_3 * Rz(q6) = wrist_3_link",
-        f"# base_link is the calibrated model's {kin.reference}",
+        "# layout: the factory's (the UR's DH table: each entry x, y, z, a twist as roll, small tilts and",
+        "#   turns); a calibration reads as small changes of the stock default_kinematics.yaml",
+        f"# base_link is the calibrated model's {kin.reference}; wrist_3_link is its {kin.tool_name}",
         f"# tool: the calibrated {kin.tool_name} in ur_description's wrist_3_link,"
         f" x y z roll pitch yaw = {tool}",
         "kinematics:",
     ]
-    for entry, values in zip(UR_ENTRIES, kin.values):
-        body = ", ".join(f"{key}: {_yaml_float(v)}" for key, v in zip(POSE_KEYS, values))
+    for entry, values in zip(UR_ENTRIES, kin.texts):
+        body = ", ".join(f"{key}: {text}" for key, text in zip(POSE_KEYS, values))
         lines.append(f"  {entry}: {{{body}}}")
     lines.append(f"  hash: {kin.hash}")
     return "\n".join(lines) + "\n"

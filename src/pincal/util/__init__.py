@@ -1,8 +1,9 @@
-"""Helpers every layer may use: distinct values and medians, work on every core, units, the
-device noise model, atomic outputs."""
+"""Helpers every layer may use: distinct values and medians, work on every core, units, numbers as
+written, the device noise model, atomic outputs."""
 
 from .arrays import distinct, median, rows_by_value
 from .noise import NOISE_KINDS, check_noise_kind, noise_sigma, sample_noise
+from .numbers import format_number, yaml_number
 from .output import atomic_file, check_writable, current_umask, staged_directory
 from .parallel import Background, map_blocks, worker_count
 from .units import ANGLE_UNITS, LENGTH_UNITS, NUMBER, parse_number, parse_units
@@ -15,6 +16,7 @@ __all__ = [
     "check_writable",
     "current_umask",
     "distinct",
+    "format_number",
     "LENGTH_UNITS",
     "map_blocks",
     "median",
@@ -27,4 +29,5 @@ __all__ = [
     "sample_noise",
     "staged_directory",
     "worker_count",
+    "yaml_number",
 ]
