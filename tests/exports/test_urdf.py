@@ -117,6 +117,45 @@ def test_meshes_still_resolve(tmp_path, name):
             assert Path(g.meshPath).is_file(), g.meshPath
 
 
+def _joint_rpy(path, name) -> np.ndarray:
+    """(3,) the rpy numbers a URDF writes for joint ``name`` (urdf_parser_py: an independent reader)."""
+    from urdf_parser_py.urdf import URDF
+
+    return np.array(URDF.from_xml_string(path.read_bytes()).joint_map[name].origin.rpy, dtype=float)
+
+
+@pytest.mark.parametrize("joint,turn", [
+    ("joint_a1", (0.002, 0.0, 0.0)),  # the file says rpy="π 0 0": roll past π, written near π
+    ("joint_a1", (-0.001, 0.003, -0.002)),
+    ("joint_a5", (0.0, 0.002, 0.0)),  # rpy="0 π/2 0": pitch past π/2, the other triple
+    ("joint_a5", (0.003, -0.002, 0.0)),
+    ("joint_a3", (0.0, 0.0, 0.01)),  # rpy="0 0 0", 0.57°
+])
+def test_a_rotation_within_a_degree_is_written_in_the_files_branch(tmp_path, joint, turn):
+    kr5 = robot("kr5")
+    model = kr5.model.copy()
+    jid = model.getJointId(joint)
+    model.jointPlacements[jid] = model.jointPlacements[jid] * pin.SE3(pin.exp3(np.array(turn)), np.zeros(3))
+    path = tmp_path / "calibrated.urdf"
+    write_chain_urdf(kr5, kr5.with_model(model).chain(), path)
+    old, new = _joint_rpy(kr5.urdf_path, joint), _joint_rpy(path, joint)
+    assert np.abs(new - old).max() < 2 * np.abs(turn).max(), (old, new)  # small changes of the file's numbers
+    again = pin.buildModelFromUrdf(str(path))
+    assert np.allclose(again.jointPlacements[again.getJointId(joint)].rotation, model.jointPlacements[jid].rotation,
+                       rtol=0, atol=1e-12)
+
+
+def test_a_rotation_far_from_the_files_is_written_as_pinocchio_reads_it(tmp_path):
+    kr5 = robot("kr5")
+    model = kr5.model.copy()
+    jid = model.getJointId("joint_a1")
+    model.jointPlacements[jid] = model.jointPlacements[jid] * pin.SE3(pin.exp3(np.array([0.1, 0, 0])), np.zeros(3))
+    path = tmp_path / "calibrated.urdf"
+    write_chain_urdf(kr5, kr5.with_model(model).chain(), path)
+    expected = pin.rpy.matrixToRpy(model.jointPlacements[jid].rotation)
+    np.testing.assert_allclose(_joint_rpy(path, "joint_a1"), expected, rtol=0, atol=1e-12)
+
+
 # --------------------------------------------------------------------------- minimal diff
 
 

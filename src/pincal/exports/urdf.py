@@ -18,7 +18,16 @@ shows only what the calibration changed:
   version, measurement file and its SHA-256, UTC date, and what stayed nominal.
 
 Joint zero offsets are part of the origins (a rotation about the joint
-axis), never ``<calibration>`` tags. The file is edited as text
+axis), never ``<calibration>`` tags. Numbers are written as every export
+writes them (``util.numbers``: ``-10``, not ``-9.99999999999999``; below
+1e-15 m or rad ``0``). A rotation within a degree of the file's is written
+in the file's rpy branch: of its two roll-pitch-yaw triples (pitch within
+π/2, or past it), the one nearest the file's numbers, each angle within π of
+the file's (``3.1426``, not ``-3.1406``, beside ``3.14159``), so the diff
+reads as small changes. At a pitch of ±π/2 (gimbal lock) roll and yaw turn
+about one axis: a tilt about the third one (the child's z where the file
+says ``rpy="0 1.5708 0"``) has no small rpy change, and roll and yaw move
+by whatever it takes (near ±π/2 for a tilt larger than the pitch change). The file is edited as text
 (``pincal.xmltext``) and the same edits are made to the lxml tree; the
 written bytes are parsed again and must give that tree, or nothing is written.
 
@@ -51,6 +60,7 @@ from ..identification.tip_frame import TipFrameFit, nominal_tip_note, tip_note, 
 from ..robot.load import parse_urdf_xml
 from ..robot.model import Robot
 from ..util.output import atomic_file
+from ._frames import fmt
 from .provenance import PROVENANCE_MARKER, comment_safe, urdf_provenance
 from .xmltext import XMLTextError, apply_edits, line_prefix, match_elements, same_document, scan, whole_lines
 
@@ -63,6 +73,8 @@ MEASURED_POINT = "measured_point"
 
 #: Written values within this of the file's [m, rad] keep the file's text.
 _SAME = 1e-12
+#: A rotation within this of the file's [rad] (1°) is written in the file's rpy branch.
+NOMINAL_BRANCH = np.deg2rad(1.0)
 _TARGET_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]*\Z")
 _DECLARATION = re.compile(r"<\?xml\s")
 
@@ -89,8 +101,8 @@ class _Edits:
 
 
 def _fmt(values: np.ndarray) -> str:
-    """Shortest round-trip text; values below 1e-15 (rounding noise) as ``0``."""
-    return " ".join(repr(float(v)) if abs(v) >= 1e-15 else "0" for v in values)
+    """The values as exports write them (``_frames.fmt``: round decimals kept, below 1e-15 ``0``)."""
+    return " ".join(fmt(v) for v in values)
 
 
 def _wrap(angles: np.ndarray) -> np.ndarray:
@@ -98,14 +110,15 @@ def _wrap(angles: np.ndarray) -> np.ndarray:
 
 
 def _rpy_near(rotation: np.ndarray, old: np.ndarray | None) -> np.ndarray:
-    """(3,) roll, pitch, yaw of ``rotation`` [rad]: of its two solutions, the
-    one nearer the file's ``old`` values (a readable diff near pitch ±π/2)."""
+    """(3,) roll, pitch, yaw of ``rotation`` [rad]. Within ``NOMINAL_BRANCH`` of the file's
+    rotation (``old``, its rpy): the triple nearest the file's numbers, of the two a rotation has
+    (pitch within π/2 or past it), each angle taken within π of the file's; else Pinocchio's."""
     rpy = pin.rpy.matrixToRpy(rotation)
-    roll, pitch, yaw = rpy
-    other = _wrap([roll + np.pi, np.pi - pitch, yaw + np.pi])
-    if old is None:
+    if old is None or np.linalg.norm(pin.log3(pin.rpy.rpyToMatrix(*old).T @ rotation)) > NOMINAL_BRANCH:
         return rpy
-    return min((rpy, other), key=lambda c: np.abs(_wrap(c - old)).sum())
+    roll, pitch, yaw = rpy
+    candidates = [old + _wrap(c - old) for c in (rpy, np.array([roll + np.pi, np.pi - pitch, yaw + np.pi]))]
+    return min(candidates, key=lambda c: np.abs(c - old).sum())
 
 
 def _floats(text: str | None) -> np.ndarray | None:
