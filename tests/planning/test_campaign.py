@@ -321,3 +321,23 @@ def test_a_dh_table_robot_stands_on_its_first_link(tmp_path):
         == dh.joint_names[0] for a in under)
     assert {"link_2_0", "link_6_0", "pincal_fixture"} <= set(checker.floor_objects)
     assert checker.is_free(np.deg2rad(UR5_LOCK)) and not checker.is_free(np.zeros(6))
+
+
+def test_joint_file_in_degrees_writes_round_readings_round(tmp_path):
+    """The README's UR5 plan in degrees: readings within 1e-9° of whole degrees are written as whole
+    degrees (``-10``, not ``-9.99999999999999``)."""
+    from pincal.measurements.join import read_joint_log
+    from pincal.planning.campaign import write_joints
+
+    joints = tmp_path / "joints.csv"
+    code, _, err = _run(["plan", "--robot", "ur5", "--lock", ",".join(map(str, UR5_LOCK)), "--points", "36",
+                         "--noise", "0.05", "--no-pose-table", "--write-joints", str(joints), "--angle-unit", "deg"])
+    assert code == 0, err
+    cells = [row.split(",")[1:] for row in joints.read_text().splitlines()[1:]]
+    values = read_joint_log(joints, robot("ur5").joint_names).angles
+    whole = np.abs(values - np.round(values)) < 1e-9
+    assert whole.sum() > len(cells)  # the locks and most sweep steps are whole degrees
+    written = [cell for row, flags in zip(cells, whole) for cell, is_whole in zip(row, flags) if is_whole]
+    assert written == [str(int(v)) for v in np.round(values[whole])]
+    with pytest.raises(ValueError, match="unknown angle unit"):
+        write_joints(tmp_path / "x.csv", None, angle_unit="grad")

@@ -38,6 +38,7 @@ from ..measurements import POSE
 from ..robot.model import Robot
 from ..simulation import CampaignPlan, sweep_angles
 from ..util.arrays import distinct
+from ..util.numbers import format_number
 from ..util.output import atomic_file
 from .collision import CollisionChecker, UnsafeConfigurationError
 
@@ -347,7 +348,9 @@ def write_joints(path: str | Path, campaign: Campaign, angle_unit: str = "rad") 
     """Write the campaign as a JOINTS.csv (the layout ``pincal join`` reads), atomically.
 
     Header ``sweep,<chain joint names>``, one row per robot point in execution
-    order, readings at full precision (``repr(float)``) in ``angle_unit``.
+    order, readings in ``angle_unit`` as ``util.numbers.format_number`` writes
+    them (the shortest text that round-trips; a value a few ulps off a round
+    one as that value: ``-10``, not ``-9.99999999999999``).
     No comment lines, no base rows.
 
     Raises:
@@ -358,7 +361,7 @@ def write_joints(path: str | Path, campaign: Campaign, angle_unit: str = "rad") 
     values = np.rad2deg(campaign.q) if angle_unit == "deg" else campaign.q
     lines = [",".join(["sweep", *campaign.joint_names])]
     for i, row in enumerate(values.tolist()):
-        lines.append(",".join([campaign.label(i), *(repr(float(v)) for v in row)]))
+        lines.append(",".join([campaign.label(i), *(format_number(v) for v in row)]))
     with atomic_file(path) as tmp, open(tmp, "w", encoding="utf-8", newline="\n") as f:
         f.write("\n".join(lines) + "\n")
 

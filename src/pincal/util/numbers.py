@@ -2,16 +2,16 @@
 
 ``format_number(v)``: a round decimal (at most ``ROUND_DIGITS`` = 12
 significant digits, what people write: ``0.089159``, ``1.57079632679``)
-whose float is within ``ULPS`` = 8 units in the last place of ``v``
+whose float is within ``ULPS`` = 16 units in the last place of ``v``
 (``math.ulp``), the shortest such; else the shortest text that round-trips
 (``repr``), digit for digit. An integral value is written without ``.0``.
 So a float read from a short decimal comes back as that decimal, and one
 that arithmetic left a few ulps off a round decimal comes back as the
 decimal (degrees through radians and back: ``-9.99999999999999`` is 6 ulps
-off ``-10``, written ``-10``); the change is at most 8 ulps (2e-15
-relative), below anything a robot, a tracker or a controller resolves.
-Any other float keeps every digit: within 8 ulps of a 12-digit decimal is
-one float in about a thousand, and then it moves by those few ulps. ``zero_below`` writes values smaller in
+off ``-10``, ``29.999999999999964`` 10 ulps off ``30``); the change is at
+most 16 ulps (4e-15 relative), below anything a robot, a tracker or a
+controller resolves. Any other float keeps every digit: within 16 ulps of a
+12-digit decimal is about one float in 500, and then it moves by those few ulps. ``zero_below`` writes values smaller in
 magnitude as ``0`` (rounding noise such as ``cos(π/2)`` = 6e-17, where the
 caller knows the scale: lengths in metres, angles in radians).
 
@@ -26,7 +26,7 @@ import math
 __all__ = ["ROUND_DIGITS", "ULPS", "format_number", "yaml_number"]
 
 #: How far [units in the last place] a float may be from the round decimal written for it.
-ULPS = 8
+ULPS = 16
 #: A round decimal has at most this many significant digits.
 ROUND_DIGITS = 12
 
