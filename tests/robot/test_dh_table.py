@@ -208,6 +208,23 @@ ROW = "j1,0.1,0,0.2,1.5"
     (f"# units:\n{HEADER}\n{ROW}\n", 1, "empty units line"),
     (f"# units: length=mm\n# units: angle=deg\n{HEADER}\n{ROW}\n", 2, "second units line (first at line 1)"),
     (f"{HEADER}\n# units: length=mm\n{ROW}\n", 2, "units line must come before the header"),
+    # Units judged from the values: a link over 10 m, an angle over a full turn, a limit over two.
+    (f"{HEADER},lower,upper\nj1,290,0,0,-90,-180,180\nj2,0,-90,270,0,-180,180\n", 2,
+     "column 'd' = 290 is read as 290 m (no '# units:' line: metres and radians), a link longer than any "
+     "serial arm's (10 m): the table looks like millimetres and degrees: add the line "
+     "'# units: length=mm angle=deg' before the header"),
+    (f"{HEADER}\nj1,0.29,0,0,-90\n", 2, "column 'alpha' = -90 is read as -90 rad (no '# units:' line: metres "
+     "and radians), more than a full turn (2π rad): the table looks like degrees: add the line "
+     "'# units: length=m angle=deg'"),
+    (f"{HEADER},lower,upper\nj1,0.29,0,0,1.5,-170,170\n", 2, "column 'lower' = -170 is read as -170 rad"),
+    (f"# units: length=m\n{HEADER}\nj1,0.29,0,0,0\nj2,0,0,425,0\n", 4, "declared at line 1), a link longer "
+     "than any serial arm's (10 m): the table looks like millimetres: write the units line "
+     "'# units: length=mm angle=rad'"),
+    (f"# units: length=mm angle=deg\n{HEADER}\nj1,0.29,0,0,90\nj2,0,0,0.425,0\n", 1,
+     "declared millimetres, but the offsets add up to 0.715 mm: no arm is that small; the values look like "
+     "metres: declare length=m"),
+    (f"# units: length=mm\n{HEADER}\nj1,29000,0,0,0\n", 3, "is read as 29 m (declared at line 1), a link "
+     "longer than any serial arm's (10 m) in mm or any unit pincal reads"),
 ])
 def test_bad_tables_are_refused_with_file_line_and_cause(tmp_path, capsys, text, line, cause):
     path = tmp_path / "bad.csv"
@@ -220,6 +237,24 @@ def test_bad_tables_are_refused_with_file_line_and_cause(tmp_path, capsys, text,
     err = capsys.readouterr().err.strip().splitlines()
     where = f"{path}:{line}: " if line is not None else f"{path}: "
     assert len(err) == 1 and where in err[0] and cause in err[0]
+
+
+def test_a_table_in_millimetres_and_degrees_without_its_units_line_runs_nothing(tmp_path, capsys):
+    """The KR5 table without its ``# units:`` line: simulate, plan and identify refuse it in one line
+    with the line to add, and write nothing."""
+    table = tmp_path / "kr5.csv"
+    table.write_text("\n".join(line for line in (DATA / "kr5_classic_mm_deg.csv").read_text().splitlines()
+                               if not line.startswith("# units:")) + "\n")
+    meas = tmp_path / "meas.csv"
+    meas.write_text("# pincal-measurements v1\n")
+    for argv in (["simulate", "--dh", str(table), "--out", str(tmp_path / "sim.csv")],
+                 ["plan", "--dh", str(table)],
+                 ["identify", str(meas), "--dh", str(table), "--out", str(tmp_path / "out")]):
+        assert main(argv) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and f"{table}:6: column 'a' = 180 is read as 180 m" in err[0], err
+        assert "add the line '# units: length=mm angle=deg' before the header" in err[0]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["kr5.csv", "meas.csv"]
 
 
 def test_missing_table_and_nothing_left_behind(tmp_path, capsys):

@@ -14,6 +14,9 @@ header gives the units of the values (``L``: ``m`` or ``mm``, ``A``: ``rad``
 or ``deg``; default ``m`` and ``rad``); an unknown key or value is refused.
 The joint limits ``lower,upper`` are both given or both absent, in the angle
 unit; absent, every joint gets ±π. Inside pincal everything is SI (m, rad).
+The values are judged in their units (``dh_units``): a link over 10 m or an
+angle over a full turn is refused, with the ``# units:`` line to add
+(``# units: length=mm angle=deg`` for a table in millimetres and degrees).
 
 Conventions (``q_i`` the reading of joint i, ``n`` rows, DH frame 0 is the
 URDF's base link ``base_link``):
@@ -38,8 +41,12 @@ The URDF (``table_urdf``) has one revolute joint a row (axis z, the row's
 limits), one link a joint with a primitive visual and collision (a cylinder
 along the joint axis, cylinders along the link's offsets, sized from the
 robot's reach) and a small inertial, and a fixed tip link ``flange`` at
-frame n. Classic: link i's frame is ``frame_{i-1} · Rz(θ_i + q_i)``, the
-joint frame on axis i; modified: link i's frame is frame i.
+frame n. A comment (``table_comment``) carries the table's rows in SI: the
+calibrated URDF, a minimal diff of this one, keeps it, and pincal's DH tables
+of the robot (``dh.csv``, the printed table, ``dh_standard.csv``) read it
+back (``embedded_table``) to follow the table's own signs and zeros.
+Classic: link i's frame is ``frame_{i-1} · Rz(θ_i + q_i)``, the joint frame
+on axis i; modified: link i's frame is frame i.
 """
 
 from __future__ import annotations
@@ -51,17 +58,20 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import pinocchio as pin
 
 from ..errors import DHTableError
 from ..geometry.spatial import rot_x, rot_z, translation
+from ..util.numbers import format_number
 from ..util.output import atomic_file
 from ..util.units import ANGLE_UNITS, LENGTH_UNITS, parse_number, parse_units
+from .dh_shapes import link_element, origin_element
+from .dh_units import LENGTH_COLUMNS, check_table_units
 from .load import load_robot
 from .model import Robot
 
-__all__ = ["BASE_LINK", "CONVENTIONS", "DEFAULT_LIMIT", "DHTable", "TIP_LINK", "dh_frames",
-           "load_robot_from_dh", "read_dh_table", "table_urdf", "write_table_urdf"]
+__all__ = ["BASE_LINK", "CONVENTIONS", "DEFAULT_LIMIT", "DHTable", "TABLE_COMMENT", "TIP_LINK", "dh_frames",
+           "embedded_table", "load_robot_from_dh", "read_dh_table", "table_comment", "table_urdf",
+           "write_table_urdf"]
 
 #: The two DH conventions and their columns, in file order.
 CONVENTIONS = {
@@ -76,6 +86,9 @@ TIP_LINK = "flange"
 BASE_LINK = "base_link"
 
 _LIMITS = ("lower", "upper")
+#: First words of the comment that carries a table in its URDF (``table_comment``).
+TABLE_COMMENT = "pincal DH table"
+_EMBEDDED = re.compile(re.escape(TABLE_COMMENT) + r" \((classic|modified); m, rad\)[^\n]*\n[^\n]*\n(.*?)-->", re.S)
 _JOINT_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_.\-]*$")
 
 
@@ -121,13 +134,12 @@ def _split(text: str) -> list[str]:
     return [field.strip() for field in text.split(",")]
 
 
-def _parse_units(path: Path, line_no: int, text: str) -> tuple[float, float]:
-    """(length scale [m/unit], angle scale [rad/unit]) of a ``# units:`` line."""
+def _parse_units(path: Path, line_no: int, text: str) -> tuple[str, str]:
+    """(length unit, angle unit) of a ``# units:`` line."""
     try:
-        length, angle = parse_units(text.split(":", 1)[1])
+        return parse_units(text.split(":", 1)[1])
     except ValueError as exc:
         raise DHTableError(path, line_no, f"units: {exc}") from None
-    return LENGTH_UNITS[length], ANGLE_UNITS[angle]
 
 
 def _check_header(path: Path, line_no: int, fields: list[str], convention: str) -> bool:
@@ -173,26 +185,24 @@ def read_dh_table(path: str | Path, convention: str = "classic") -> DHTable:
         raise DHTableError(path, None, "no such DH table file") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise DHTableError(path, None, f"cannot read: {exc}") from None
-    (length, angle), header, header_line, rows = _table_lines(path, lines, convention)
+    units, units_line, header, header_line, rows = _table_lines(path, lines, convention)
     with_limits = header[-2:] == list(_LIMITS)
-    columns = CONVENTIONS[convention][1:]
     names: list[str] = []
-    values = {c: [] for c in (*columns, *_LIMITS)}
     first_line: dict[str, int] = {}
     reserved = {BASE_LINK, TIP_LINK, *(f"link_{i + 1}" for i in range(len(rows))), f"link_{len(rows)}-{TIP_LINK}"}
+    raw = []
     for line_no, fields in rows:
-        name = fields[0]
-        _check_joint_name(path, line_no, name, reserved, first_line)
-        first_line[name] = line_no
-        names.append(name)
-        for column, text in zip(header[1:], fields[1:]):
-            scale = length if column in ("d", "a") else angle
-            values[column].append(_number(path, line_no, column, text) * scale)
-        if with_limits:
-            lo, hi = values["lower"][-1], values["upper"][-1]
-            if not lo < hi:
-                raise DHTableError(path, line_no,
-                                   f"joint {name!r}: lower limit {fields[-2]} is not below upper {fields[-1]}")
+        _check_joint_name(path, line_no, fields[0], reserved, first_line)
+        first_line[fields[0]] = line_no
+        names.append(fields[0])
+        raw.append((line_no, {c: _number(path, line_no, c, t) for c, t in zip(header[1:], fields[1:])}))
+    check_table_units(path, raw, units, units_line)
+    scales = {c: LENGTH_UNITS[units[0]] if c in LENGTH_COLUMNS else ANGLE_UNITS[units[1]] for c in header[1:]}
+    values = {c: [row[c] * scales[c] for _, row in raw] for c in header[1:]}
+    for k, (line_no, fields) in enumerate(rows):
+        if with_limits and not values["lower"][k] < values["upper"][k]:
+            raise DHTableError(path, line_no,
+                               f"joint {names[k]!r}: lower limit {fields[-2]} is not below upper {fields[-1]}")
     n = len(names)
     lower = np.array(values["lower"]) if with_limits else np.full(n, -DEFAULT_LIMIT)
     upper = np.array(values["upper"]) if with_limits else np.full(n, DEFAULT_LIMIT)
@@ -205,9 +215,9 @@ def read_dh_table(path: str | Path, convention: str = "classic") -> DHTable:
 
 
 def _table_lines(path: Path, lines: list[str], convention: str):
-    """((length, angle) scales to SI, header fields, header line, [(line, fields), ...] rows) of a
-    DH table's text: the units line, comments and blank lines read, the header checked."""
-    length, angle = LENGTH_UNITS["m"], ANGLE_UNITS["rad"]
+    """((length, angle) units, the units line or None, header fields, header line, [(line, fields), ...]
+    rows) of a DH table's text: the units line, comments and blank lines read, the header checked."""
+    units = ("m", "rad")
     units_line = None
     header: list[str] | None = None
     header_line = None
@@ -224,7 +234,7 @@ def _table_lines(path: Path, lines: list[str], convention: str):
                 if units_line is not None:
                     raise DHTableError(path, line_no, f"second units line (first at line {units_line})")
                 units_line = line_no
-                length, angle = _parse_units(path, line_no, comment)
+                units = _parse_units(path, line_no, comment)
             continue
         fields = _split(text)
         if header is None:
@@ -238,7 +248,7 @@ def _table_lines(path: Path, lines: list[str], convention: str):
         raise DHTableError(path, None, "no header line: the table is empty")
     if not rows:
         raise DHTableError(path, header_line, "no joint rows after the header")
-    return (length, angle), header, header_line, rows
+    return units, units_line, header, header_line, rows
 
 
 def _check_joint_name(path: Path, line_no: int, name: str, reserved: set[str], first_line: dict[str, int]) -> None:
@@ -264,38 +274,6 @@ def dh_frames(table: DHTable, q: np.ndarray) -> np.ndarray:
             step = rot_x(table.alpha[i]) @ translation(table.a[i], 0, 0) @ rot_z(theta) @ translation(0, 0, table.d[i])
         frames.append(frames[-1] @ step)
     return np.array(frames)
-
-
-def _fmt(values) -> str:
-    return " ".join(repr(float(v)) if v != 0 else "0" for v in values)
-
-
-def _origin(placement: np.ndarray) -> str:
-    return f'<origin xyz="{_fmt(placement[:3, 3])}" rpy="{_fmt(pin.rpy.matrixToRpy(placement[:3, :3]))}"/>'
-
-
-def _cylinder(start: np.ndarray, end: np.ndarray, radius: float) -> list[str]:
-    """Visual and collision cylinder from ``start`` to ``end`` (3,) in the link frame; none if too short."""
-    vector = end - start
-    length = float(np.linalg.norm(vector))
-    if length < radius:
-        return []
-    z = vector / length
-    placement = np.eye(4)
-    placement[:3, :3] = pin.Quaternion.FromTwoVectors(np.array([0.0, 0.0, 1.0]), z).matrix()
-    placement[:3, 3] = (start + end) / 2
-    geometry = f'<geometry><cylinder radius="{radius!r}" length="{length!r}"/></geometry>'
-    return [f"    <visual>{_origin(placement)}{geometry}</visual>",
-            f"    <collision>{_origin(placement)}{geometry}</collision>"]
-
-
-def _link(name: str, segments: list[tuple[np.ndarray, np.ndarray, float]]) -> str:
-    body = [f'  <link name="{name}">',
-            '    <inertial><origin xyz="0 0 0" rpy="0 0 0"/><mass value="0.1"/>'
-            '<inertia ixx="1e-4" ixy="0" ixz="0" iyy="1e-4" iyz="0" izz="1e-4"/></inertial>']
-    for start, end, radius in segments:
-        body += _cylinder(start, end, radius)
-    return "\n".join(body + ["  </link>"])
 
 
 def _table_geometry(table: DHTable, radius: float) -> tuple[list[np.ndarray], list[list], np.ndarray]:
@@ -344,29 +322,67 @@ def table_urdf(table: DHTable, name: str | None = None) -> str:
         '<?xml version="1.0"?>',
         f"<!-- Generated by pincal from the {table.convention} DH table {source}; base_link is DH frame 0, "
         f"{TIP_LINK} is DH frame {n}. Edit the table, not this file. -->",
+        f"<!--{table_comment(table)}-->",
         f'<robot name="{name}">',
-        _link(BASE_LINK, [(np.array([0.0, 0.0, -radius]), np.zeros(3), 3 * radius)]),
+        link_element(BASE_LINK, [(np.array([0.0, 0.0, -radius]), np.zeros(3), 3 * radius)]),
     ]
     links = [BASE_LINK] + [f"link_{i + 1}" for i in range(n)]
     for i in range(n):
-        parts.append(_link(links[i + 1], link_segments[i]))
+        parts.append(link_element(links[i + 1], link_segments[i]))
         parts.append(
             f'  <joint name="{table.joint_names[i]}" type="revolute">\n'
             f'    <parent link="{links[i]}"/>\n    <child link="{links[i + 1]}"/>\n'
-            f"    {_origin(joint_origins[i])}\n"
+            f"    {origin_element(joint_origins[i])}\n"
             '    <axis xyz="0 0 1"/>\n'
-            f'    <limit lower="{float(table.lower[i])!r}" upper="{float(table.upper[i])!r}" '
+            f'    <limit lower="{format_number(table.lower[i])}" upper="{format_number(table.upper[i])}" '
             'effort="0" velocity="1"/>\n'
             "  </joint>"
         )
-    parts.append(_link(TIP_LINK, []))
+    parts.append(link_element(TIP_LINK, []))
     parts.append(
         f'  <joint name="{links[-1]}-{TIP_LINK}" type="fixed">\n'
         f'    <parent link="{links[-1]}"/>\n    <child link="{TIP_LINK}"/>\n'
-        f"    {_origin(flange)}\n  </joint>"
+        f"    {origin_element(flange)}\n  </joint>"
     )
     parts.append("</robot>\n")
     return "\n".join(parts)
+
+
+def table_comment(table: DHTable) -> str:
+    """The text of the comment that carries the table's rows (SI, as its file signs them) in the URDF it
+    builds, and so in a calibrated URDF (a minimal diff of it): ``embedded_table`` reads it back."""
+    columns = CONVENTIONS[table.convention]
+    lines = [f" {TABLE_COMMENT} ({table.convention}; m, rad): the rows this URDF was built from, whose signs"
+             " and zeros",
+             "     pincal's DH tables of this robot follow", ",".join(columns)]
+    for i, joint in enumerate(table.joint_names):
+        values = (format_number(getattr(table, c)[i]) for c in columns[1:])
+        lines.append(",".join([joint.replace("--", "-"), *values]))
+    return "\n".join(lines) + "\n"
+
+
+def embedded_table(urdf: str | Path) -> DHTable | None:
+    """The DH table a URDF was built from (``table_comment``), or None if it holds none (any other URDF)."""
+    try:
+        text = Path(urdf).read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError):
+        return None
+    found = _EMBEDDED.search(text)
+    if found is None:
+        return None
+    convention, body = found.group(1), found.group(2).split("\n")
+    rows = [line.strip().split(",") for line in body[1:] if line.strip()]
+    try:
+        values = np.array([[float(v) for v in row[1:]] for row in rows])
+    except ValueError:
+        return None
+    columns = CONVENTIONS[convention]
+    if body[0].strip() != ",".join(columns) or values.shape != (len(rows), len(columns) - 1):
+        return None
+    n, col = len(rows), {c: values[:, k] for k, c in enumerate(columns[1:])}
+    return DHTable(source=Path(urdf), convention=convention, joint_names=tuple(r[0] for r in rows),
+                   d=col["d"], theta=col["theta"], a=col["a"], alpha=col["alpha"],
+                   lower=np.full(n, -DEFAULT_LIMIT), upper=np.full(n, DEFAULT_LIMIT), limits_given=False)
 
 
 def write_table_urdf(table: DHTable, out_urdf: str | Path) -> Path:
