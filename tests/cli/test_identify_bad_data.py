@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 from dataclasses import replace
 
 import numpy as np
@@ -78,20 +79,20 @@ def test_coupling_option_reads_controller_readings(tmp_path, capsys):
     assert "coupling" in capsys.readouterr().err
     assert main(["identify", str(path), "--robot", "kr5", "--out", str(out_b), "--no-refine",
                  "--coupling", "joint_a3 += 1 * joint_a2"]) == 0
-    a, b = ((out / "dh.csv").read_text().splitlines() for out in (out_a, out_b))
+    a, b = (list(csv.reader((out / "dh.csv").open())) for out in (out_a, out_b))
     assert a[0] == b[0] and len(a) == len(b)
-    offset = a[0].split(",").index("encoder_offset")
-    model_offsets = np.array([float(row.split(",")[offset]) for row in a[2:]])
-    for row_a, row_b in zip(a[1:], b[1:]):  # the same model to rounding (reading + reading, not q)
-        cells_a, cells_b = row_a.split(","), row_b.split(",")
-        assert cells_a[:2] == cells_b[:2]
+    offset = a[0].index("encoder_offset")
+    model_offsets = np.array([float(row[offset]) for row in a[2:]])
+    for cells_a, cells_b in zip(a[1:], b[1:]):  # the same model to rounding (reading + reading, not q)
+        assert cells_a[:2] == cells_b[:2] and cells_a[-1] == cells_b[-1]  # row, kind; note
         del cells_a[offset], cells_b[offset]
-        np.testing.assert_allclose([float(v) for v in cells_b[2:]], [float(v) for v in cells_a[2:]],
+        assert [v == "" for v in cells_a] == [v == "" for v in cells_b]  # no nominal of the measured point
+        np.testing.assert_allclose([float(v) for v in cells_b[2:-1] if v], [float(v) for v in cells_a[2:-1] if v],
                                    rtol=1e-9, atol=1e-12)
     # The encoder offsets are the controller's: joint_a3's reading absorbs joint_a2's offset.
     expected = model_offsets.copy()
     expected[2] -= model_offsets[1]
-    got = np.array([float(row.split(",")[offset]) for row in b[2:]])
+    got = np.array([float(row[offset]) for row in list(csv.reader((out_b / "dh.csv").open()))[2:]])
     np.testing.assert_allclose(got, expected, atol=1e-9)
 
 

@@ -8,6 +8,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from helpers import DATA
 from helpers.frames import configurations, frame_errors, pinocchio_frames, pose, rx, ry, rz, tr
 from pincal.errors import RobotModelError
 from pincal.exports import (
@@ -17,6 +18,7 @@ from pincal.exports import (
     write_exports,
 )
 from pincal.exports.urdf import chain_urdf, write_urdf
+from pincal.robot.dh_table import TIP_LINK, load_robot_from_dh, read_dh_table
 from pincal.robot.load import load_robot
 from pincal.simulation import perturb_robot
 
@@ -73,10 +75,26 @@ def calibrated_ur5(tmp_path_factory):
     return load_robot(path)
 
 
+def _table_robot(name, tmp_path):
+    """A robot built from a DH table of tests/data/dh (``dh_<stem>``), or that robot perturbed and written
+    back as a calibrated URDF (``calibrated_dh_<stem>``: the URDF keeps the table's comment)."""
+    stem = name.split("dh_", 1)[1]
+    convention = "modified" if stem.endswith("modified") else "classic"
+    built = load_robot_from_dh(DATA / "dh" / f"{stem}.csv", convention, out_urdf=tmp_path / f"{stem}.urdf")
+    if not name.startswith("calibrated_"):
+        return built
+    real, _ = perturb_robot(built, 1e-3, np.deg2rad(0.1), seed=9)
+    path = tmp_path / f"{stem}_calibrated.urdf"
+    write_urdf(chain_urdf(real, real.chain(), np.array([0.05, 0.03, 0.08])), path)
+    return load_robot(path, tip=TIP_LINK)
+
+
 def _robots(request):
     name = request.param
     if name == "calibrated_ur5":
         return request.getfixturevalue("calibrated_ur5")
+    if "dh_" in name:
+        return _table_robot(name, request.getfixturevalue("tmp_path"))
     if name.startswith("random_"):
         # Any geometry: every chain joint placement replaced by a random SE(3) (axis 1 anywhere).
         base = load_robot(name.split("_", 1)[1])
@@ -95,6 +113,7 @@ def _robots(request):
 
 @pytest.fixture(params=[
     "kr5", "ur5", "panda", "perturbed_kr5", "perturbed_panda", "calibrated_ur5", "random_panda", "random_kr5",
+    "dh_irb140_classic_mm_deg", "dh_kr5_modified", "calibrated_dh_irb140_classic_mm_deg", "calibrated_dh_ur5_modified",
 ])
 def robot(request):
     return _robots(request)
@@ -135,6 +154,33 @@ def test_tables_are_read_only():
     for array in (table.d, table.base, table.tools, modified_dh_table(table).theta):
         with pytest.raises(ValueError):
             array[0] = 1.0
+
+
+def _table_rows(path, header_columns):
+    """{column: (n,)} of the joint rows of an export file."""
+    _, _, joints, _ = read_table(path)
+    return {c: np.array([float(r[c]) for r in joints]) for c in header_columns}
+
+
+@pytest.mark.parametrize("stem", ["irb140_classic_mm_deg", "kr5_classic_mm_deg", "ur5_modified", "kr5_modified"])
+def test_a_table_robot_is_exported_in_its_tables_signs_and_zeros(stem, tmp_path):
+    """Built from its DH table, a robot's export in the table's convention is the table itself (base and
+    tool the identity); calibrated, small changes of it; the files say whose signs they follow."""
+    convention = "modified" if stem.endswith("modified") else "classic"
+    table = read_dh_table(DATA / "dh" / f"{stem}.csv", convention)
+    columns = ("d", "theta", "a", "alpha")
+    for name, tolerance in ((f"dh_{stem}", (1e-12, 1e-12)), (f"calibrated_dh_{stem}", (3e-3, np.deg2rad(0.5)))):
+        written = write_exports(_table_robot(name, tmp_path), tmp_path / name)
+        path = written[0] if convention == "classic" else written[1]
+        assert f"# signs and zeros: those of the DH table {stem}.csv" in path.read_text()
+        rows = _table_rows(path, columns)
+        for c in columns:
+            bound = tolerance[0] if c in ("d", "a") else tolerance[1]
+            np.testing.assert_allclose(rows[c], getattr(table, c), rtol=0, atol=bound, err_msg=f"{name} {c}")
+        if name.startswith("dh_"):
+            _, (_, base), _, tools = read_table(path)
+            assert max(frame_errors(base, np.eye(4))) < 1e-12 and max(frame_errors(tools[TIP_LINK], np.eye(4))) < 1e-12
+    assert "# signs: pincal's" in write_exports(load_robot("kr5"), tmp_path / "kr5")[0].read_text()
 
 
 @pytest.mark.parametrize("name", ["kr5", "panda"])

@@ -57,7 +57,7 @@ def run(args) -> int:
     from ..identification.tip_frame import fit_tip_frame, nominal_tip_note, read_fixture, tip_note, tip_urdf_edit
     from ..measurements import read_measurements
     from ..pipeline import calibrate, write_outputs
-    from ..reports.report import calibration_notes, refinement_summary, table2
+    from ..reports.report import calibration_notes, calibration_table, refinement_summary
     from ..util.output import check_writable, staged_directory
 
     check_writable(args.out, args.force)
@@ -85,8 +85,7 @@ def run(args) -> int:
             shutil.copyfile(robot.urdf_path, tmp / "nominal.urdf")
             names.append("nominal.urdf")
     std = cal.refinement.parameter_std() if cal.refinement is not None else None
-    print(table2(robot.joint_names, {"nominal": cal.nominal, "identified": cal.identified}, reference="nominal",
-                 std=std))
+    print(calibration_table(cal, std=std))
     if tip is None:
         print(nominal_tip_note(robot, cal.points_in_last))
     else:

@@ -18,6 +18,14 @@ along the tip's x projected), so the tip's tool transform is a rotation.
 
     tip(q) = base · Π_i A_i(q_i) · tool         (base: frame 1 in the root link)
 
+That is pincal's sign convention (α in (0, π)). A robot built from its own
+DH table (``--dh``: its URDF carries the table) gets the table's signs and
+zeros instead (``robot.dh_convention``): a frame whose x the table points
+the other way is turned by π about its z (α, a, β change sign, θ gains π,
+the next θ loses it; the base or tool transform takes the turn at the ends),
+and angles are taken within π of the table's (α −90° stays −90°, θ 0 stays 0).
+The same frames, the same forward kinematics.
+
 Modified DH (Craig; frame i on axis i, fixed in link i, x_i along the
 common normal towards axis i+1):
 
@@ -38,6 +46,7 @@ import numpy as np
 from ..geometry.dh import extract_chain, link_transform, pair_kinds
 from ..geometry.lines import Plane
 from ..geometry.spatial import cross3, rot_x, rot_y, rot_z, translation
+from ..robot.dh_convention import table_convention
 from ..robot.model import Robot, nominal_axes
 from ._frames import read_only, root_link, tool_frames
 
@@ -65,6 +74,8 @@ class StandardDHTable:
         tool_names: (k,) frames given by ``tools``: the tip link first, then
             ``measured_point`` if the model has it on the last link.
         tools: (k, 4, 4) each of those frames in DH frame n+1 [m].
+        signs: Whose signs and zeros the rows follow: ``""`` pincal's, else the name of the DH table
+            the robot was built from (``robot.dh_convention``).
     """
 
     joints: tuple[str, ...]
@@ -78,6 +89,7 @@ class StandardDHTable:
     base: np.ndarray
     tool_names: tuple[str, ...]
     tools: np.ndarray
+    signs: str = ""
 
     def forward(self, q: np.ndarray) -> np.ndarray:
         """(N, k, 4, 4) tool frames in the root link at readings ``q`` (N, n) [rad]."""
@@ -97,6 +109,7 @@ class ModifiedDHTable:
         base: (4, 4) frame 0 in the root link [m].
         tool_names: (k,) as in ``StandardDHTable``.
         tools: (k, 4, 4) each of those frames in frame n [m].
+        signs: As in ``StandardDHTable``.
     """
 
     joints: tuple[str, ...]
@@ -110,6 +123,7 @@ class ModifiedDHTable:
     base: np.ndarray
     tool_names: tuple[str, ...]
     tools: np.ndarray
+    signs: str = ""
 
     def forward(self, q: np.ndarray) -> np.ndarray:
         """(N, k, 4, 4) tool frames in the root link at readings ``q`` (N, n) [rad]."""
@@ -164,15 +178,23 @@ def standard_dh_table(robot: Robot) -> StandardDHTable:
     tip = joint_n @ tools_in_joint[0]
     d_n, theta_n, a_n = _last_row(frames[-1], tip)
     frame_end = frames[-1] @ link_transform("dh", d_n, theta_n, a_n, 0.0, 0.0)
-    tools = [np.linalg.inv(frame_end) @ joint_n @ t for t in tools_in_joint]
-    col = lambda values, last_value: read_only(list(values[: n - 1]) + [last_value])  # noqa: E731
+    tools = np.array([np.linalg.inv(frame_end) @ joint_n @ t for t in tools_in_joint])
+    col = lambda values, last_value: np.array(list(values[: n - 1]) + [last_value], dtype=float)  # noqa: E731
+    theta, a, alpha, beta = col(p.theta, theta_n), col(p.a, a_n), col(p.alpha, 0.0), col(p.beta, 0.0)
+    convention = table_convention(robot, np.array([*frames, frame_end]))
+    signs = ""
+    if convention is not None:  # the user's table's signs and zeros: frames turned by π about z where they differ
+        theta, a, alpha, beta = convention.rows(theta, a, alpha, beta)
+        base = base @ rot_z(np.pi) if convention.flips[0] else base
+        tools = np.array([rot_z(np.pi) @ t for t in tools]) if convention.flips[-1] else tools
+        signs = convention.name
     return StandardDHTable(
         joints=tuple(robot.joint_names),
         kind=tuple(kinds) + ("dh",),
-        d=col(p.b, d_n), theta=col(p.theta, theta_n), a=col(p.a, a_n),
-        alpha=col(p.alpha, 0.0), beta=col(p.beta, 0.0),
+        d=read_only(col(p.b, d_n)), theta=read_only(theta), a=read_only(a), alpha=read_only(alpha),
+        beta=read_only(beta),
         root=root_link(robot), base=read_only(base),
-        tool_names=names, tools=read_only(tools),
+        tool_names=names, tools=read_only(tools), signs=signs,
     )
 
 
@@ -189,7 +211,7 @@ def modified_dh_table(robot_or_table: Robot | StandardDHTable) -> ModifiedDHTabl
         alpha=shift(t.alpha), a=shift(t.a), beta=shift(t.beta),
         theta=read_only(t.theta), d=read_only(t.d),
         root=t.root, base=read_only(t.base),
-        tool_names=t.tool_names, tools=read_only([last @ x for x in t.tools]),
+        tool_names=t.tool_names, tools=read_only([last @ x for x in t.tools]), signs=t.signs,
     )
 
 

@@ -8,6 +8,8 @@ writes them (the shortest text that round-trips; ``-10``, not
     joint,kind,d,theta,a,alpha,beta,x,y,z,roll,pitch,yaw        (dh_standard.csv)
     joint,kind,alpha,a,beta,theta,d,x,y,z,roll,pitch,yaw        (dh_modified.csv)
 
+- the rows in pincal's signs (α in (0, π)), or in those of the DH table the
+  robot was built from (``--dh``; ``dh_tables``): a comment line says which;
 - one ``base`` row first: ``joint`` names the root link, ``x..yaw`` give
   the first DH frame (standard: on axis 1, before joint 1 turns; modified:
   frame 0) in it;
@@ -56,6 +58,8 @@ DH_MODIFIED_FILE = "dh_modified.csv"
 UR_KINEMATICS_FILE = "ur_kinematics.yaml"
 
 _POSE_COLUMNS = ["x", "y", "z", "roll", "pitch", "yaw"]
+_LAST_ZERO = ("# the last row's theta is the last joint's zero: a convention (kept nominal relative to the measured"
+              " point, whose azimuth on the fixture is not measured) unless the tip frame was identified")
 _POSE_NOTE = "# poses: x y z [m], roll pitch yaw [rad] as in URDF: R = Rz(yaw) * Ry(pitch) * Rx(roll)"
 
 
@@ -76,16 +80,25 @@ def _table(header: list[str], comments: list[str], base_row, joint_rows, tool_ro
     return out.getvalue()
 
 
+def _signs(signs: str) -> str:
+    """The comment line that says whose signs and zeros a table's rows follow."""
+    if signs:
+        return f"# signs and zeros: those of the DH table {signs} the robot was built from"
+    return "# signs: pincal's (alpha in (0, pi): x_{i+1} along z_i x z_{i+1})"
+
+
 def standard_dh_csv(table: StandardDHTable, source: str = "") -> str:
     """Text of ``dh_standard.csv`` (layout in the module docstring)."""
     comments = [
         f"# pincal standard DH table{' of ' + source if source else ''}; units m, rad",
+        _signs(table.signs),
         "# dh rows:     frame i+1 = frame i * Rz(theta + q_i) * Tz(d) * Tx(a) * Rx(alpha)",
         "# hayati rows: frame i+1 = frame i * Rz(theta + q_i) * Tx(a) * Rx(alpha) * Ry(beta)  (d = 0)",
         f"# base row: the first DH frame (on axis 1) in the root link {table.root};"
         " tool rows: that link's frame in the last DH frame",
         _POSE_NOTE,
         "# tip(q) = base * A_1(q_1) * ... * A_n(q_n) * tool",
+        _LAST_ZERO,
     ]
     rows = [
         (table.joints[i], table.kind[i],
@@ -102,12 +115,14 @@ def modified_dh_csv(table: ModifiedDHTable, source: str = "") -> str:
     """Text of ``dh_modified.csv`` (layout in the module docstring)."""
     comments = [
         f"# pincal modified (Craig) DH table{' of ' + source if source else ''}; units m, rad",
+        _signs(table.signs),
         "# dh rows:     frame i = frame i-1 * Rx(alpha) * Tx(a) * Rz(theta + q_i) * Tz(d)",
         "# hayati rows: frame i = frame i-1 * Rx(alpha) * Tx(a) * Ry(beta) * Rz(theta + q_i) * Tz(d)"
         "  (near-parallel axes i-1, i)",
         f"# base row: frame 0 in the root link {table.root}; tool rows: that link's frame in frame n",
         _POSE_NOTE,
         "# tip(q) = base * T_1(q_1) * ... * T_n(q_n) * tool",
+        _LAST_ZERO,
     ]
     rows = [
         (table.joints[i], table.kind[i],

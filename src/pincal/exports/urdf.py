@@ -18,16 +18,11 @@ shows only what the calibration changed:
   version, measurement file and its SHA-256, UTC date, and what stayed nominal.
 
 Joint zero offsets are part of the origins (a rotation about the joint
-axis), never ``<calibration>`` tags. Numbers are written as every export
-writes them (``util.numbers``: ``-10``, not ``-9.99999999999999``; below
-1e-15 m or rad ``0``). A rotation within a degree of the file's is written
-in the file's rpy branch: of its two roll-pitch-yaw triples (pitch within
-π/2, or past it), the one nearest the file's numbers, each angle within π of
-the file's (``3.1426``, not ``-3.1406``, beside ``3.14159``), so the diff
-reads as small changes. At a pitch of ±π/2 (gimbal lock) roll and yaw turn
-about one axis: a tilt about the third one (the child's z where the file
-says ``rpy="0 1.5708 0"``) has no small rpy change, and roll and yaw move
-by whatever it takes (near ±π/2 for a tilt larger than the pitch change). The file is edited as text
+axis), never ``<calibration>`` tags. Numbers as every export writes them
+(``util.numbers``). A rotation within a degree of the file's is written in
+the file's rpy branch (``_rpy_near``: ``3.1426``, not ``-3.1406``, beside
+``3.14159``). At pitch ±π/2 roll and yaw turn about one axis: a tilt about
+the third (the child's z under ``rpy="0 1.5708 0"``) has no small rpy change. The file is edited as text
 (``pincal.xmltext``) and the same edits are made to the lxml tree; the
 written bytes are parsed again and must give that tree, or nothing is written.
 

@@ -3,6 +3,7 @@
 from .colors import AXIS_COLOR, BASE_COLOR, CALIBRATED_COLOR, NOMINAL_COLOR, SWEEP_COLORS, hex_color, rgba
 from .report import (
     calibration_notes,
+    calibration_table,
     dh_csv,
     plan_table,
     refinement_dict,
@@ -19,6 +20,7 @@ __all__ = [
     "BASE_COLOR",
     "CALIBRATED_COLOR",
     "calibration_notes",
+    "calibration_table",
     "dh_csv",
     "hex_color",
     "NOMINAL_COLOR",

@@ -1,25 +1,24 @@
 """Every report: ``dh.csv``, ``report.json``, and the printed tables of a calibration, its refinement and a plan.
 
-SI units in files (m, rad); mm and degrees only in printed tables.
+SI units in files (m, rad); mm and degrees only in printed tables. The DH rows (``dh.csv``, the
+printed table of a calibration) are ``dh_rows``'s, re-exported here.
 """
 
 from __future__ import annotations
 
-import csv
 import dataclasses
-import io
 import json
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..geometry.dh import PARALLEL_THRESHOLD, DHChain, DHParameters
-from ..geometry.spatial import wrap_angle
+from ..geometry.dh import PARALLEL_THRESHOLD
 from ..identification.calibration import Calibration
 from ..identification.outliers import THRESHOLD as OUTLIER_THRESHOLD
 from ..identification.sweep_circles import STREAM_BIN
 from ..util.output import atomic_file
+from .dh_rows import calibration_table, dh_csv, table2
 
 if TYPE_CHECKING:
     from ..planning import PlanResult
@@ -27,6 +26,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "calibration_notes",
+    "calibration_table",
     "dh_csv",
     "plan_table",
     "refinement_dict",
@@ -37,61 +37,6 @@ __all__ = [
     "table2",
     "write_json",
 ]
-
-_PARAMS = ("b", "theta", "a", "alpha", "beta")
-_LENGTHS = ("b", "a")
-
-
-def _rows(params: DHParameters, names: tuple[str, ...]):
-    """(row name, kind, values dict) per row, base tilt first."""
-    yield "base", "tilt", {"b": 0.0, "theta": 0.0, "a": 0.0, "alpha": params.base_tilt[0], "beta": params.base_tilt[1]}
-    for i, name in enumerate(names):
-        yield name, params.kind[i], {p: getattr(params, p)[i] for p in _PARAMS}
-
-
-def dh_csv(cal: Calibration) -> str:
-    """``dh.csv``: identified beside nominal per row, SI units, full precision.
-
-    Rows: ``base`` (tilt of axis 1 on the base plane: α = γ about x, β = δ
-    about y), then one per joint (its reading adds to θ); the last joint's
-    row places the measured point. Columns ``<p>_nominal, <p>`` for p in
-    b, theta, a, alpha, beta, then ``encoder_offset`` (identified minus
-    nominal θ, to add to the controller's zero) and, after refinement,
-    ``<p>_std``.
-    """
-    std = _param_std(cal)
-    header = ["row", "kind"]
-    for p in _PARAMS:
-        header += [f"{p}_nominal", p]
-    header.append("encoder_offset")
-    if std is not None:
-        header += [f"{p}_std" for p in _PARAMS]
-    out = io.StringIO()
-    writer = csv.writer(out, lineterminator="\n")
-    writer.writerow(header)
-    names = cal.robot.joint_names
-    offsets = cal.reading_offsets  # to add to the controller's own readings
-    nominal_rows = list(_rows(cal.nominal.params, names))
-    # The base row's kind says how the base was fixed: measured plane ("tilt"), the device frame, or
-    # nominal values (no base information: tilt, frame 1's height on axis 1 and heading).
-    base_kind = {"plane": "tilt", "device": "device", "none": "nominal"}[cal.measurements.base_frame]
-    for k, (name, kind, values) in enumerate(_rows(cal.identified.params, names)):
-        kind = base_kind if k == 0 else kind
-        nominal = nominal_rows[k][2]
-        row = [name, kind]
-        for p in _PARAMS:
-            row += [repr(float(nominal[p])), repr(float(values[p]))]
-        row.append(repr(float(offsets[k - 1])) if k else "0.0")
-        if std is not None:
-            row += [repr(float(std[p][k])) for p in _PARAMS]
-        writer.writerow(row)
-    return out.getvalue()
-
-
-def _param_std(cal: Calibration) -> dict[str, np.ndarray] | None:
-    """Standard deviations per parameter, (n+1,) each with the base row first, or None."""
-    return None if cal.refinement is None else cal.refinement.parameter_std()
-
 
 def report_dict(cal: Calibration, tip=None) -> dict:
     """Everything ``report.json`` holds, as plain JSON types (SI units); ``tip``: the tip
@@ -224,48 +169,6 @@ def write_json(data: dict, path: str | Path) -> None:
     """Write ``data`` as indented JSON, atomically."""
     with atomic_file(path) as tmp:
         Path(tmp).write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
-
-
-def table2(
-    names: tuple[str, ...],
-    columns: dict[str, DHChain],
-    reference: str | None = None,
-    std: dict[str, np.ndarray] | None = None,
-) -> str:
-    """A Table-2-style comparison: b, θ, a, α (and β on Hayati rows) per joint
-    for each chain in ``columns`` (title -> chain), in mm and degrees; with
-    ``reference``, the difference of the last column from it; with ``std``
-    (``Refinement.parameter_std()``: base row first), the last column's
-    standard deviations."""
-    titles = list(columns)
-    lines = []
-    head = f"{'joint':<22}{'par':>5}" + "".join(f"{t:>14}" for t in titles)
-    if reference:
-        head += f"{'Δ vs ' + reference:>16}"
-    if std is not None:
-        head += f"{'± σ':>12}"
-    lines.append(head)
-    lines.append("-" * len(head))
-    last = columns[titles[-1]].params
-    for i, name in enumerate(names):
-        kind = last.kind[i]
-        pars = ["b", "theta", "a", "alpha"] + (["beta"] if kind == "hayati" else [])
-        for p in pars:
-            vals = [getattr(columns[t].params, p)[i] for t in titles]
-            scale, unit = (1e3, "mm") if p in _LENGTHS else (np.rad2deg(1.0), "°")
-            label = {"theta": "θ", "alpha": "α", "beta": "β"}.get(p, p)
-            row = f"{name if p == 'b' else '':<22}{label + ' ' + unit:>5}"
-            row += "".join(f"{v * scale:>14.4f}" for v in vals)
-            if reference:
-                ref = getattr(columns[reference].params, p)[i]
-                diff = vals[-1] - ref
-                if p not in _LENGTHS:
-                    diff = wrap_angle(diff)
-                row += f"{diff * scale:>16.4f}"
-            if std is not None:
-                row += f"{std[p][i + 1] * scale:>12.4f}"
-            lines.append(row)
-    return "\n".join(lines)
 
 
 def refinement_summary(ref: Refinement, q: np.ndarray | None = None) -> str:

@@ -88,7 +88,8 @@ BASE_LINK = "base_link"
 _LIMITS = ("lower", "upper")
 #: First words of the comment that carries a table in its URDF (``table_comment``).
 TABLE_COMMENT = "pincal DH table"
-_EMBEDDED = re.compile(re.escape(TABLE_COMMENT) + r" \((classic|modified); m, rad\)[^\n]*\n[^\n]*\n(.*?)-->", re.S)
+_EMBEDDED = re.compile(re.escape(TABLE_COMMENT) + r" (\S+) \((classic|modified); m, rad\):[^\n]*\n[^\n]*\n(.*?)-->",
+                       re.S)
 _JOINT_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_.\-]*$")
 
 
@@ -352,9 +353,9 @@ def table_comment(table: DHTable) -> str:
     """The text of the comment that carries the table's rows (SI, as its file signs them) in the URDF it
     builds, and so in a calibrated URDF (a minimal diff of it): ``embedded_table`` reads it back."""
     columns = CONVENTIONS[table.convention]
-    lines = [f" {TABLE_COMMENT} ({table.convention}; m, rad): the rows this URDF was built from, whose signs"
-             " and zeros",
-             "     pincal's DH tables of this robot follow", ",".join(columns)]
+    name = re.sub(r"[^A-Za-z0-9_.+=@,;-]|--", "_", table.source.name)
+    lines = [f" {TABLE_COMMENT} {name} ({table.convention}; m, rad): the rows this URDF was built from,",
+             "     whose signs and zeros pincal's DH tables of this robot follow", ",".join(columns)]
     for i, joint in enumerate(table.joint_names):
         values = (format_number(getattr(table, c)[i]) for c in columns[1:])
         lines.append(",".join([joint.replace("--", "-"), *values]))
@@ -362,7 +363,8 @@ def table_comment(table: DHTable) -> str:
 
 
 def embedded_table(urdf: str | Path) -> DHTable | None:
-    """The DH table a URDF was built from (``table_comment``), or None if it holds none (any other URDF)."""
+    """The DH table a URDF was built from (``table_comment``; ``source`` its file name, no limits), or
+    None if it holds none (any other URDF)."""
     try:
         text = Path(urdf).read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError):
@@ -370,7 +372,7 @@ def embedded_table(urdf: str | Path) -> DHTable | None:
     found = _EMBEDDED.search(text)
     if found is None:
         return None
-    convention, body = found.group(1), found.group(2).split("\n")
+    source, convention, body = found.group(1), found.group(2), found.group(3).split("\n")
     rows = [line.strip().split(",") for line in body[1:] if line.strip()]
     try:
         values = np.array([[float(v) for v in row[1:]] for row in rows])
@@ -380,7 +382,7 @@ def embedded_table(urdf: str | Path) -> DHTable | None:
     if body[0].strip() != ",".join(columns) or values.shape != (len(rows), len(columns) - 1):
         return None
     n, col = len(rows), {c: values[:, k] for k, c in enumerate(columns[1:])}
-    return DHTable(source=Path(urdf), convention=convention, joint_names=tuple(r[0] for r in rows),
+    return DHTable(source=Path(source), convention=convention, joint_names=tuple(r[0] for r in rows),
                    d=col["d"], theta=col["theta"], a=col["a"], alpha=col["alpha"],
                    lower=np.full(n, -DEFAULT_LIMIT), upper=np.full(n, DEFAULT_LIMIT), limits_given=False)
 
