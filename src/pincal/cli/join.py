@@ -16,7 +16,8 @@ def add_parser(sub) -> None:
                        description="Pair each row of the joint log (sweep[,target][,name],<chain joints>) with a "
                        "point of the tracker or camera export (name x y z; ';', tab, ',' or spaces), in order or by "
                        "name, and write a measurement file (spec v2) that declares the units; values are copied "
-                       "as written.")
+                       "as written. The robot's nominal model registered to the points proves the pairing and the "
+                       "units: a wrong angle unit, a point missing or extra, a mirrored device frame are refused.")
     p.add_argument("joints", type=Path, metavar="JOINTS.csv", help="joint log: one row per measured point")
     p.add_argument("points", type=Path, metavar="POINTS.txt", help="point export: one point per line")
     p.add_argument("--out", required=True, type=Path, metavar="MEAS.csv", help="measurement file to write")
@@ -36,5 +37,7 @@ def run(args) -> int:
     robot = load_nominal(args)
     joined = join_files(args.joints, args.points, args.out, robot, length_unit=args.length_unit,
                         angle_unit=args.angle_unit, force=args.force, couplings=couplings_of(args, robot))
-    print(f"wrote {args.out} ({len(joined)} rows, joined by {'name' if joined.by_name else 'order'})")
+    fit = "" if joined.nominal_rms is None else \
+        f"; the nominal robot registers to the points within {joined.nominal_rms * 1e3:.3g} mm RMS"
+    print(f"wrote {args.out} ({len(joined)} rows, joined by {'name' if joined.by_name else 'order'}{fit})")
     return 0

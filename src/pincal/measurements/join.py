@@ -25,7 +25,11 @@ Rows are paired in order, or by name when the log has a ``name`` column.
 Every number is copied as written (no conversion, nothing rounded) and the
 units are declared in the ``# units:`` directive; the SI values are computed
 only to check that the units are plausible for the robot (its joint limits
-and reach). Whatever cannot be joined exactly is refused with a
+and reach) and, given its nominal model, that the pairing and the units are
+right: the model registered to the points must be within its manufacturing
+errors (``join_check``: angles in the wrong unit, a point missing or extra,
+a mirrored device frame are refused, each named; a residual that stays
+large with no known cause is a warning). Whatever cannot be joined exactly is refused with a
 :class:`~pincal.errors.MeasurementFileError` naming the file, the line and
 the cause: nothing is dropped or guessed. The structure of the sweeps
 (locked joints constant, swept cells all empty or all filled) and their
@@ -51,9 +55,11 @@ from ..util.units import ANGLE_UNITS, LENGTH_UNITS
 from .checks import joint_limits
 from .device_files import JointLog, PointExport, SourceFile, printable, read_joint_log, read_only, read_point_export
 from .directives import format_coupling
+from .join_check import check_pairing, check_registration
 from .value import Coupling
 
 if TYPE_CHECKING:
+    from ..geometry.kinematics import SerialChain
     from ..robot.model import Robot
 
 __all__ = [
@@ -96,6 +102,8 @@ class JoinedMeasurements:
         points: (N, 3) the points [m] (for checks only).
         comments: Free comment lines, without the leading ``# ``.
         couplings: The ``# coupling:`` directives to write (``J += K * I``), as given to the join.
+        nominal_rms: RMS [m] of the nominal robot registered to the points (``join_check``), or None
+            when it was not checked (no model given, too few rows with every reading).
     """
 
     joint_names: tuple[str, ...]
@@ -109,6 +117,7 @@ class JoinedMeasurements:
     points: np.ndarray
     comments: tuple[str, ...] = field(default=())
     couplings: tuple[str, ...] = field(default=())
+    nominal_rms: float | None = None
 
     def __len__(self) -> int:
         return len(self.rows)
@@ -145,6 +154,7 @@ def join_exports(
     reach: float | None = None,
     comments: tuple[str, ...] = (),
     couplings: Sequence[Coupling] = (),
+    chain: SerialChain | None = None,
 ) -> JoinedMeasurements:
     """Pair the rows of ``log`` with the points of ``points`` into a v2 measurement file.
 
@@ -159,6 +169,8 @@ def join_exports(
         comments: Free comment lines to write (no line breaks).
         couplings: The controller's couplings (``# coupling:`` directives written;
             the limits are judged on the model's angles, as the reader does).
+        chain: The robot's nominal model (root frame), or None: then the pairing and the units
+            are not checked against it (``join_check``).
 
     Returns:
         The file, rows in the log's order.
@@ -169,7 +181,10 @@ def join_exports(
             repeats, or points are named by no row (all listed).
         MeasurementUnitsError: A joint value beyond its limits by more than ``LIMIT_SLACK``, or a
             cloud spanning more than ``MAX_SPAN_REACHES`` or less than ``MIN_SPAN_REACHES``
-            reaches; the message says which unit would fit.
+            reaches, or (``chain``) readings that register only in the other angle unit; the
+            message says which unit would fit.
+        MeasurementFileError: (``chain``) a point missing or extra at a row, or a mirrored device
+            frame, found by the registration (``join_check``).
         ValueError: An unknown unit or a comment with a line break.
     """
     if length_unit not in LENGTH_UNITS or angle_unit not in ANGLE_UNITS:
@@ -177,12 +192,16 @@ def join_exports(
                          f"got {length_unit!r}, {angle_unit!r}")
     if any("\n" in c or "\r" in c for c in comments):
         raise ValueError("a comment holds a line break; give one comment per line")
+    model = _model_angles(log.angles, couplings)  # in the file's unit
+    if log.names is None and abs(len(log) - len(points)) == 1 and chain is not None:
+        check_pairing(log, points, model * ANGLE_UNITS[angle_unit], LENGTH_UNITS[length_unit], chain)
     order = _pair_by_name(log, points) if log.names is not None else _pair_by_order(log, points)
     q = log.angles * ANGLE_UNITS[angle_unit]
     p = points.coordinates[order] * LENGTH_UNITS[length_unit]
-    _check_angles(dataclasses.replace(log, angles=_model_angles(log.angles, couplings)), angle_unit, lower, upper)
+    _check_angles(dataclasses.replace(log, angles=model), angle_unit, lower, upper)
     if reach is not None:
         _check_span(points, order, length_unit, float(reach))
+    rms = None if chain is None else check_registration(log, points, order, model, (length_unit, angle_unit), chain)
     rows = tuple(
         ",".join([sweep, *([log.targets[i]] if log.targets is not None else []), *log.cells[i],
                   *points.cells[k]])
@@ -191,7 +210,7 @@ def join_exports(
     return JoinedMeasurements(
         log.joint_names, length_unit, angle_unit, log.names is not None, log.targets is not None,
         (log.source, points.source), rows, read_only(q), read_only(p), tuple(comments),
-        tuple(format_coupling(c, log.joint_names) for c in couplings),
+        tuple(format_coupling(c, log.joint_names) for c in couplings), rms,
     )
 
 
@@ -335,7 +354,7 @@ def join_files(
     joined = join_exports(
         log, export, length_unit=length_unit, angle_unit=angle_unit, lower=robot.lower,
         upper=robot.upper, reach=robot.reach, comments=(f"robot: {printable(robot.name)}",),
-        couplings=couplings,
+        couplings=couplings, chain=robot.chain(),
     )
     write_joined(out, joined)
     return joined
