@@ -18,12 +18,9 @@ shows only what the calibration changed:
   version, measurement file and its SHA-256, UTC date, and what stayed nominal.
 
 Joint zero offsets are part of the origins (a rotation about the joint
-axis), never ``<calibration>`` tags. Numbers as every export writes them
-(``util.numbers``). A rotation within a degree of the file's is written in
-the file's rpy branch (``_rpy_near``: ``3.1426``, not ``-3.1406``, beside
-``3.14159``). At pitch ±π/2 roll and yaw turn about one axis: a tilt about
-the third (the child's z under ``rpy="0 1.5708 0"``) has no small rpy change. The file is edited as text
-(``pincal.xmltext``) and the same edits are made to the lxml tree; the
+axis), never ``<calibration>`` tags; numbers as every export writes them, a
+rotation near the file's in its rpy branch (``_rpy_near``). The file is edited
+as text (``pincal.xmltext``) and the same edits are made to the lxml tree; the
 written bytes are parsed again and must give that tree, or nothing is written.
 
 Pinocchio merges fixed joints into its joint placements: the placement of
@@ -68,8 +65,7 @@ MEASURED_POINT = "measured_point"
 
 #: Written values within this of the file's [m, rad] keep the file's text.
 _SAME = 1e-12
-#: A rotation within this of the file's [rad] (1°) is written in the file's rpy branch.
-NOMINAL_BRANCH = np.deg2rad(1.0)
+NOMINAL_BRANCH = np.deg2rad(1.0)  #: A rotation within this of the file's [rad] keeps the file's rpy branch.
 _TARGET_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]*\Z")
 _DECLARATION = re.compile(r"<\?xml\s")
 
@@ -107,7 +103,9 @@ def _wrap(angles: np.ndarray) -> np.ndarray:
 def _rpy_near(rotation: np.ndarray, old: np.ndarray | None) -> np.ndarray:
     """(3,) roll, pitch, yaw of ``rotation`` [rad]. Within ``NOMINAL_BRANCH`` of the file's
     rotation (``old``, its rpy): the triple nearest the file's numbers, of the two a rotation has
-    (pitch within π/2 or past it), each angle taken within π of the file's; else Pinocchio's."""
+    (pitch within π/2 or past it), each angle taken within π of the file's (``3.1426``, not
+    ``-3.1406``, beside ``3.14159``); else Pinocchio's. At pitch ±π/2 roll and yaw turn about one
+    axis: a tilt about the third (the child's z under ``rpy="0 1.5708 0"``) has no small change."""
     rpy = pin.rpy.matrixToRpy(rotation)
     if old is None or np.linalg.norm(pin.log3(pin.rpy.rpyToMatrix(*old).T @ rotation)) > NOMINAL_BRANCH:
         return rpy

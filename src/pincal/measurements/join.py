@@ -163,41 +163,31 @@ def join_exports(
         points: The point export, values in ``length_unit``.
         length_unit: ``m`` or ``mm``.
         angle_unit: ``rad`` or ``deg``.
-        lower: (n,) joint lower limits [rad], or None (then -2π).
-        upper: (n,) joint upper limits [rad], or None (then 2π).
+        lower, upper: (n,) joint limits [rad], or None (then ∓2π).
         reach: The robot's reach [m], or None (no check of the cloud's size).
         comments: Free comment lines to write (no line breaks).
-        couplings: The controller's couplings (``# coupling:`` directives written;
-            the limits are judged on the model's angles, as the reader does).
-        chain: The robot's nominal model (root frame), or None: then the pairing and the units
-            are not checked against it (``join_check``).
+        couplings: The controller's couplings (``# coupling:`` directives written; the limits
+            judged on the model's angles, as the reader does).
+        chain: The nominal model (root frame) the join is proved against (``join_check``), or None.
 
     Returns:
         The file, rows in the log's order.
 
     Raises:
         MeasurementFileError: By order, the counts differ (the first row or point without a
-            partner is named); by name, a row's name is not among the points, a point name
-            repeats, or points are named by no row (all listed).
-        MeasurementUnitsError: A joint value beyond its limits by more than ``LIMIT_SLACK``, or a
-            cloud spanning more than ``MAX_SPAN_REACHES`` or less than ``MIN_SPAN_REACHES``
-            reaches, or (``chain``) readings that register only in the other angle unit; the
-            message says which unit would fit.
-        MeasurementFileError: (``chain``) a point missing or extra at a row, or a mirrored device
-            frame, found by the registration (``join_check``).
+            partner named; with ``chain``, the row or point the registration finds); by name, a
+            row's name is not among the points, a point name repeats, or points are named by no
+            row (all listed); (``chain``) a point missing or extra, a mirrored device frame.
+        MeasurementUnitsError: A joint value beyond its limits by more than ``LIMIT_SLACK``, a cloud
+            spanning more than ``MAX_SPAN_REACHES`` or less than ``MIN_SPAN_REACHES`` reaches,
+            (``chain``) readings that register only in the other unit; the fitting unit named.
         ValueError: An unknown unit or a comment with a line break.
     """
-    if length_unit not in LENGTH_UNITS or angle_unit not in ANGLE_UNITS:
-        raise ValueError(f"units must be one of {sorted(LENGTH_UNITS)} and {sorted(ANGLE_UNITS)}, "
-                         f"got {length_unit!r}, {angle_unit!r}")
-    if any("\n" in c or "\r" in c for c in comments):
-        raise ValueError("a comment holds a line break; give one comment per line")
+    _check_options(length_unit, angle_unit, comments)
     model = _model_angles(log.angles, couplings)  # in the file's unit
     if log.names is None and abs(len(log) - len(points)) == 1 and chain is not None:
         check_pairing(log, points, model * ANGLE_UNITS[angle_unit], LENGTH_UNITS[length_unit], chain)
     order = _pair_by_name(log, points) if log.names is not None else _pair_by_order(log, points)
-    q = log.angles * ANGLE_UNITS[angle_unit]
-    p = points.coordinates[order] * LENGTH_UNITS[length_unit]
     _check_angles(dataclasses.replace(log, angles=model), angle_unit, lower, upper)
     if reach is not None:
         _check_span(points, order, length_unit, float(reach))
@@ -209,9 +199,18 @@ def join_exports(
     )
     return JoinedMeasurements(
         log.joint_names, length_unit, angle_unit, log.names is not None, log.targets is not None,
-        (log.source, points.source), rows, read_only(q), read_only(p), tuple(comments),
+        (log.source, points.source), rows, read_only(log.angles * ANGLE_UNITS[angle_unit]),
+        read_only(points.coordinates[order] * LENGTH_UNITS[length_unit]), tuple(comments),
         tuple(format_coupling(c, log.joint_names) for c in couplings), rms,
     )
+
+
+def _check_options(length_unit: str, angle_unit: str, comments: tuple[str, ...]) -> None:
+    if length_unit not in LENGTH_UNITS or angle_unit not in ANGLE_UNITS:
+        raise ValueError(f"units must be one of {sorted(LENGTH_UNITS)} and {sorted(ANGLE_UNITS)}, "
+                         f"got {length_unit!r}, {angle_unit!r}")
+    if any("\n" in c or "\r" in c for c in comments):
+        raise ValueError("a comment holds a line break; give one comment per line")
 
 
 def _model_angles(readings: np.ndarray, couplings: Sequence[Coupling]) -> np.ndarray:
