@@ -156,6 +156,15 @@ def _run(cost: np.ndarray, k: int) -> tuple[int, int]:
     return lo, hi
 
 
+def _split(first: np.ndarray, second: np.ndarray) -> tuple[int | None, int | None]:
+    """(i, j), i < j, minimising ``first[i] + second[j]`` (the first such), or (None, None) for n < 2."""
+    if len(first) < 2:
+        return None, None
+    best = np.minimum.accumulate(first)[:-1]  # best[j - 1] = min first[:j]
+    j = 1 + int(np.argmin(best + second[1:]))
+    return int(np.argmin(first[:j])), j
+
+
 def _pairings(n: int, m: int, bad: dict[int, np.ndarray]) -> list[tuple]:
     """The best (missing rows (first, last) or None, extra points (first, last) or None, point index of
     each row or -1) hypotheses for n rows and m points, from per-row "does not register" flags of the
@@ -176,18 +185,20 @@ def _pairings(n: int, m: int, bad: dict[int, np.ndarray]) -> list[tuple]:
         cost = count(0, 0, rows) + count(1, rows, n)
         e = int(np.argmin(cost))
         out.append((None, _run(cost, e), np.where(rows < e, rows, rows + 1)))
-    elif m == n:
-        a, b = np.meshgrid(rows, rows, indexing="ij")  # (missing N, extra E) either way round
-        before = count(0, 0, a) + count(-1, a + 1, b + 1) + count(0, b + 1, n)  # N < E
-        after = count(0, 0, b) + count(1, b, a) + count(0, a + 1, n)  # E < N
-        for cost, valid in ((before, a < b), (after, b < a)):
-            cost = np.where(valid, cost, n + 1)
-            k, e = np.unravel_index(int(np.argmin(cost)), cost.shape)
-            if valid[k, e]:
-                index = np.where(rows < min(k, e), rows, np.where(rows > max(k, e), rows,
-                                 rows - 1 if k < e else rows + 1))
-                index[k] = -1
-                out.append((_run(cost[:, e], int(k)), _run(cost[k, :], int(e)), index))
+    elif m == n:  # a point missing at row N and an extra one at point E, either way round
+        c0, cm, cp = cum[0], cum[-1], cum[1]
+        # N < E: rows (N, E] pair one point back; E < N: rows [E, N) one point on. Either cost is
+        # first(i) + second(j) + const with i < j (prefix sums), minimised in O(n).
+        for missing_first, first, second in ((True, c0[:n] - cm[1:], cm[1:] - c0[1:]),
+                                             (False, c0[:n] - cp[:n], cp[:n] - c0[1:])):
+            i, j = _split(first, second)
+            if i is None:
+                continue
+            k, e = (i, j) if missing_first else (j, i)
+            index = np.where((rows > k) & (rows <= e), rows - 1, np.where((rows >= e) & (rows < k), rows + 1, rows))
+            index[k] = -1
+            runs = _run(first[:j], i), _run(np.where(rows > i, second, np.inf), j)
+            out.append((runs[0], runs[1], index) if missing_first else (runs[1], runs[0], index))
     return out
 
 
