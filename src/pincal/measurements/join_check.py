@@ -106,9 +106,7 @@ def register(frames: np.ndarray, target: np.ndarray, n_targets: int, measured: n
     for _ in range(_ALTERNATIONS):
         r, c = _rigid(np.einsum("nij,nj->ni", rot, p[target]) + shift, measured, mirrored)
         local = np.einsum("nji,nj->ni", rot, (measured - c) @ r - shift)  # Aᵀ (Rᵀ (m - c) - b)
-        new = np.zeros((n_targets, 3))
-        np.add.at(new, target, local)
-        new /= counts
+        new = np.stack([np.bincount(target, weights=local[:, c], minlength=n_targets) for c in range(3)], 1) / counts
         done = np.abs(new - p).max() < 1e-12
         p = new
         if done:
@@ -333,9 +331,11 @@ def check_registration(log: JointLog, points: PointExport, order: np.ndarray, mo
             log.source.path, int(log.lines[first]),
             f"{said}; read as {_UNIT_WORDS[other]} the joint readings register to {in_other.rms * 1e3:.3g} mm: "
             f"they are {_UNIT_WORDS[other]}: pass --angle-unit {other}")
-    if log.names is None and len(log) == len(points):
-        check_pairing(log, points, model * ANGLE_UNITS[units[1]], LENGTH_UNITS[units[0]], chain)
+    # A reflection and a pairing fault exclude each other (each leaves the other's fit far off): the one
+    # registration first, the search after.
     mirrored = register(frames[usable], target[usable], n_targets, measured[usable], mirrored=True)
+    if mirrored.rms > NOMINAL_RMS and log.names is None and len(log) == len(points):
+        check_pairing(log, points, model * ANGLE_UNITS[units[1]], LENGTH_UNITS[units[0]], chain)
     if mirrored.rms <= NOMINAL_RMS:
         raise MeasurementFileError(
             points.source.path, int(points.lines[0]),
