@@ -5,8 +5,9 @@
 are also values (``standard_dh_table``, ``modified_dh_table``,
 ``ur_kinematics``) with their forward kinematics (``dh_forward``,
 ``modified_dh_forward``, ``ur_forward``). Conventions: ``dh_tables``
-(DH and Hayati rows, base and tool), ``ur`` (ur_description's chain),
-``files`` (file layouts).
+(DH and Hayati rows, base and tool; the signs of the user's own table for a
+robot built from one), ``ur`` (ur_description's chain in the factory
+layout), ``files`` (file layouts).
 """
 
 from .dh_tables import (

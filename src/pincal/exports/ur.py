@@ -142,7 +142,7 @@ def _frame(origin: np.ndarray, x: np.ndarray, z: np.ndarray) -> np.ndarray:
     """(4, 4) the frame at ``origin`` with z along the unit ``z`` and x along ``x`` made normal to it."""
     x = x - (x @ z) * z
     if np.linalg.norm(x) < 1e-9:
-        raise RobotModelError("ur_kinematics", "a joint axis lies along the previous frame's x axis")
+        raise ValueError("a joint axis lies along the previous frame's x axis")
     x = x / np.linalg.norm(x)
     out = np.eye(4)
     out[:3, 0], out[:3, 1], out[:3, 2], out[:3, 3] = x, np.cross(z, x), z, origin
@@ -193,6 +193,13 @@ def ur_kinematics(robot: Robot) -> URKinematics:
         raise RobotModelError(
             robot.urdf_path, f"chain joints {', '.join(robot.joint_names)} are not a UR arm's {', '.join(UR_JOINTS)}"
         )
+    try:
+        return _ur_kinematics(robot)
+    except ValueError as exc:  # a chain far from a UR's: an axis along the frame before it
+        raise RobotModelError(robot.urdf_path, f"no ur_description layout of this chain: {exc}") from None
+
+
+def _ur_kinematics(robot: Robot) -> URKinematics:
     reference, base = _reference(robot)
     to_base = np.linalg.inv(base)
     lines, joint_frames = nominal_axes(robot)
