@@ -33,6 +33,7 @@ COMMANDS = {
     "plan --program-out": (["plan", "--urdf", MISSING, "--program", "urscript"], "--program-out", "file"),
     "demo --out": (["demo"], "--out", "folder"),
     "view --html": (["view", MISSING, "calibrated.urdf"], "--html", "file"),
+    "compensate --out": (["compensate", MISSING, "targets.csv"], "--out", "file"),
 }
 
 

@@ -1,4 +1,4 @@
-"""The ``pincal`` command line: simulate, join, identify, demo, plan, view (one module per command).
+"""The ``pincal`` command line: simulate, join, identify, demo, plan, view, compensate (one module per command).
 
 Each command module has ``add_parser(sub)``, ``outputs(args)`` and ``inputs(args)`` (what it
 writes and reads, claimed before it starts: ``session``) and ``run(args) -> int``.
@@ -24,13 +24,14 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 from .._version import __version__  # noqa: E402
 from ..errors import PincalWarning  # noqa: E402
 from ..util.output import commit_outputs  # noqa: E402
-from . import demo, identify, join, plan, simulate, view  # noqa: E402
+from . import compensate, demo, identify, join, plan, simulate, view  # noqa: E402
 from .session import EXIT_BAD_INPUT, command_session, failure, unwinding_signals  # noqa: E402
 
 __all__ = ["EXIT_BAD_INPUT", "main", "run"]
 
 #: The subcommands, in the order ``pincal --help`` lists them.
-COMMANDS = {"simulate": simulate, "join": join, "identify": identify, "demo": demo, "plan": plan, "view": view}
+COMMANDS = {"simulate": simulate, "join": join, "identify": identify, "demo": demo, "plan": plan, "view": view,
+            "compensate": compensate}
 
 
 def build_parser() -> argparse.ArgumentParser:
