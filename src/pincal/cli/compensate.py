@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import PincalError
+from ..util.output import FILE, Output
 
 
 def add_parser(sub) -> None:
@@ -43,11 +44,29 @@ def add_parser(sub) -> None:
     p.add_argument("--force", action="store_true", help="replace an existing output file")
 
 
+def _dat_of(targets: Path, given: str | None) -> Path | None:
+    """The ``.dat`` beside a KRL ``.src`` of targets (read with it, written beside ``--out``), or None."""
+    krl = given == "krl" or (given is None and targets.suffix.lower() == ".src")
+    return next((d for d in (targets.with_suffix(".dat"), targets.with_suffix(".DAT")) if krl and d.is_file()), None)
+
+
+def outputs(args) -> list[Output]:
+    out = [Output(args.out, FILE, "--out")]
+    if _dat_of(args.targets, args.format) is not None and args.out.suffix.lower() == ".src":
+        out.append(Output(args.out.with_suffix(".DAT" if args.out.suffix == ".SRC" else ".dat"), FILE, "--out"))
+    return out
+
+
+def inputs(args) -> list:
+    nominal = Path(args.nominal) if args.nominal is not None and Path(args.nominal).exists() else None
+    return [args.result, args.targets, _dat_of(args.targets, args.format), nominal]
+
+
 def run(args) -> int:
     from ..compensation import LIMIT_MARGIN, SINGULARITY_MARGIN, compensate, output_paths, program_texts, provenance
     from ..compensation.programs import read_targets
     from ..exports.result_dir import load_result
-    from ..util.output import atomic_file, check_writable
+    from ..util.output import atomic_file, check_writable, commit_outputs
 
     for name, value in (("--margin", args.margin), ("--singular", args.singular)):
         if value is not None and not (np.isfinite(value) and value >= 0):
@@ -74,6 +93,7 @@ def run(args) -> int:
             tmp = stack.enter_context(atomic_file(path))
             with open(tmp, "w", encoding=program.encoding, newline="") as f:
                 f.write(text)
+    commit_outputs()
     for line in table.summary():
         print(line)
     print(f"wrote {', '.join(str(p) for p in outputs)}")
