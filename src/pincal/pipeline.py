@@ -125,7 +125,8 @@ def _without(meas: Measurements, rows: np.ndarray) -> Measurements:
     return meas.subset(keep)
 
 
-def write_outputs(cal: Calibration, directory: str | Path, plots: bool = False, tip=None) -> list[Path]:
+def write_outputs(cal: Calibration, directory: str | Path, plots: bool = False, tip=None,
+                  cross_validation=None) -> list[Path]:
     """Write every output of ``cal`` into ``directory``; returns the paths written, in order.
 
     ``dh.csv``, ``report.json``, ``calibrated.urdf``; the controller exports
@@ -133,6 +134,8 @@ def write_outputs(cal: Calibration, directory: str | Path, plots: bool = False, 
     ``dh_modified.csv``, ``ur_kinematics.yaml`` for UR arms); with ``plots``,
     the PNG figures. ``tip``: the identified tip frame
     (``tip_frame.fit_tip_frame``) to write into the URDF; ``None``: nominal.
+    ``cross_validation``: a ``validation.CrossValidation`` of this calibration, written into
+    ``report.json``.
     """
     from .exports import write_exports
     from .robot.load import load_robot
@@ -140,7 +143,7 @@ def write_outputs(cal: Calibration, directory: str | Path, plots: bool = False, 
     directory = Path(directory)
     written = [directory / "dh.csv", directory / "report.json", directory / "calibrated.urdf"]
     written[0].write_text(dh_csv(cal), encoding="utf-8")
-    write_json(report_dict(cal, tip), written[1])
+    write_json(_report(cal, tip, cross_validation), written[1])
     write_calibrated_urdf(cal, written[2], tip=tip)
     written += write_exports(load_robot(written[2], tip=cal.robot.tip_frame), directory)
     if plots:
@@ -148,3 +151,12 @@ def write_outputs(cal: Calibration, directory: str | Path, plots: bool = False, 
 
         written += write_figures(cal, directory)
     return written
+
+
+def _report(cal: Calibration, tip, cross_validation) -> dict:
+    """``report.json``: the calibration's report, and what ``pincal validate`` reads back of it
+    (``validation.validation_report``: the nominal model registered, a prediction check), with the
+    cross-validation when there is one."""
+    from .validation.nominal import validation_report
+
+    return {**report_dict(cal, tip), **validation_report(cal, cross_validation)}

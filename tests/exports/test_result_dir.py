@@ -9,7 +9,7 @@ import shutil
 import numpy as np
 import pytest
 
-from helpers import robot, urdf_measured_points
+from helpers import pinocchio_points, robot, urdf_measured_points
 from pincal import calibrate, write_outputs
 from pincal.exports.result_dir import ResultDirectoryError, load_result
 from pincal.simulation import CampaignPlan, perturb_robot, simulate
@@ -71,3 +71,58 @@ def test_a_folder_that_is_not_a_readable_result_is_named(results, tmp_path, edit
 def test_a_missing_folder_is_named(tmp_path):
     with pytest.raises(ResultDirectoryError, match="not a folder"):
         load_result(tmp_path / "nowhere")
+
+
+def test_what_validation_needs_is_read_back(results):
+    from pincal.exports.result_dir import check_readings
+    from pincal.validation import register_nominal
+
+    for cal, folder in results.values():
+        result = load_result(folder)
+        registered = register_nominal(cal)
+        nominal = result.nominal
+        np.testing.assert_array_equal(nominal.chain.placements, cal.robot.chain().placements)
+        np.testing.assert_array_equal(nominal.chain.axes, cal.robot.chain().axes)
+        np.testing.assert_array_equal(nominal.base_in_device, registered.base_in_device)
+        np.testing.assert_array_equal(nominal.points_in_last, registered.points_in_last)
+        assert (nominal.rows, nominal.rms) == (registered.rows, registered.rms)
+        q = np.random.default_rng(2).uniform(cal.robot.lower, cal.robot.upper, (10, cal.robot.n_joints))
+        root = pinocchio_points(cal.robot, q, registered.points_in_last[0])  # the nominal URDF, by Pinocchio
+        pose = registered.base_in_device
+        np.testing.assert_allclose(nominal.predict_device(q, 0), root @ pose[:3, :3].T + pose[:3, 3], atol=1e-12)
+        assert result.base_frame == cal.measurements.base_frame and result.couplings == ()
+        readings = check_readings(cal.robot.lower, cal.robot.upper)
+        assert readings.shape == (3, cal.robot.n_joints)
+        assert ((readings >= cal.robot.lower) & (readings <= cal.robot.upper)).all()
+
+
+def test_a_folder_edited_since_it_was_written_is_refused(results, tmp_path):
+    """The URDF and the report no longer predict what the calibration did: a joint origin edited,
+    or the device pose moved by 0.1 mm (still a rigid placement)."""
+    def moved(d):
+        report = json.loads((d / "report.json").read_text())
+        report["device_pose_of_base"][0][3] += 1e-4
+        (d / "report.json").write_text(json.dumps(report))
+
+    def edited(d):
+        urdf = d / "calibrated.urdf"
+        text = urdf.read_text()
+        at = text.index('xyz="', text.index('<joint name="joint_a2"')) + len('xyz="')
+        urdf.write_text(text[:at] + "0.0002 " + text[at:].split(" ", 1)[1])
+
+    for edit in (moved, edited):
+        copy = _broken(results["kr5"][1], tmp_path / edit.__name__, edit)
+        with pytest.raises(ResultDirectoryError, match="calibrated.urdf and report.json disagree.* mm from where"):
+            load_result(copy)
+
+
+def test_a_report_written_before_validation_still_loads(results, tmp_path):
+    def older(d):
+        report = json.loads((d / "report.json").read_text())
+        for key in ("nominal_registration", "prediction_check", "base_frame"):
+            del report[key]
+        (d / "report.json").write_text(json.dumps(report))
+
+    result = load_result(_broken(results["kr5"][1], tmp_path, older))
+    assert result.nominal is None and result.base_frame is None
+    assert "no 'nominal_registration'" in result.nominal_note

@@ -7,26 +7,47 @@ the joint origins) and one fixed frame per target on the last chain link (``meas
 device frame (``device_pose_of_base``). Together they predict, from the controller's readings,
 every point the device would measure, nothing refitted: what ``pincal validate`` and
 ``pincal compensate`` need of a result.
+
+What ``pincal validate`` needs besides, ``report.json`` holds too (``result_keys`` writes it):
+
+- ``nominal_registration``: the NOMINAL chain registered to the training rows (its joint
+  placements and axes, where the device saw its root frame, the targets on its last link), so
+  that the "before" figure of held-out points needs neither the training file nor the nominal URDF;
+- ``prediction_check``: where the calibration put every target at three fixed readings (device
+  frame). A result folder whose URDF or report was edited since (one without the other) no
+  longer predicts them: it is refused, named, rather than trusted;
+- ``base_frame``: how the base was fixed (``plane``, ``device``, ``none``).
 """
 
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
 
 from ..errors import PincalError, RobotModelError
+from ..geometry.kinematics import SerialChain
+from ..measurements.directives import parse_coupling
+from ..measurements.value import Coupling
 from ..robot.load import load_robot
 from ..robot.model import Robot
 from .urdf import MEASURED_POINT
 
-__all__ = ["CALIBRATED_URDF", "REPORT_JSON", "CalibrationResult", "ResultDirectoryError", "load_result"]
+if TYPE_CHECKING:
+    from ..identification.calibration import Calibration
+
+__all__ = ["CALIBRATED_URDF", "REPORT_JSON", "CalibrationResult", "NominalModel", "ResultDirectoryError",
+           "check_readings", "load_result", "result_keys"]
 
 CALIBRATED_URDF = "calibrated.urdf"
 REPORT_JSON = "report.json"
+#: How far a prediction of the folder may be from the one ``prediction_check`` records [m]: far
+#: above the URDF's round trip (1e-12 m; 1e-9 m with an identified tip frame), far below any edit.
+CHECK_TOLERANCE = 1e-7
 
 
 class ResultDirectoryError(PincalError):
@@ -44,6 +65,42 @@ class ResultDirectoryError(PincalError):
 
 
 @dataclass(frozen=True, eq=False)
+class NominalModel:
+    """The nominal robot registered to the training rows: the "before" model of a validation.
+
+    Attributes:
+        chain: The nominal chain (root frame: the nominal URDF's).
+        base_in_device: (4, 4) placement of that root frame in the device frame.
+        points_in_last: (T, 3) each target's point in the nominal last joint frame [m].
+        rows: How many training rows it was registered to.
+        rms: RMS position error ``|measured - predicted|`` at those rows [m].
+    """
+
+    chain: SerialChain
+    base_in_device: np.ndarray
+    points_in_last: np.ndarray
+    rows: int
+    rms: float
+
+    def predict_device(self, q: np.ndarray, target: np.ndarray | int = 0) -> np.ndarray:
+        """(N, 3) the point of ``target`` (an index, or one per row (N,)) at the model angles
+        ``q`` (N, n) [rad], in the device frame [m]."""
+        return _device_points(self.chain, self.base_in_device, self.points_in_last, q, target)
+
+
+def _device_points(chain: SerialChain, base_in_device: np.ndarray, points_in_last: np.ndarray, q: np.ndarray,
+                   target: np.ndarray | int) -> np.ndarray:
+    """(N, 3) ``chain``'s point of ``target`` (index or (N,)) at model angles ``q`` (N, n), device frame [m]."""
+    q = np.atleast_2d(np.asarray(q, dtype=float))
+    target = np.broadcast_to(np.asarray(target), (len(q),))
+    out = np.empty((len(q), 3))
+    for t in np.unique(target):
+        mine = target == t
+        out[mine] = chain.points(q[mine], points_in_last[int(t)])
+    return out @ base_in_device[:3, :3].T + base_in_device[:3, 3]
+
+
+@dataclass(frozen=True, eq=False)
 class CalibrationResult:
     """A calibration as its result folder holds it.
 
@@ -55,6 +112,13 @@ class CalibrationResult:
         target_names: (T,) the targets' names; ``("",)`` for one unnamed target.
         points_in_last: (T, 3) each target's point in the last chain joint frame [m] (its frame
             in the URDF).
+        nominal: The nominal robot registered to the training rows (``nominal_registration``), or
+            ``None`` (a report written before it, or training rows that could not register it:
+            ``nominal_note`` says which).
+        couplings: The couplings the result was calibrated with (``couplings``).
+        base_frame: ``"plane"``, ``"device"`` or ``"none"`` (``base_frame``), or ``None`` (a report
+            written before it).
+        nominal_note: Why ``nominal`` is ``None`` (empty when it is not).
     """
 
     directory: Path
@@ -63,6 +127,10 @@ class CalibrationResult:
     base_in_device: np.ndarray
     target_names: tuple[str, ...]
     points_in_last: np.ndarray
+    nominal: NominalModel | None = None
+    couplings: tuple[Coupling, ...] = ()
+    base_frame: str | None = None
+    nominal_note: str = ""
 
     @property
     def joint_names(self) -> tuple[str, ...]:
@@ -71,14 +139,7 @@ class CalibrationResult:
     def predict(self, q: np.ndarray, target: np.ndarray | int = 0) -> np.ndarray:
         """(N, 3) the point of ``target`` (an index, or one per row (N,)) at the model angles
         ``q`` (N, n) [rad], in the calibrated root frame [m]."""
-        q = np.atleast_2d(np.asarray(q, dtype=float))
-        target = np.broadcast_to(np.asarray(target), (len(q),))
-        chain = self.robot.chain()
-        out = np.empty((len(q), 3))
-        for t in np.unique(target):
-            mine = target == t
-            out[mine] = chain.points(q[mine], self.points_in_last[int(t)])
-        return out
+        return _device_points(self.robot.chain(), np.eye(4), self.points_in_last, q, target)
 
     def predict_device(self, q: np.ndarray, target: np.ndarray | int = 0) -> np.ndarray:
         """(N, 3) as ``predict``, in the device frame [m]."""
@@ -113,7 +174,8 @@ def load_result(directory: str | Path) -> CalibrationResult:
     if isinstance(offsets, dict) and tuple(offsets) != robot.joint_names:
         raise ResultDirectoryError(directory / REPORT_JSON, f"its joints {list(offsets)} are not the chain of "
                                    f"{CALIBRATED_URDF} {list(robot.joint_names)}")
-    return CalibrationResult(directory, robot, report, base, names, points)
+    result = CalibrationResult(directory, robot, report, base, names, points)
+    return _with_validation_keys(result)
 
 
 def _read_report(path: Path) -> dict:
@@ -167,3 +229,122 @@ def _matrix(value, path: Path, key: str) -> np.ndarray:
         raise ResultDirectoryError(path, f"'{key}' is not a rigid placement (rotation not orthonormal "
                                    "with determinant 1, or last row not 0 0 0 1)")
     return matrix
+
+
+# --------------------------------------------------------------------------- what validation reads back
+
+
+def check_readings(lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
+    """(3, n) the readings of ``prediction_check`` [rad]: zero, the middle of the limits and 70 % of
+    the way from the lower limit, each inside the limits ``lower``, ``upper`` (n,) [rad]."""
+    lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
+    finite = np.isfinite(lower) & np.isfinite(upper)
+    middle = np.where(finite, 0.5 * (lower + upper), 0.5)
+    seventy = np.where(finite, 0.3 * lower + 0.7 * upper, 1.0)
+    return np.clip(np.array([np.zeros_like(lower), middle, seventy]), lower, upper)
+
+
+def result_keys(cal: Calibration, nominal: NominalModel | str) -> dict:
+    """The keys of ``report.json`` that ``load_result`` reads besides the calibration's own:
+    ``base_frame``, ``nominal_registration`` (``nominal``, or why there is none) and
+    ``prediction_check`` (``cal``'s targets at ``check_readings``), as plain JSON types (SI units)."""
+    names = [name or MEASURED_POINT for name in cal.target_names]
+    readings = check_readings(cal.robot.lower, cal.robot.upper)
+    about = ("the nominal chain registered rigidly (device pose, target points) to the training rows with "
+             "every reading known: the 'before' model of pincal validate")
+    if isinstance(nominal, str):
+        registration = {"about": about, "unavailable": nominal}
+    else:
+        registration = {
+            "about": about,
+            "rows": int(nominal.rows),
+            "position_error_rms_m": float(nominal.rms),
+            "device_pose_of_base": _rows(nominal.base_in_device),
+            "targets_in_last_link_m": {n: _rows(p) for n, p in zip(names, nominal.points_in_last)},
+            "joint_placements": _rows(nominal.chain.placements),
+            "joint_axes": _rows(nominal.chain.axes),
+        }
+    return {
+        "base_frame": cal.measurements.base_frame,
+        "nominal_registration": registration,
+        "prediction_check": {
+            "about": "each target in the device frame at these readings, as the calibration predicts it: "
+            "calibrated.urdf and device_pose_of_base must give the same",
+            "readings_rad": _rows(readings),
+            "device_points_m": {n: _rows(cal.predict_device(readings, t)) for t, n in enumerate(names)},
+        },
+    }
+
+
+def _rows(array: np.ndarray) -> list:
+    """An array as nested lists of floats."""
+    return np.asarray(array, dtype=float).tolist()
+
+
+def _with_validation_keys(result: CalibrationResult) -> CalibrationResult:
+    """``result`` with what ``result_keys`` wrote read back, and its prediction check passed."""
+    report, path = result.report, result.directory / REPORT_JSON
+    base_frame = report.get("base_frame")
+    if base_frame is not None and base_frame not in ("plane", "device", "none"):
+        raise ResultDirectoryError(path, f"'base_frame' is {base_frame!r}, not plane, device or none")
+    couplings = report.get("couplings", [])
+    try:
+        couplings = tuple(parse_coupling(text, result.joint_names) for text in couplings)
+    except (TypeError, ValueError) as exc:
+        raise ResultDirectoryError(path, f"'couplings': {exc}") from None
+    nominal, note = _nominal_model(report.get("nominal_registration"), result, path)
+    if "prediction_check" in report:
+        _check_predictions(result, report["prediction_check"], path)
+    return replace(result, nominal=nominal, couplings=couplings, base_frame=base_frame, nominal_note=note)
+
+
+def _nominal_model(entry, result: CalibrationResult, path: Path) -> tuple[NominalModel | None, str]:
+    """The ``nominal_registration`` entry as a model, or (None, why not)."""
+    if entry is None:
+        return None, "report.json has no 'nominal_registration' (written before pincal validate existed)"
+    if not isinstance(entry, dict):
+        raise ResultDirectoryError(path, "'nominal_registration' is not an object")
+    if "unavailable" in entry:
+        return None, f"no nominal registration: {entry['unavailable']}"
+    key = "nominal_registration"
+    n = len(result.joint_names)
+    try:
+        placements = np.array(entry["joint_placements"], dtype=float)
+        axes = np.array(entry["joint_axes"], dtype=float)
+        targets = entry["targets_in_last_link_m"]
+        points = np.array([targets[name or MEASURED_POINT] for name in result.target_names], dtype=float)
+        rows, rms = int(entry["rows"]), float(entry["position_error_rms_m"])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ResultDirectoryError(path, f"'{key}' is incomplete or not numbers ({type(exc).__name__}: {exc})") \
+            from None
+    if placements.shape != (n, 4, 4) or axes.shape != (n, 3) or points.shape != (len(result.target_names), 3):
+        raise ResultDirectoryError(path, f"'{key}': expected {n} joint placements (4 x 4), {n} axes and a point "
+                                   "per target")
+    for k, placement in enumerate(placements):
+        _matrix(placement.tolist(), path, f"{key}: joint_placements[{k}]")
+    if not (np.isfinite(axes).all() and np.isfinite(points).all() and np.allclose(np.linalg.norm(axes, axis=1), 1)):
+        raise ResultDirectoryError(path, f"'{key}': its joint axes are not unit vectors, or its points not finite")
+    base = _matrix(entry.get("device_pose_of_base"), path, f"{key}: device_pose_of_base")
+    return NominalModel(SerialChain(placements, axes), base, points, rows, rms), ""
+
+
+def _check_predictions(result: CalibrationResult, entry, path: Path) -> None:
+    """Refuse a folder whose URDF and report no longer predict what the calibration predicted."""
+    try:
+        readings = np.array(entry["readings_rad"], dtype=float)
+        recorded = {name: np.array(v, dtype=float) for name, v in entry["device_points_m"].items()}
+    except (KeyError, TypeError, ValueError, AttributeError):
+        raise ResultDirectoryError(path, "'prediction_check' is incomplete or not numbers") from None
+    names = [name or MEASURED_POINT for name in result.target_names]
+    if sorted(recorded) != sorted(names) or readings.ndim != 2 or readings.shape[1] != len(result.joint_names):
+        raise ResultDirectoryError(path, f"'prediction_check' is not of this result's targets ({', '.join(names)}) "
+                                   "and chain")
+    for t, name in enumerate(names):
+        if recorded[name].shape != (len(readings), 3):
+            raise ResultDirectoryError(path, f"'prediction_check': target {name!r} has not one point per reading")
+        off = float(np.max(np.linalg.norm(result.predict_device(readings, t) - recorded[name], axis=1)))
+        if not off <= CHECK_TOLERANCE:
+            raise ResultDirectoryError(
+                result.directory, f"{CALIBRATED_URDF} and {REPORT_JSON} disagree: at the readings of "
+                f"'prediction_check' they put {name!r} {off * 1e3:.4g} mm from where the calibration predicted it "
+                "(one was edited, or they come from different runs): run pincal identify again")
