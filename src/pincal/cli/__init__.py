@@ -1,4 +1,4 @@
-"""The ``pincal`` command line: simulate, join, identify, demo, plan, view (one module per command).
+"""The ``pincal`` command line: simulate, join, identify, validate, demo, plan, view (one module per command).
 
 Each command module has ``add_parser(sub)`` and ``run(args) -> int``.
 Exit status: 0 on success; 2 on bad input (measurement file, URDF, options,
@@ -22,14 +22,15 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 from .._version import __version__  # noqa: E402
 from ..errors import PincalError, PincalWarning  # noqa: E402
-from . import demo, identify, join, plan, simulate, view  # noqa: E402
+from . import demo, identify, join, plan, simulate, validate, view  # noqa: E402
 
 __all__ = ["EXIT_BAD_INPUT", "main", "run"]
 
 EXIT_BAD_INPUT = 2
 
 #: The subcommands, in the order ``pincal --help`` lists them.
-COMMANDS = {"simulate": simulate, "join": join, "identify": identify, "demo": demo, "plan": plan, "view": view}
+COMMANDS = {"simulate": simulate, "join": join, "identify": identify, "validate": validate, "demo": demo,
+            "plan": plan, "view": view}
 
 
 def build_parser() -> argparse.ArgumentParser:
