@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import shutil
 from pathlib import Path
 
@@ -50,7 +51,15 @@ def add_parser(sub) -> None:
                    help="measured reference point [m, device frame]: the base x axis points at it "
                    "(default: the nominal robot's heading at zero readings)")
     p.add_argument("--plots", action="store_true", help="also write the figures as PNG files")
+    _add_cross_validation(p)
     p.add_argument("--force", action="store_true", help="replace an existing output directory")
+
+
+def _add_cross_validation(p) -> None:
+    p.add_argument("--cv", type=int, metavar="K",
+                   help="also cross-validate: K folds by configuration (a joint's only sweep cut into K arcs, "
+                   "poses dealt at random), each calibrated as the main run and predicted by that model; "
+                   "printed beside the predicted error and written into report.json")
 
 
 def run(args) -> int:
@@ -61,6 +70,8 @@ def run(args) -> int:
     from ..util.output import check_writable, staged_directory
 
     check_writable(args.out, args.force)
+    if args.cv is not None and args.cv < 2:
+        raise PincalError(f"--cv: K is the number of folds, 2 or more (got {args.cv})")
     robot = load_nominal(args)
     couplings = couplings_of(args, robot)
     fixture = None if args.fixture is None else read_fixture(args.fixture)
@@ -69,18 +80,20 @@ def run(args) -> int:
                                  limit_tolerance=args.limit_tolerance, couplings=couplings)
     except ValueError as e:  # an option's value (read_measurements refuses before reading)
         raise PincalError(f"--coupling, --lock-tolerance or --limit-tolerance: {e}") from None
-    cal = calibrate(
-        meas, robot, method=args.method, joint_refinement=not args.no_refine,
+    run_calibration = functools.partial(
+        calibrate, robot=robot, method=args.method, joint_refinement=not args.no_refine,
         noise=None if args.noise is None else args.noise * 1e-3, noise_kind=args.noise_kind,
         reject_outliers=args.reject_outliers,
         heading_point=None if args.heading_point is None else np.array(args.heading_point),
     )
+    cal = run_calibration(meas)
+    cv = None if args.cv is None else _cross_validate(meas, run_calibration, args.cv, cal)
     tip = None if fixture is None else fit_tip_frame(cal, fixture)
     if cal.rejected_lines:
         lines = ", ".join(str(v) for v in cal.rejected_lines)
         print(f"rejected {len(cal.rejected_lines)} outlier(s) at {args.measurements} lines {lines}")
     with staged_directory(args.out, args.force) as tmp:
-        names = [p.name for p in write_outputs(cal, tmp, plots=args.plots, tip=tip)]
+        names = [p.name for p in write_outputs(cal, tmp, plots=args.plots, tip=tip, cross_validation=cv)]
         if args.dh is not None:
             shutil.copyfile(robot.urdf_path, tmp / "nominal.urdf")
             names.append("nominal.urdf")
@@ -95,5 +108,16 @@ def run(args) -> int:
         print(note)
     if cal.refinement is not None:
         print(refinement_summary(cal.refinement))
+    if cv is not None:
+        from ..validation import cross_validation_table
+
+        print(cross_validation_table(cv))
     print(f"wrote {args.out}/: {', '.join(names)}")
     return 0
+
+
+def _cross_validate(meas, run_calibration, k: int, main):
+    """``--cv K``: the folds calibrated by ``run_calibration``, the main run's own call."""
+    from ..validation import cross_validate
+
+    return cross_validate(meas, run_calibration, k, main=main)
