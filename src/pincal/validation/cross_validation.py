@@ -43,7 +43,7 @@ import numpy as np
 from ..errors import PincalError
 from ..identification.calibration import Calibration
 from ..measurements import Measurements
-from .folds import CrossValidationError, fold_assignment
+from .folds import CrossValidationError, configuration_ids, fold_assignment
 from .heldout import predictable_rows
 
 __all__ = ["UNMODELLED_RATIO", "CrossValidation", "CrossValidationError", "Fold", "cross_validate"]
@@ -52,6 +52,8 @@ __all__ = ["UNMODELLED_RATIO", "CrossValidation", "CrossValidationError", "Fold"
 UNMODELLED_RATIO = 1.3
 #: Rows per block of the expected errors' Jacobians.
 _BLOCK_ROWS = 20000
+#: The main run's predicted error is taken at this many of the held-out rows at most, evenly spread.
+_MAIN_PREDICTED_ROWS = 1000
 
 
 @dataclass(frozen=True, eq=False)
@@ -81,13 +83,15 @@ class Fold:
 
     @property
     def rms(self) -> float:
-        """RMS held-out error [m]."""
-        return float(np.sqrt(np.mean(self.errors**2)))
+        """RMS held-out error [m] (NaN for a fold left with no row to predict)."""
+        return float(np.sqrt(np.mean(self.errors**2))) if len(self.errors) else float("nan")
 
     @property
     def predicted_rms(self) -> float | None:
         """RMS error the fold's model expects of its held-out rows [m]."""
-        return None if self.expected is None else float(np.sqrt(np.mean(self.expected)))
+        if self.expected is None:
+            return None
+        return float(np.sqrt(np.mean(self.expected))) if len(self.expected) else float("nan")
 
 
 @dataclass(frozen=True, eq=False)
@@ -167,7 +171,7 @@ def cross_validate(meas: Measurements, calibrate: Callable[[Measurements], Calib
             pipeline.calibrate, robot=robot, **options)``): each fold is calibrated by it.
         k: Number of folds, 2 or more.
         main: The main run's result: its rejected outliers are not predicted, and its predicted
-            error at the held-out configurations is reported beside.
+            error at the held-out configurations (at most 1000 of them, evenly spread) is reported beside.
         seed: Seed of the pose configurations' deal.
 
     Raises:
@@ -185,8 +189,10 @@ def cross_validate(meas: Measurements, calibrate: Callable[[Measurements], Calib
         folds.append(_run_fold(meas, calibrate, fold == i, rows, names, main, k, i + 1))
     main_predicted = None
     if main is not None and main.refinement is not None:
-        evaluated = np.concatenate([f.rows for f in folds])
-        main_predicted = float(main.refinement.predicted_position_error(meas.q[evaluated]).rms)
+        evaluated = np.sort(np.concatenate([f.rows for f in folds]))
+        spread = evaluated[np.unique(np.linspace(0, len(evaluated) - 1, min(len(evaluated), _MAIN_PREDICTED_ROWS))
+                                     .round().astype(int))]
+        main_predicted = float(main.refinement.predicted_position_error(meas.q[spread]).rms)
     return CrossValidation(k, folding, tuple(folds), main_predicted, int(excluded.sum()))
 
 
@@ -208,7 +214,7 @@ def _run_fold(meas: Measurements, calibrate, held: np.ndarray, rows: np.ndarray,
                                        f"({lost[0].reason}): give more folds (each holds out less) or measure more")
     q, target = meas.q[rows], meas.target[rows]
     errors = np.linalg.norm(meas.points[rows] - cal.predict_device(q, target), axis=1)
-    configurations = len(np.unique(np.column_stack([meas.kind[rows], meas.sweep[rows], q]), axis=0))
+    configurations = int(configuration_ids(meas, rows).max()) + 1 if len(rows) else 0
     return Fold(rows, configurations, errors, _expected(cal, q, target), None if ref is None else ref.fit.sigma,
                 None if ref is None else ref.fit.sigma_source, whole, tuple(str(w.message) for w in caught))
 
@@ -225,7 +231,7 @@ def _expected(cal: Calibration, q: np.ndarray, target: np.ndarray) -> np.ndarray
         block = slice(start, start + _BLOCK_ROWS)
         jac = fit.model.point_jacobian(q[block], target[block])[1]  # (B, 3, p)
         free = jac[:, :, fit.free]
-        out[block] = np.einsum("nip,pq,niq->n", free, ref.covariance, free)
+        out[block] = np.sum((free @ ref.covariance) * free, axis=(1, 2))
         if ref.unidentified:
             moved = np.abs(jac[:, :, ~fit.free & ~fit.known]).max(axis=(1, 2), initial=0.0) > 0
             out[block][moved] = np.inf

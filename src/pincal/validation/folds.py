@@ -14,7 +14,7 @@ import numpy as np
 from ..errors import PincalError
 from ..measurements import POSE, Measurements
 
-__all__ = ["CrossValidationError", "fold_assignment"]
+__all__ = ["CrossValidationError", "configuration_ids", "fold_assignment"]
 
 
 class CrossValidationError(PincalError):
@@ -30,6 +30,15 @@ class CrossValidationError(PincalError):
         self.k, self.fold, self.reason = k, fold, reason
         where = f"cross-validation with {k} folds" + (f", fold {fold}" if fold is not None else "")
         super().__init__(f"{where}: {reason}")
+
+
+def configuration_ids(meas: Measurements, rows: np.ndarray) -> np.ndarray:
+    """(len(rows),) a number per configuration of ``rows`` (equal exactly when their kind, sweep
+    and readings are), 0.. in the order of the configurations' sorted bytes."""
+    key = np.column_stack([meas.kind[rows], meas.sweep[rows], meas.q[rows]]).astype(float) + 0.0  # -0.0 is 0.0
+    key = np.ascontiguousarray(key)
+    return np.unique(key.view(np.dtype((np.void, key.dtype.itemsize * key.shape[1]))).ravel(),
+                     return_inverse=True)[1].ravel()
 
 
 def fold_assignment(meas: Measurements, k: int, seed: int = 0) -> tuple[np.ndarray, tuple[int, ...], str]:
@@ -48,8 +57,8 @@ def fold_assignment(meas: Measurements, k: int, seed: int = 0) -> tuple[np.ndarr
     readings = np.isfinite(meas.q).all(axis=1)
     whole, arcs = _deal_sweeps(meas, k, readings, fold)
     poses = _deal_poses(meas, k, seed, fold)
-    held = fold >= 0
-    configurations = len(np.unique(np.column_stack([meas.kind[held], meas.sweep[held], meas.q[held]]), axis=0))
+    held = np.flatnonzero(fold >= 0)
+    configurations = int(configuration_ids(meas, held).max()) + 1 if len(held) else 0
     if configurations < k or (np.bincount(fold[held], minlength=k) == 0).any():
         raise CrossValidationError(k, None, f"the file has {configurations} configuration(s) with every reading "
                                    f"known to hold out: at most that many folds")
@@ -77,22 +86,23 @@ def _deal_sweeps(meas: Measurements, k: int, readings: np.ndarray, fold: np.ndar
 
 
 def _deal_poses(meas: Measurements, k: int, seed: int, fold: np.ndarray) -> int:
-    """Pose configurations (readings all known) into ``fold`` (in place), each to the fold with the
-    fewest rows; returns how many."""
+    """Pose configurations (readings all known) into ``fold`` (in place), in random order, each to
+    the fold then holding the fewest rows (counting a configuration as its mean size: one pass,
+    no loop over them); returns how many."""
     rows = np.flatnonzero((meas.kind == POSE) & np.isfinite(meas.q).all(axis=1))
     if len(rows) == 0:
         return 0
-    _, config = np.unique(meas.q[rows], axis=0, return_inverse=True)
-    config = config.ravel()
+    config = configuration_ids(meas, rows)
     count = int(config.max()) + 1
-    sizes = np.bincount(fold[fold >= 0], minlength=k)
-    members = np.argsort(config, kind="stable")
-    starts = np.searchsorted(config[members], np.arange(count + 1))
-    for c in np.random.default_rng(seed).permutation(count):
-        mine = rows[members[starts[c]:starts[c + 1]]]
-        target = int(np.argmin(sizes))
-        fold[mine] = target
-        sizes[target] += len(mine)
+    sizes = np.bincount(fold[fold >= 0], minlength=k).astype(float)
+    size = len(rows) / count
+    # Fold f's level after its m-th new configuration is sizes[f] + m * size; the lowest levels first.
+    levels = sizes[:, None] + size * np.arange(count)[None, :]
+    chosen = np.argsort(levels, axis=None, kind="stable")[:count] // count
+    order = np.random.default_rng(seed).permutation(count)
+    of_config = np.empty(count, dtype=int)
+    of_config[order] = chosen
+    fold[rows] = of_config[config]
     return count
 
 

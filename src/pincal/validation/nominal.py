@@ -11,7 +11,7 @@ needs no training file and no nominal URDF.
 
 Beyond ``MAX_ROWS`` rows the registration is fitted to that many, evenly spread over each
 target's rows: its 6 + 3T parameters are as well determined, and a big file's identify does not
-pay for it (register_chain takes about 30 µs a row).
+pay for it (register_chain takes about 30 µs a row, beside a fixed 20-30 ms).
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ from .heldout import predictable_rows
 __all__ = ["MAX_ROWS", "register_nominal", "validation_report"]
 
 #: The most training rows the nominal registration is fitted to.
-MAX_ROWS = 2000
+MAX_ROWS = 500
 
 
 def register_nominal(cal: Calibration) -> NominalModel:

@@ -123,7 +123,7 @@ def cross_validation_dict(cv: CrossValidation) -> dict:
     for f in cv.folds:
         predicted = f.predicted_rms
         folds.append({
-            "rows": int(len(f.rows)), "configurations": int(f.configurations), "rms_m": f.rms,
+            "rows": int(len(f.rows)), "configurations": int(f.configurations), "rms_m": _json(f.rms),
             "predicted_rms_m": _json(predicted), "ratio": _json(None if predicted is None else f.rms / predicted),
             "noise_sigma_m": f.sigma, "noise_sigma_source": f.sigma_source,
             "sweeps_held_out_whole": list(f.whole_sweeps), "warnings": list(f.warnings),
