@@ -12,6 +12,7 @@ import pytest
 
 from helpers import robot
 from helpers.validation import joint_error_campaign, numbered, rigid_campaign
+from pincal.errors import PincalWarning
 from pincal.identification.calibration import Calibration
 from pincal.pipeline import calibrate
 from pincal.simulation import CampaignPlan
@@ -51,7 +52,8 @@ def test_a_joint_error_the_model_lacks_shows_as_the_30_percent_note(name, plan, 
     hides partly in σ (sweeps show it: 1.6-1.9 x over seeds 2-6); at random poses it looks like
     noise, and shows against the device's stated noise (10-29 x)."""
     nominal, meas = joint_error_campaign(name, plan, amplitude=np.deg2rad(0.03))
-    _, cv = _cv(name, meas, noise=noise)
+    with pytest.warns(PincalWarning, match="times its reading"):  # the main run's circles see a joint's scale off
+        _, cv = _cv(name, meas, noise=noise)
     assert cv.ratio > 1.3 and cv.unmodelled
     assert "the data hold errors the model does not describe" in cv.note
     _, rigid = rigid_campaign(name, plan)

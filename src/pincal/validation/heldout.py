@@ -72,12 +72,17 @@ class Validation:
 
     @property
     def ratio(self) -> dict[str, float] | None:
-        """Nominal over calibrated RMS, overall (``""``) and per target name; ``None`` without nominal."""
+        """Nominal over calibrated RMS, overall (``""``) and per target name (``inf`` over an RMS of
+        zero); ``None`` without nominal."""
         if self.nominal is None:
             return None
-        out = {"": self.nominal.overall.rms / self.calibrated.overall.rms}
+
+        def over(a: float, b: float) -> float:
+            return a / b if b > 0 else float("inf")
+
+        out = {"": over(self.nominal.overall.rms, self.calibrated.overall.rms)}
         for name, stats in self.calibrated.per_target.items():
-            out[name or MEASURED_POINT] = self.nominal.per_target[name].rms / stats.rms
+            out[name or MEASURED_POINT] = over(self.nominal.per_target[name].rms, stats.rms)
         return out
 
 

@@ -72,7 +72,7 @@ def validation_dict(v: Validation) -> dict:
         "nominal": None if v.nominal is None else _model_dict(v.nominal),
         "nominal_note": v.nominal_note or None,
         "ratio_rms": None if ratio is None else {
-            "overall": ratio[""], "per_target": {n: r for n, r in ratio.items() if n}},
+            "overall": _json(ratio[""]), "per_target": {n: _json(r) for n, r in ratio.items() if n}},
         "base_plane": None if v.base_plane is None else {
             **v.base_plane.as_dict(), "about": "|distance| of the base rows to the identified base plane [m]"},
         "left_out": list(v.left_out),
