@@ -1,4 +1,5 @@
-"""The ``pincal`` command line: simulate, join, identify, validate, demo, plan, view (one module per command).
+"""The ``pincal`` command line, one module per command: simulate, join, identify, validate, demo, plan, view,
+compensate.
 
 Each command module has ``add_parser(sub)`` and ``run(args) -> int``.
 Exit status: 0 on success; 2 on bad input (measurement file, URDF, options,
@@ -22,7 +23,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 from .._version import __version__  # noqa: E402
 from ..errors import PincalError, PincalWarning  # noqa: E402
-from . import demo, identify, join, plan, simulate, validate, view  # noqa: E402
+from . import compensate, demo, identify, join, plan, simulate, validate, view  # noqa: E402
 
 __all__ = ["EXIT_BAD_INPUT", "main", "run"]
 
@@ -30,7 +31,7 @@ EXIT_BAD_INPUT = 2
 
 #: The subcommands, in the order ``pincal --help`` lists them.
 COMMANDS = {"simulate": simulate, "join": join, "identify": identify, "validate": validate, "demo": demo,
-            "plan": plan, "view": view}
+            "plan": plan, "view": view, "compensate": compensate}
 
 
 def build_parser() -> argparse.ArgumentParser:

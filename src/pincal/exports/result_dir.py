@@ -8,6 +8,13 @@ device frame (``device_pose_of_base``). Together they predict, from the controll
 every point the device would measure, nothing refitted: what ``pincal validate`` and
 ``pincal compensate`` need of a result.
 
+``load_nominal`` finds the nominal robot the result was calibrated from (what a controller
+without the calibration computes): ``nominal.urdf`` in the folder (a result made from a DH
+table), else the URDF ``report.json`` names, else, when that file has moved (another machine),
+pincal's robot of the same name whose URDF has the same file name; it must have the calibrated
+chain (joint names, axes, limits, tip link). ``CalibrationResult.couplings`` are the report's
+couplings: the model angles as functions of the controller's readings.
+
 What ``pincal validate`` needs besides, ``report.json`` holds too (``result_keys`` writes it):
 
 - ``nominal_registration``: the NOMINAL chain registered to the training rows (its joint
@@ -31,20 +38,22 @@ import pinocchio as pin
 
 from ..errors import PincalError, RobotModelError
 from ..geometry.kinematics import SerialChain
-from ..measurements.directives import parse_coupling
+from ..measurements.directives import check_couplings, parse_coupling
 from ..measurements.value import Coupling
-from ..robot.load import load_robot
+from ..robot.load import load_robot, robot_names
 from ..robot.model import Robot
 from .urdf import MEASURED_POINT
 
 if TYPE_CHECKING:
     from ..identification.calibration import Calibration
 
-__all__ = ["CALIBRATED_URDF", "REPORT_JSON", "CalibrationResult", "NominalModel", "ResultDirectoryError",
-           "check_readings", "load_result", "result_keys"]
+__all__ = ["CALIBRATED_URDF", "NOMINAL_URDF", "REPORT_JSON", "CalibrationResult", "NominalModel",
+           "ResultDirectoryError", "check_readings", "load_nominal", "load_result", "result_keys"]
 
 CALIBRATED_URDF = "calibrated.urdf"
 REPORT_JSON = "report.json"
+#: The nominal URDF ``pincal identify --dh`` writes beside the outputs.
+NOMINAL_URDF = "nominal.urdf"
 #: How far a prediction of the folder may be from the one ``prediction_check`` records [m]: far
 #: above the URDF's round trip (1e-12 m; 1e-9 m with an identified tip frame), far below any edit.
 CHECK_TOLERANCE = 1e-7
@@ -115,7 +124,6 @@ class CalibrationResult:
         nominal: The nominal robot registered to the training rows (``nominal_registration``), or
             ``None`` (a report written before it, or training rows that could not register it:
             ``nominal_note`` says which).
-        couplings: The couplings the result was calibrated with (``couplings``).
         base_frame: ``"plane"``, ``"device"`` or ``"none"`` (``base_frame``), or ``None`` (a report
             written before it).
         nominal_note: Why ``nominal`` is ``None`` (empty when it is not).
@@ -128,13 +136,32 @@ class CalibrationResult:
     target_names: tuple[str, ...]
     points_in_last: np.ndarray
     nominal: NominalModel | None = None
-    couplings: tuple[Coupling, ...] = ()
     base_frame: str | None = None
     nominal_note: str = ""
 
     @property
     def joint_names(self) -> tuple[str, ...]:
         return self.robot.joint_names
+
+    @property
+    def couplings(self) -> tuple[Coupling, ...]:
+        """The report's couplings (``J += K * I``): model angle of J = reading(J) + K * reading(I).
+
+        Raises:
+            ResultDirectoryError: ``report.json``'s ``couplings`` is not a list of couplings of the chain.
+        """
+        path = self.directory / REPORT_JSON
+        texts = self.report.get("couplings", [])
+        if not isinstance(texts, list) or not all(isinstance(t, str) for t in texts):
+            raise ResultDirectoryError(path, "'couplings' is not a list of 'J += K * I' texts")
+        try:
+            out = tuple(parse_coupling(text, self.joint_names) for text in texts)
+        except ValueError as exc:
+            raise ResultDirectoryError(path, f"'couplings': {exc}") from None
+        problem = check_couplings(out, self.joint_names)
+        if problem:
+            raise ResultDirectoryError(path, f"'couplings': {problem}")
+        return out
 
     def predict(self, q: np.ndarray, target: np.ndarray | int = 0) -> np.ndarray:
         """(N, 3) the point of ``target`` (an index, or one per row (N,)) at the model angles
@@ -231,6 +258,80 @@ def _matrix(value, path: Path, key: str) -> np.ndarray:
     return matrix
 
 
+def load_nominal(result: CalibrationResult, source: str | Path | None = None) -> Robot:
+    """The nominal robot ``result`` was calibrated from, its chain ending at the same tip link.
+
+    Args:
+        result: The result read back.
+        source: A robot name or URDF to take instead of the folder's own record.
+
+    Without ``source``: ``nominal.urdf`` in the folder (a result made from a DH table), else
+    the URDF ``report.json`` names (``urdf``), else, when that file is not there (the folder
+    came from another machine), pincal's robot of the report's name (``robot``) if its URDF has
+    the recorded file name.
+
+    Raises:
+        ResultDirectoryError: no nominal robot can be found, it cannot be loaded, or its chain is
+            not the calibrated one (joint names, axes, limits).
+    """
+    report_path = result.directory / REPORT_JSON
+    tip = result.robot.tip_frame
+    if source is None:
+        source, where = _nominal_source(result)
+    else:
+        where = Path(source) if Path(source).is_file() else str(source)
+    try:
+        nominal = load_robot(source, tip=tip)
+    except RobotModelError as exc:
+        try:
+            load_robot(source)
+        except RobotModelError:
+            raise ResultDirectoryError(where, f"cannot load the nominal robot of {report_path}: {exc.reason}") from None
+        raise ResultDirectoryError(where, f"not the nominal robot of {result.directory}: {exc.reason}") from None
+    problem = _chain_difference(nominal, result.robot)
+    if problem:
+        raise ResultDirectoryError(where, f"not the nominal robot of {result.directory}: {problem}")
+    return nominal
+
+
+def _nominal_source(result: CalibrationResult) -> tuple[str | Path, str | Path]:
+    """(what to load, what to name in an error) of the result's own record of its nominal robot."""
+    folder_copy = result.directory / NOMINAL_URDF
+    if folder_copy.is_file():
+        return folder_copy, folder_copy
+    report_path = result.directory / REPORT_JSON
+    recorded = result.report.get("urdf")
+    if not isinstance(recorded, str) or not recorded:
+        raise ResultDirectoryError(report_path, "no 'urdf' (the nominal URDF) and no nominal.urdf in the folder: "
+                                   "give the nominal robot")
+    if Path(recorded).is_file():
+        return Path(recorded), Path(recorded)
+    name = result.report.get("robot")
+    if isinstance(name, str) and name.lower() in robot_names():
+        try:
+            same_file = load_robot(name).urdf_path.name == Path(recorded).name
+        except RobotModelError:
+            same_file = False
+        if same_file:
+            return name, report_path
+    raise ResultDirectoryError(report_path, f"the nominal URDF it names, {recorded}, is not there and the folder "
+                               "holds no nominal.urdf: give the nominal robot")
+
+
+def _chain_difference(nominal: Robot, calibrated: Robot) -> str | None:
+    """How ``nominal``'s chain differs from ``calibrated``'s in what calibration keeps, or None."""
+    if nominal.joint_names != calibrated.joint_names:
+        return f"its chain {list(nominal.joint_names)} is not the calibrated {list(calibrated.joint_names)}"
+    for name, a, b in zip(nominal.joint_names, nominal.chain().axes, calibrated.chain().axes):
+        if not np.array_equal(a, b):
+            return f"joint {name!r} turns about {a.tolist()}, the calibrated one about {b.tolist()}"
+    for name, lo, hi, clo, chi in zip(nominal.joint_names, nominal.lower, nominal.upper, calibrated.lower,
+                                      calibrated.upper):
+        if abs(lo - clo) > 1e-12 or abs(hi - chi) > 1e-12:
+            return f"joint {name!r} has limits [{lo:.6g}, {hi:.6g}] rad, the calibrated one [{clo:.6g}, {chi:.6g}]"
+    return None
+
+
 # --------------------------------------------------------------------------- what validation reads back
 
 
@@ -287,15 +388,10 @@ def _with_validation_keys(result: CalibrationResult) -> CalibrationResult:
     base_frame = report.get("base_frame")
     if base_frame is not None and base_frame not in ("plane", "device", "none"):
         raise ResultDirectoryError(path, f"'base_frame' is {base_frame!r}, not plane, device or none")
-    couplings = report.get("couplings", [])
-    try:
-        couplings = tuple(parse_coupling(text, result.joint_names) for text in couplings)
-    except (TypeError, ValueError) as exc:
-        raise ResultDirectoryError(path, f"'couplings': {exc}") from None
     nominal, note = _nominal_model(report.get("nominal_registration"), result, path)
     if "prediction_check" in report:
         _check_predictions(result, report["prediction_check"], path)
-    return replace(result, nominal=nominal, couplings=couplings, base_frame=base_frame, nominal_note=note)
+    return replace(result, nominal=nominal, base_frame=base_frame, nominal_note=note)
 
 
 def _nominal_model(entry, result: CalibrationResult, path: Path) -> tuple[NominalModel | None, str]:
