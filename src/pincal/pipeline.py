@@ -126,7 +126,7 @@ def _without(meas: Measurements, rows: np.ndarray) -> Measurements:
 
 
 def write_outputs(cal: Calibration, directory: str | Path, plots: bool = False, tip=None,
-                  force: bool = False) -> list[Path]:
+                  force: bool = False, cross_validation=None) -> list[Path]:
     """Write every output of ``cal`` as the folder ``directory``; returns the paths written, in order.
 
     ``dh.csv``, ``report.json``, ``calibrated.urdf``; the controller exports
@@ -134,6 +134,8 @@ def write_outputs(cal: Calibration, directory: str | Path, plots: bool = False, 
     ``dh_modified.csv``, ``ur_kinematics.yaml`` for UR arms); with ``plots``,
     the PNG figures. ``tip``: the identified tip frame
     (``tip_frame.fit_tip_frame``) to write into the URDF; ``None``: nominal.
+    ``cross_validation``: a ``validation.CrossValidation`` of this calibration, written into
+    ``report.json``.
 
     The folder appears complete or not at all, with its marker (``util.output.staged_directory``).
     It may be absent or an empty folder; an existing one is replaced only with ``force``, and
@@ -151,18 +153,18 @@ def write_outputs(cal: Calibration, directory: str | Path, plots: bool = False, 
                cal.robot.urdf_path, cal.robot.source_path]
     directory = Path(directory)
     with staged_directory(directory, force, empty_ok=True, inputs=sources, command="pincal.write_outputs") as tmp:
-        written = _write_files(cal, tmp, plots, tip)
+        written = _write_files(cal, tmp, plots, tip, cross_validation)
     return [directory / p.relative_to(tmp) for p in written]
 
 
-def _write_files(cal: Calibration, directory: Path, plots: bool, tip) -> list[Path]:
+def _write_files(cal: Calibration, directory: Path, plots: bool, tip, cross_validation=None) -> list[Path]:
     """Write the outputs of ``cal`` into the folder ``directory``; returns their paths."""
     from .exports import write_exports
     from .robot.load import load_robot
 
     written = [directory / "dh.csv", directory / "report.json", directory / "calibrated.urdf"]
     written[0].write_text(dh_csv(cal), encoding="utf-8")
-    write_json(report_dict(cal, tip), written[1])
+    write_json(_report(cal, tip, cross_validation), written[1])
     write_calibrated_urdf(cal, written[2], tip=tip)
     written += write_exports(load_robot(written[2], tip=cal.robot.tip_frame), directory)
     if plots:
@@ -170,3 +172,12 @@ def _write_files(cal: Calibration, directory: Path, plots: bool, tip) -> list[Pa
 
         written += write_figures(cal, directory)
     return written
+
+
+def _report(cal: Calibration, tip, cross_validation) -> dict:
+    """``report.json``: the calibration's report, and what ``pincal validate`` reads back of it
+    (``validation.validation_report``: the nominal model registered, a prediction check), with the
+    cross-validation when there is one."""
+    from .validation.nominal import validation_report
+
+    return {**report_dict(cal, tip), **validation_report(cal, cross_validation)}
