@@ -141,5 +141,5 @@ def test_json_inside_the_plots_folder_is_refused(kr5_result, tmp_path, capsys):
     figures = tmp_path / "figures"
     assert main(["validate", str(result), str(held), "--plots", str(figures), "--json", str(figures / "v.json")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "inside the --plots folder" in err[0]
+    assert len(err) == 1 and "--plots and --json" in err[0] and "overlap" in err[0]
     assert list(tmp_path.iterdir()) == []
