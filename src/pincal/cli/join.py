@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 import argparse
+import os
 from pathlib import Path
 
 from ..errors import PincalError
+from ..util.output import FILE, Output
 from .options import (
     add_robot,
     couplings_of,
     load_nominal,
+    robot_inputs,
 )
 
 #: The options that only a bag join takes, as the command line spells them.
@@ -46,7 +49,9 @@ def add_parser(sub) -> None:
                        description="Pair each row of the joint log (sweep[,target][,name],<chain joints>) with a "
                        "point of the tracker or camera export (name x y z; ';', tab, ',' or spaces), in order or by "
                        "name, and write a measurement file (spec v2) that declares the units; values are copied "
-                       "as written. Or, with --bag, pair each point of a ROS bag with the joint state at its stamp "
+                       "as written. The robot's nominal model registered to the points proves the pairing and the "
+                       "units: a wrong angle unit, a point missing or extra, a mirrored device frame are refused. "
+                       "Or, with --bag, pair each point of a ROS bag with the joint state at its stamp "
                        "(interpolated), refuse points taken in motion, and label sweeps (one joint changing between "
                        "consecutive rest positions) and poses.")
     p.add_argument("joints", type=Path, nargs="?", metavar="JOINTS.csv", help="joint log: one row per measured point")
@@ -86,6 +91,7 @@ def _run_bag(args, robot) -> int:
     import numpy as np
 
     from ..measurements.bag_join import join_bag_file, target_name
+    from ..util.output import commit_outputs, reserve_space
 
     if args.point_topic is not None:
         topics, targets = [args.point_topic], None
@@ -93,6 +99,7 @@ def _run_bag(args, robot) -> int:
         pairs = [t.partition("=") for t in args.target_topic]
         topics = [topic for topic, _, _ in pairs]
         targets = [name if eq else target_name(topic) for topic, eq, name in pairs]
+    reserve_space(args.out, 4096)  # a small campaign's file; a bag's size says little of its points
     tolerance = _STAMP_TOLERANCE if args.stamp_tolerance is None else args.stamp_tolerance
     max_speed = _MAX_SPEED_DEG if args.max_speed is None else args.max_speed
     joined = join_bag_file(
@@ -100,6 +107,7 @@ def _run_bag(args, robot) -> int:
         base_topic=args.base_topic, tolerance=tolerance, max_speed=float(np.deg2rad(max_speed)),
         drop_moving=args.drop_moving, force=args.force, couplings=couplings_of(args, robot),
     )
+    commit_outputs()
     held = ", ".join(f"{label} {count}" for label, count in joined.held())
     print(f"wrote {args.out} ({len(joined)} rows: {held}; joined by stamp, device frame {joined.frame!r})")
     if joined.ignored_joints:
@@ -109,16 +117,30 @@ def _run_bag(args, robot) -> int:
     return 0
 
 
+def outputs(args) -> list[Output]:
+    return [Output(args.out, FILE, "--out")]
+
+
+def inputs(args) -> list:
+    return [args.bag, *robot_inputs(args)] if args.bag is not None else [args.joints, args.points,
+                                                                         *robot_inputs(args)]
+
+
 def run(args) -> int:
     from ..measurements.join import join_files
-    from ..util.output import check_writable
+    from ..util.output import commit_outputs, reserve_space
 
     _check_inputs(args)
-    check_writable(args.out, args.force)
     robot = load_nominal(args)
     if args.bag is not None:
         return _run_bag(args, robot)
+    # The file copies the exports' numbers as written: at least half their size.
+    sizes = [os.stat(p).st_size for p in (args.joints, args.points) if os.path.isfile(p)]
+    reserve_space(args.out, sum(sizes) // 2)
     joined = join_files(args.joints, args.points, args.out, robot, length_unit=args.length_unit or "m",
                         angle_unit=args.angle_unit or "rad", force=args.force, couplings=couplings_of(args, robot))
-    print(f"wrote {args.out} ({len(joined)} rows, joined by {'name' if joined.by_name else 'order'})")
+    commit_outputs()
+    fit = "" if joined.nominal_rms is None else \
+        f"; the nominal robot registers to the points within {joined.nominal_rms * 1e3:.3g} mm RMS"
+    print(f"wrote {args.out} ({len(joined)} rows, joined by {'name' if joined.by_name else 'order'}{fit})")
     return 0
