@@ -21,6 +21,7 @@ from helpers.bags import (
     write_bag,
 )
 from pincal.cli import main
+from pincal.measurements.bag import bag_sha256
 from pincal.simulation import CampaignPlan, perturb_robot, simulate
 
 KINDS = ("rosbag2", "rosbag1")
@@ -215,3 +216,15 @@ def test_target_names_that_are_not_names(messages, tmp_path, capsys, kind):
     assert "/a/smr" in line and "'smr 1' is not a name" in line
     line = _refused([*base, "--target-topic", "/a/smr", "--target-topic", "/a/smr=x"], tmp_path, capsys)
     assert "/a/smr" in line and "given twice" in line
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_the_bag_is_never_the_output(messages, tmp_path, capsys, kind):
+    bag = write_bag(bag_path(tmp_path, kind), kind, messages)
+    before = sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*"))
+    digest = bag_sha256(bag)
+    line = _refused(["join", "--bag", str(bag), "--robot", "kr5", "--out", str(bag), "--force", *OPTIONS],
+                    tmp_path, capsys)
+    assert str(bag) in line
+    assert sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*")) == before
+    assert bag_sha256(bag) == digest
