@@ -2,17 +2,20 @@
 
 from __future__ import annotations
 
+import functools
 import shutil
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import PincalError
+from ..util.output import FOLDER, Output
 from .options import (
     add_robot,
     couplings_of,
     floats,
     load_nominal,
+    robot_inputs,
 )
 
 
@@ -51,18 +54,49 @@ def add_parser(sub) -> None:
                    help="measured reference point [m, device frame]: the base x axis points at it "
                    "(default: the nominal robot's heading at zero readings)")
     p.add_argument("--plots", action="store_true", help="also write the figures as PNG files")
+    _add_cross_validation(p)
     p.add_argument("--force", action="store_true", help="replace an existing output directory")
+
+
+def outputs(args) -> list[Output]:
+    return [Output(args.out, FOLDER, "--out")]
+
+
+def inputs(args) -> list:
+    return [args.measurements, args.fixture, *robot_inputs(args)]
+
+
+def result_bytes(robot, dh: bool = False) -> tuple[int, int]:
+    """At least what a result folder of ``robot`` takes [bytes], in all and in its largest file:
+    the calibrated URDF is about the nominal one, ``report.json`` about 2 KiB a joint, the
+    tables a few hundred bytes a joint (measured: 66 KiB for a 20-joint chain, 770 KiB for 160)."""
+    n, urdf = robot.n_joints, robot.urdf_path.stat().st_size
+    report = 4096 + 2048 * n
+    return (2 if dh else 1) * urdf + report + 700 * n + 8192, max(urdf, report)
+
+
+def _add_cross_validation(p) -> None:
+    p.add_argument("--cv", type=int, metavar="K",
+                   help="also cross-validate: K folds by configuration (a joint's only sweep cut into K arcs, "
+                   "poses dealt at random), each calibrated as the main run and predicted by that model; "
+                   "printed beside the predicted error and written into report.json")
 
 
 def run(args) -> int:
     from ..identification.tip_frame import fit_tip_frame, nominal_tip_note, read_fixture, tip_note, tip_urdf_edit
     from ..measurements import read_measurements
     from ..pipeline import calibrate, write_outputs
-    from ..reports.report import calibration_notes, refinement_summary, table2
-    from ..util.output import check_writable, staged_directory
+    from ..reports.report import calibration_notes, calibration_table, refinement_summary
+    from ..util.output import commit_outputs, reserve_space, staged_directory
 
-    check_writable(args.out, args.force)
+    if args.cv is not None and args.cv < 2:
+        raise PincalError(f"--cv: K is the number of folds, 2 or more (got {args.cv})")
     robot = load_nominal(args)
+    if not args.no_refine:
+        from ..refinement.memory import check_refinement_memory
+
+        check_refinement_memory(robot.n_joints)
+    reserve_space(args.out, *result_bytes(robot, args.dh is not None))
     couplings = couplings_of(args, robot)
     fixture = None if args.fixture is None else read_fixture(args.fixture)
     try:
@@ -71,25 +105,27 @@ def run(args) -> int:
     except ValueError as e:  # an option's value (read_measurements refuses before reading)
         raise PincalError(f"--coupling, --lock-tolerance or --limit-tolerance: {e}") from None
     _check_noise(args, meas)
-    cal = calibrate(
-        meas, robot, method=args.method, joint_refinement=not args.no_refine,
+    run_calibration = functools.partial(
+        calibrate, robot=robot, method=args.method, joint_refinement=not args.no_refine,
         noise=None if args.noise is None else args.noise * 1e-3, noise_kind=args.noise_kind,
         reject_outliers=args.reject_outliers,
         heading_point=None if args.heading_point is None else np.array(args.heading_point),
         lock_tolerance=args.lock_tolerance,
     )
+    cal = run_calibration(meas)
+    cv = None if args.cv is None else _cross_validate(meas, run_calibration, args.cv, cal)
     tip = None if fixture is None else fit_tip_frame(cal, fixture)
     if cal.rejected_lines:
         lines = ", ".join(str(v) for v in cal.rejected_lines)
         print(f"rejected {len(cal.rejected_lines)} outlier(s) at {args.measurements} lines {lines}")
     with staged_directory(args.out, args.force) as tmp:
-        names = [p.name for p in write_outputs(cal, tmp, plots=args.plots, tip=tip)]
+        names = [p.name for p in write_outputs(cal, tmp, plots=args.plots, tip=tip, cross_validation=cv)]
         if args.dh is not None:
             shutil.copyfile(robot.urdf_path, tmp / "nominal.urdf")
             names.append("nominal.urdf")
+    commit_outputs()
     std = cal.refinement.parameter_std() if cal.refinement is not None else None
-    print(table2(robot.joint_names, {"nominal": cal.nominal, "identified": cal.identified}, reference="nominal",
-                 std=std))
+    print(calibration_table(cal, std=std))
     if tip is None:
         print(nominal_tip_note(robot, cal.points_in_last))
     else:
@@ -98,8 +134,19 @@ def run(args) -> int:
         print(note)
     if cal.refinement is not None:
         print(refinement_summary(cal.refinement))
+    if cv is not None:
+        from ..validation import cross_validation_table
+
+        print(cross_validation_table(cv))
     print(f"wrote {args.out}/: {', '.join(names)}")
     return 0
+
+
+def _cross_validate(meas, run_calibration, k: int, main):
+    """``--cv K``: the folds calibrated by ``run_calibration``, the main run's own call."""
+    from ..validation import cross_validate
+
+    return cross_validate(meas, run_calibration, k, main=main)
 
 
 def _check_noise(args, meas) -> None:

@@ -7,6 +7,10 @@ import pinocchio as pin
 
 from ..errors import RobotModelError
 from ..robot.model import Robot
+from ..util.numbers import format_number
+
+#: Values below this [m, rad] are rounding noise (``cos(π/2)`` = 6e-17): written ``0``.
+NOISE = 1e-15
 
 
 def read_only(array) -> np.ndarray:
@@ -30,7 +34,7 @@ def tool_frames(robot: Robot) -> tuple[tuple[str, ...], np.ndarray]:
     model = robot.model
     names, placements = [robot.tip_frame], [robot.tip_placement().homogeneous]
     last = robot.joint_ids[-1]
-    tip = model.frames[model.getFrameId(robot.tip_frame)]
+    tip = model.frames[robot.tip_frame_id]
     if tip.parentJoint != last:  # load_robot guarantees it; keep the contract visible
         raise RobotModelError(robot.urdf_path, f"tip frame {robot.tip_frame!r} is not on the last chain joint")
     for frame in model.frames:
@@ -56,5 +60,6 @@ def xyzrpy_to_pose(values) -> np.ndarray:
 
 
 def fmt(value: float) -> str:
-    """Full-precision text of a float (``repr``, round-trips exactly)."""
-    return repr(float(value))
+    """Text of a length [m] or an angle [rad] in an export: ``util.numbers.format_number``, values
+    below ``NOISE`` as ``0``."""
+    return format_number(value, zero_below=NOISE)
