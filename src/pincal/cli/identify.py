@@ -36,7 +36,8 @@ def add_parser(sub) -> None:
                    "'# units: length=mm' allowed): with 3 or more targets, identify the tip frame and write it "
                    "into calibrated.urdf (default: the tip frame stays nominal relative to the measured point)"),
     p.add_argument("--noise", type=float, metavar="MM",
-                   help="device noise [mm] for the uncertainty (default: from the residuals)")
+                   help="device noise [mm] for the uncertainty (default: from the residuals; a file with a sigma "
+                   "column states it per point)")
     p.add_argument("--noise-kind", choices=("uniform", "gaussian"), default="uniform", help="noise model of --noise")
     p.add_argument("--reject-outliers", dest="reject_outliers", action="store_true", default=True,
                    help="find gross errors by a robust residual test and exclude them (default)")
@@ -103,11 +104,13 @@ def run(args) -> int:
                                  limit_tolerance=args.limit_tolerance, couplings=couplings)
     except ValueError as e:  # an option's value (read_measurements refuses before reading)
         raise PincalError(f"--coupling, --lock-tolerance or --limit-tolerance: {e}") from None
+    _check_noise(args, meas)
     run_calibration = functools.partial(
         calibrate, robot=robot, method=args.method, joint_refinement=not args.no_refine,
         noise=None if args.noise is None else args.noise * 1e-3, noise_kind=args.noise_kind,
         reject_outliers=args.reject_outliers,
         heading_point=None if args.heading_point is None else np.array(args.heading_point),
+        lock_tolerance=args.lock_tolerance,
     )
     cal = run_calibration(meas)
     cv = None if args.cv is None else _cross_validate(meas, run_calibration, args.cv, cal)
@@ -144,3 +147,10 @@ def _cross_validate(meas, run_calibration, k: int, main):
     from ..validation import cross_validate
 
     return cross_validate(meas, run_calibration, k, main=main)
+
+
+def _check_noise(args, meas) -> None:
+    """Refuse ``--noise`` for a file that states its uncertainty per point (nothing overridden silently)."""
+    if args.noise is not None and meas.sigma is not None:
+        raise PincalError(f"--noise: {args.measurements} states a sigma per point; its points are weighted by "
+                          "them and --noise does not apply")

@@ -24,6 +24,7 @@ from ..util.arrays import distinct
 
 if TYPE_CHECKING:
     from ..geometry.circle import CircleFit
+    from .parked import ParkedJoint
     from .sweep_circles import SweepFit
 
 
@@ -73,6 +74,8 @@ class Calibration:
         heading_point: (3,) device-frame point the base x axis points at
             (projected on the base plane), or ``None`` for the nominal heading.
         thinned: {sweep index: (rows before, rows after)} of streamed sweeps thinned.
+        parked: The joints held at one reading for the whole campaign (``parked.find_parked``):
+            their axes stay where the start put them, and the model holds at those readings.
     """
 
     robot: Robot
@@ -90,6 +93,7 @@ class Calibration:
     rejected_lines: tuple[int, ...] = ()
     heading_point: np.ndarray | None = None
     thinned: dict = dataclasses.field(default_factory=dict)
+    parked: tuple[ParkedJoint, ...] = ()
 
     def __repr__(self) -> str:
         """One line: robot, rows (sweeps, base, poses), targets, method, refined or not, outliers; no arrays."""
@@ -193,6 +197,7 @@ def calibration_from_axes(
     rejected_lines: tuple[int, ...] = (),
     thinned: dict | None = None,
     refinement: RefinementResult | None = None,
+    parked: tuple[ParkedJoint, ...] = (),
 ) -> Calibration:
     """A Calibration from zero-reading axes, base plane and points, all in the device frame.
 
@@ -211,8 +216,8 @@ def calibration_from_axes(
         method: Circle fit used.
         parallel_threshold: Pairs closer to parallel than this [rad] use Hayati's parameters.
         heading_point: (3,) device-frame point the base x axis points at, or ``None``.
-        rejected_lines, thinned, refinement: Recorded in the result (outlier rows' file
-            lines, streamed sweeps thinned, the refinement these axes come from).
+        rejected_lines, thinned, refinement, parked: Recorded in the result (outlier rows' file lines,
+            streamed sweeps thinned, the refinement these axes come from, joints held for the campaign).
     """
     points = np.atleast_2d(np.asarray(points, dtype=float))
     nom_axes, nom_frames = nominal_axes(robot)
@@ -225,8 +230,7 @@ def calibration_from_axes(
     # be off the last axis, which is any direction of the last joint frame (x on the Z1), not just z.
     provisional = nom_frames[-1][:3, 3] + perpendicular_basis(nom_axes[-1].direction)[0] * 0.1
     nominal = extract_chain(nom_axes, root_plane, provisional, kinds, x_base=np.array([1.0, 0.0, 0.0]))
-    if heading_point is not None:
-        heading_point = np.asarray(heading_point, dtype=float)
+    heading_point = None if heading_point is None else np.asarray(heading_point, dtype=float)
     identified, root = dh_frames(axes, plane, points[0], kinds, meas.base_frame, nominal, heading_point)
     plane = identified.base_plane
     chain, points_in_last = _corrected_chain(robot, nom_frames, nominal, identified, root, points)
@@ -237,7 +241,7 @@ def calibration_from_axes(
         base_plane=plane, base_residuals=plane.signed_distance(meas.points[meas.base_rows()]),
         identified=identified, nominal=nominal, chain=chain, points_in_last=points_in_last, method=method,
         refinement=refinement, rejected_lines=tuple(rejected_lines), heading_point=heading_point,
-        thinned=dict(thinned or {}),
+        thinned=dict(thinned or {}), parked=tuple(parked),
     )
 
 

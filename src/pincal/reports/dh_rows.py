@@ -14,7 +14,10 @@ shown as "identified = nominal, Δ 0":
   definition (frame n+1 sits on the point, z along axis n);
 - joint 1's θ (and encoder offset) is the base heading, a convention (the
   nominal robot's) unless a heading point or a registered device fixed it;
-  without base information, joint 1's b too (frame 1's nominal height).
+  without base information, joint 1's b too (frame 1's nominal height);
+- a joint parked for the whole campaign (``Calibration.parked``) has its axis
+  where the start put it: its ``dh.csv`` kind is followed by `` held``
+  (``dh held``) and its note says at which reading.
 
 ``dh.csv`` (SI units, numbers as ``util.numbers`` writes them) has the
 nominal cells of the point row empty and a last column ``note`` saying, on
@@ -100,6 +103,10 @@ def calibration_rows(cal: Calibration) -> DHRows:
                        "(identified, no nominal); theta and encoder_offset are conventions (the joint's zero is "
                        "relative to the point, whose azimuth on the fixture is not measured); alpha, beta 0 by "
                        "definition")
+    for parked in cal.parked:  # held for the campaign: the data do not see its axis
+        held = (f"held: parked at reading {parked.reading:.6g} rad for the whole campaign, its axis where the "
+                "start put it (the nominal axis, placed on the data)")
+        notes[parked.joint] = f"{notes[parked.joint]}; {held}" if notes[parked.joint] else held
     signs = ("the signs and zeros of the DH table " + convention.name if convention is not None
              else "pincal's signs (alpha in (0, pi): x_{i+1} along z_i x z_{i+1})")
     nominal = _signed(cal.nominal.params, convention)
@@ -141,8 +148,9 @@ def dh_csv(cal: Calibration) -> str:
                                (cal.nominal.params.base_tilt[1], cal.identified.params.base_tilt[1])]
     base = ["base", base_kind, *(_number(v) for pair in tilt for v in pair), "0"]
     writer.writerow(base + ([_number(std[p][0]) for p in _PARAMS] if std is not None else []) + [rows.signs])
+    parked = {p.joint for p in cal.parked}  # their row's kind says so: "dh held"
     for i, name in enumerate(rows.joints):
-        row = [name, rows.kind[i]]
+        row = [name, rows.kind[i] + (" held" if i in parked else "")]
         for p in _PARAMS:
             row += [_number(rows.nominal[p][i]), _number(rows.identified[p][i])]
         row.append("0" if rows.marks.get((i, "theta")) == _CONVENTION else _number(cal.reading_offsets[i]))

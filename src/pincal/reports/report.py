@@ -18,6 +18,7 @@ from ..identification.calibration import Calibration
 from ..identification.outliers import THRESHOLD as OUTLIER_THRESHOLD
 from ..identification.sweep_circles import STREAM_BIN
 from ..util.output import atomic_file
+from .campaign import campaign_notes, parked_report, weighting_report
 from .dh_rows import calibration_table, dh_csv, table2
 
 if TYPE_CHECKING:
@@ -74,6 +75,8 @@ def report_dict(cal: Calibration, tip=None) -> dict:
             " (couplings applied: model offsets mapped back through them)" if meas.couplings else ""),
         "conventions": _conventions_report(meas.base_frame),
         "tip_frame": _tip_report(cal, tip),
+        "parked_joints": parked_report(cal),
+        "weighting": weighting_report(meas),
     }
     if cal.refinement is not None:
         report["refinement"] = refinement_dict(cal.refinement)
@@ -174,14 +177,19 @@ def write_json(data: dict, path: str | Path) -> None:
 def refinement_summary(ref: Refinement, q: np.ndarray | None = None) -> str:
     """Printable fit statistics, predicted error and unidentified parameters."""
     pred = ref.predicted_position_error(q)
+    start = "circle point start" if ref.fit.group_rows[1:-1].any() else "start: the nominal model registered"
     lines = [
         f"joint refinement: {'converged' if ref.fit.converged else 'NOT converged'} "
         f"in {ref.fit.iterations} iterations; "
-        f"residual RMS {ref.fit.rms * 1e3:.4g} mm (circle point start {ref.fit.start_rms * 1e3:.4g} mm); "
+        f"residual RMS {ref.fit.rms * 1e3:.4g} mm ({start} {ref.fit.start_rms * 1e3:.4g} mm); "
         f"noise σ {ref.fit.sigma * 1e3:.4g} mm ({ref.fit.sigma_source})",
         f"predicted position error over the workspace: RMS {pred.rms * 1e3:.4g} mm, "
         f"expected max {pred.expected_max * 1e3:.4g} mm",
     ]
+    if ref.fit.sigma_source == "stated per point" and ref.fit.variance_factor is not None:
+        lines.append(f"stated per-point sigmas: variance factor chi^2/dof {ref.fit.variance_factor:.4g} "
+                     "(about 1 when they are right; above, the data hold errors they do not state, and the "
+                     f"predicted error is {np.sqrt(ref.fit.variance_factor):.3g} x too small)")
     lines += [f"UNIDENTIFIED {f.name}: {f.reason}" for f in ref.unidentified]
     return "\n".join(lines)
 
@@ -204,6 +212,7 @@ def refinement_dict(ref: Refinement, q: np.ndarray | None = None) -> dict:
         "start_residual_rms_m": ref.fit.start_rms,
         "noise_sigma_m": ref.fit.sigma,
         "noise_sigma_source": ref.fit.sigma_source,
+        "variance_factor": None if ref.fit.variance_factor is None else _json_float(ref.fit.variance_factor),
         "noise_kind": ref.noise_kind,
         "degrees_of_freedom": int(ref.fit.degrees_of_freedom),
         "free_parameters": [
@@ -296,9 +305,7 @@ def calibration_notes(cal: Calibration) -> list[str]:
     only = sorted({names[s.joint] for s in cal.sweeps if s.points_only})
     if only:
         lines.append(f"points-only sweeps ({', '.join(only)}): their sense of rotation is the nominal model's")
-    missing = [n for j, n in enumerate(names) if all(s.joint != j for s in cal.sweeps)]
-    if missing:
-        lines.append(f"no sweep of {', '.join(missing)}: identified from the pose rows (started from the nominal axis)")
+    lines += campaign_notes(cal)
     for index, (before, after) in sorted(cal.thinned.items()):
         sweep = next(s for s in cal.sweeps if s.index == index)
         lines.append(f"streamed sweep of {names[sweep.joint]}: {before} rows thinned to {after} "
@@ -308,3 +315,4 @@ def calibration_notes(cal: Calibration) -> list[str]:
             f"{names[c.joint]} += {c.factor:g} * {names[c.source]}" for c in meas.couplings)
             + "; encoder offsets are those to add to the controller's own readings")
     return lines
+
