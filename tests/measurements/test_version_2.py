@@ -172,7 +172,8 @@ def test_limit_tolerance_is_a_parameter():
 
 def test_degrees_only_when_they_fit_degrees(tmp_path):
     """joint_a4 (limits ±350°) swept over [-54, 306]: as degrees within the limits, so degrees;
-    a hundred times that: degrees would not fit either, so only the excess is named."""
+    a hundred times that: degrees would not fit either, so only the excess is named (more than a
+    turn: no --limit-tolerance stands for that)."""
     meas = read(GOOD / "kr5_sweeps.csv")
     q = meas.q.copy()
     q[meas.sweep_rows(3), 3] *= 300.0
@@ -182,9 +183,12 @@ def test_degrees_only_when_they_fit_degrees(tmp_path):
         read(path)
     q[meas.sweep_rows(3), 3] *= 100.0
     write_measurements(replace(meas, q=q), path)
-    with pytest.raises(MeasurementUnitsError, match="beyond the limit by .* pass --limit-tolerance") as info:
+    with pytest.raises(MeasurementUnitsError, match="beyond the limit by .* more than a turn") as info:
         read(path)
-    assert "degrees" not in info.value.reason
+    assert "degrees" not in info.value.reason and "--limit-tolerance" not in info.value.reason
+    wild = int(np.count_nonzero(np.abs(q[:, 3]) > UPPER[3] + 2 * np.pi))  # the limits are ±350°
+    assert wild > 1 and info.value.line == 35
+    assert f"nor are {wild - 1} more of its values; check their unit" in info.value.reason
 
 
 def test_api_couplings_undo_a_controller_coupling():

@@ -9,6 +9,7 @@ import numpy as np
 from ..errors import MeasurementFileError, MeasurementUnitsError
 from ..util.arrays import distinct, rows_by_value
 from ..util.parallel import map_blocks
+from .plausible import MIN_SPAN, box_span, check_sigma, farthest, refuse_wild_point
 from .sweeps import MIN_POINTS, coupling_hint, coupling_message
 from .value import BASE, Measurements
 
@@ -31,8 +32,6 @@ MIN_MM_CLOUD_SPAN = 0.01
 #: robot's points span at most two reaches, fixture and base points included;
 #: decimetres span ten times more than metres).
 REACH_FACTOR = 4.0
-#: A sweep or base set spanning less than this is coincident [m].
-MIN_SPAN = 1e-6
 #: A sweep or base set whose second/first singular value is below this is collinear.
 MIN_SINGULAR_RATIO = 1e-6
 
@@ -110,15 +109,21 @@ def _line(meas: Measurements, row: int) -> int | None:
 def check_units(meas: Measurements, *, lower: np.ndarray | None = None,
                 upper: np.ndarray | None = None, reach: float | None = None,
                 limit_tolerance: float = LIMIT_TOLERANCE) -> None:
-    """Refuse joint values beyond their limits (saying degrees when they look like degrees)
-    and points that look like millimetres.
+    """Refuse joint values beyond their limits (saying degrees when they look like degrees),
+    points that look like millimetres or hold a value no robot's cloud holds, and sigmas in
+    another unit than the points.
 
     A joint value beyond ``[lower, upper]`` by more than ``limit_tolerance`` [rad] is
     refused; where no limit is given (None or NaN), beyond ``[-2π, 2π]``. The
     diagnosis is degrees only when all the joint's values, taken for degrees,
     lie within the limits while as radians they do not, and some |value| > 2π. The
     point cloud (its bounding-box diagonal) may span at most
-    ``MAX_CLOUD_SPAN`` m, or ``REACH_FACTOR * reach`` if ``reach`` [m] is given.
+    ``MAX_CLOUD_SPAN`` m, or ``REACH_FACTOR * reach`` if ``reach`` [m] is given: past
+    that, a point whose coordinate lies farther than that from the median point while
+    the other points are within it is named (a wild value: ``x = 1e+308 m is not a
+    plausible coordinate``), else the cloud is taken for millimetres. A sigma may be
+    at most ``MAX_SIGMA_FRACTION`` of the cloud's span, and in a file declaring
+    millimetres at least ``MIN_MM_SIGMA``. No value overflows on the way.
 
     Args:
         meas: The rows.
@@ -127,7 +132,8 @@ def check_units(meas: Measurements, *, lower: np.ndarray | None = None,
         reach: The robot's reach [m], or None.
 
     Raises:
-        MeasurementUnitsError: Naming the first row at fault.
+        MeasurementUnitsError: Naming the row at fault (the first, or the one whose value
+            decides: the farthest point, the largest or smallest sigma).
         ValueError: ``lower``, ``upper`` or ``reach`` are not usable.
     """
     check_limit_tolerance(limit_tolerance)
@@ -141,7 +147,8 @@ def check_group_units(meas: Measurements, groups: dict[int, RowGroup], lower: np
     hi = joint_limits(upper, meas.n_joints, 2 * np.pi, "upper")
     check_reach(reach)
     _check_degrees(meas, groups, lo, hi, limit_tolerance)
-    _check_metres(meas, groups, reach)
+    span = _check_metres(meas, groups, reach)
+    check_sigma(meas, span)
 
 
 def check_reach(reach: float | None) -> None:
@@ -195,8 +202,13 @@ def _check_degrees(meas: Measurements, groups: dict[int, RowGroup], lo: np.ndarr
                     "they were declared degrees and are read as such: degrees twice?"))
     else:
         limit = lo[j] if value < lo[j] else hi[j]
-        guess = (f"beyond the limit by {abs(value - limit):.3g} rad; check the URDF limits or pass "
-                 "--limit-tolerance")
+        excess = abs(value - limit)
+        wild = int(np.count_nonzero((values < lo[j] - 2 * np.pi) | (values > hi[j] + 2 * np.pi)))
+        guess = (f"beyond the limit by {excess:.3g} rad; check the URDF limits or pass --limit-tolerance"
+                 if excess <= 2 * np.pi else
+                 f"beyond the limit by {excess:.3g} rad, more than a turn: not a plausible value of this "
+                 + ("joint; check this line's value" if wild == 1 else
+                    f"joint, nor are {wild - 1} more of its values; check their unit") + " (and the URDF limits)")
     raise MeasurementUnitsError(
         meas.source, _line(meas, row),
         f"joint {meas.joint_names[j]!r} = {value:.6g} rad is beyond its limits "
@@ -204,26 +216,27 @@ def _check_degrees(meas: Measurements, groups: dict[int, RowGroup], lo: np.ndarr
     )
 
 
-def _check_metres(meas: Measurements, groups: dict[int, RowGroup], reach: float | None) -> None:
-    """Refuse a point cloud far wider than a robot: the farthest point from its centre is named."""
+def _check_metres(meas: Measurements, groups: dict[int, RowGroup], reach: float | None) -> float:
+    """Refuse a point cloud far wider than a robot (naming the wild point if one value makes it
+    so, else the farthest point from its centre) or, in millimetres, narrower than 1 cm; the
+    cloud's span [m]."""
     if not groups:
-        return
+        return 0.0
     limit = MAX_CLOUD_SPAN if reach is None else REACH_FACTOR * float(reach)
     lo = np.min([g.p_min for g in groups.values()], axis=0)
     hi = np.max([g.p_max for g in groups.values()], axis=0)
-    span = float(np.linalg.norm(hi - lo))
+    span = box_span(lo, hi)
     if meas.units[0] == "mm" and span < MIN_MM_CLOUD_SPAN:
-        row = int(np.argmax(np.linalg.norm(meas.points - (lo + hi) / 2, axis=1)))
         raise MeasurementUnitsError(
-            meas.source, _line(meas, row),
+            meas.source, _line(meas, farthest(meas.points, lo / 2 + hi / 2)),
             f"the points span {span:.6g} m once read as the declared millimetres, less than "
             f"{MIN_MM_CLOUD_SPAN:g} m: they look like metres; declare '# units: length=m' (or none)")
     if span <= limit:
-        return
-    row = int(np.argmax(np.linalg.norm(meas.points - (lo + hi) / 2, axis=1)))
+        return span
     basis = "a robot-sized cloud" if reach is None else f"{REACH_FACTOR:g} x the reach {reach:g} m"
+    refuse_wild_point(meas, limit, basis)
     raise MeasurementUnitsError(
-        meas.source, _line(meas, row),
+        meas.source, _line(meas, farthest(meas.points, lo / 2 + hi / 2)),
         f"the points span {span:.6g} m, more than {limit:g} m ({basis}): they look like "
         "millimetres (or another unit); "
         + ("the file holds metres" if meas.version == 1 else
@@ -345,10 +358,11 @@ def _check_sweep(meas: Measurements, group: RowGroup, lock_tolerance: float, wha
         if hint is not None:
             raise MeasurementFileError(meas.source, _line(meas, int(rows[r])),
                                        coupling_message(meas.joint_names, j, k, *hint, lock_tolerance))
+        r, k, ref = _odd_lock(q, j, lock_tolerance) or (r, k, 0)
         raise MeasurementFileError(
             meas.source, _line(meas, int(rows[r])),
-            f"in {what}, locked joint {meas.joint_names[k]!r} changes from {float(q0[k])!r} "
-            f"(line {_line(meas, group.first)}) to {float(q[r, k])!r}, by more than the lock "
+            f"in {what}, locked joint {meas.joint_names[k]!r} changes from {float(q[ref, k])!r} "
+            f"(line {_line(meas, int(rows[ref]))}) to {float(q[r, k])!r}, by more than the lock "
             f"tolerance {lock_tolerance:g} rad (if that is the encoders' jitter, raise "
             "--lock-tolerance)",
         )
@@ -366,9 +380,23 @@ def _check_sweep(meas: Measurements, group: RowGroup, lock_tolerance: float, wha
         )
 
 
+def _odd_lock(q: np.ndarray, j: int, tol: float) -> tuple[int, int, int] | None:
+    """(row, joint, reference row) of the first row of a sweep ``q`` (m, n) whose locked joint
+    is more than ``tol`` from that joint's median over the sweep (the odd row, be it the first),
+    and of the first row whose locked joints are all within ``tol`` of theirs; None if there
+    is no such pair (the rows drift: no median stands for the lock)."""
+    off = np.abs(q - np.median(q, axis=0)) > tol
+    off[:, j] = False
+    odd, fine = off.any(axis=1), ~off.any(axis=1)
+    if not (odd.any() and fine.any()):
+        return None
+    r = int(np.flatnonzero(odd)[0])
+    return r, int(np.flatnonzero(off[r])[0]), int(np.flatnonzero(fine)[0])
+
+
 def _check_spread(meas: Measurements, group: RowGroup, what: str) -> None:
     """Refuse the group's points if they are coincident or collinear."""
-    span = float(np.linalg.norm(group.p_max - group.p_min))
+    span = box_span(group.p_min, group.p_max)
     if span < MIN_SPAN:
         raise MeasurementFileError(
             meas.source, _line(meas, group.first),
@@ -379,7 +407,9 @@ def _check_spread(meas: Measurements, group: RowGroup, what: str) -> None:
     # eigenvalue, so 1e-12 (the ratio 1e-6 squared) is well resolved.
     # The mean is taken out of the scatter rather than the points (one pass less): the box centre
     # is within half the box of the mean, so that costs at most a few roundings of the largest.
-    centred = meas.points[group.rows] - (group.p_min + group.p_max) / 2
+    centred = meas.points[group.rows] - (group.p_min / 2 + group.p_max / 2)
+    if span > 1e100:  # values no robot's points take (rows made in memory): scaled, not to overflow
+        centred = centred / span
     mean = np.ones(len(centred)) @ centred / len(centred)
     scatter = centred.T @ centred - len(centred) * np.outer(mean, mean)
     s = np.sqrt(np.clip(np.linalg.eigvalsh(scatter)[::-1], 0.0, None))
