@@ -78,8 +78,6 @@ def _with_cell(row: bytes, k: int, text: bytes) -> bytes:
 
 # Rows 0-3 of GOOD_BYTES are the preamble and header, 4-9 base rows, 10-17 joint_a1's sweep.
 @pytest.mark.parametrize("edit, word", [
-    # One long number pyarrow would read: the line breaks the spec's length limit.
-    (lambda rows: [*rows[:10], _with_cell(rows[10], 2, b"-1." + b"0" * 12_000), *rows[11:]], "longer than"),
     # A lone CR between two whole rows: two rows for pyarrow, one line of 19 cells for the spec.
     (lambda rows: [*rows[:10], rows[10] + b"\r" + rows[11], *rows[12:]], "19 cells"),
     # A literal nan, an overflow: pyarrow reads them as floats.
@@ -113,6 +111,21 @@ def test_arrow_parser_gives_up_where_the_spec_differs_from_pyarrow(tmp_path, edi
         assert_same_rows(fast, slow)
     else:
         assert fast == slow and word in fast[2]
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_a_line_past_the_limit_is_refused_while_reading_before_any_parser(tmp_path, backend):
+    """One long number pyarrow would read: the line breaks the spec's length limit, and the file is
+    refused as it is read, naming that line (no parser, fast or slow, sees it)."""
+    rows = GOOD_BYTES.split(b"\n")
+    path = tmp_path / "long_number.csv"
+    long_row = _with_cell(rows[10], 2, b"-1." + b"0" * 12_000)
+    path.write_bytes(b"\n".join([*rows[:10], long_row, *rows[11:]]))
+    parsers = [mock.patch.object(reader, name, side_effect=AssertionError(f"{name} ran"))
+               for name in ("parse_arrow", "parse_fast", "parse_fast_v2", "parse_blocks")]
+    with numbers_by(backend), parsers[0], parsers[1], parsers[2], parsers[3]:
+        error, line, reason = outcome(path)
+    assert (line, reason) == (11, f"line longer than {MAX_LINE_CHARS} characters ({len(long_row)} bytes)")
 
 
 @pytest.mark.skipif(_fast.pyarrow_module() is None, reason="pyarrow not installed")

@@ -6,13 +6,15 @@ What lets the parsed table stand for the file line for line: no lone ``\\r``
 (pyarrow would split a line there), and every other odd line is refused by
 pyarrow or by the checks. A blank or comment line in the body is a row whose
 label is ``''`` or starts with ``#`` (a label no chain has) or with the wrong
-cell count, so row ``i`` is line ``first_line + i``. A line too long for the
-spec is ruled out by one backward search for a newline per window of the
-limit (``_check_line_breaks``). pyarrow's
+cell count, so row ``i`` is line ``first_line + i``. No line is too long for the
+spec: ``syntax.read_bytes`` refused the file at the first one. pyarrow's
 float parser refuses control characters and non-ASCII bytes, accepts the
 spaces and tabs the slow path strips, and reads an empty cell as null: the
 nulls must be exactly the empty cells the spec allows, and every value not
-null finite (a literal ``nan`` or ``inf`` makes it give up).
+null finite (a literal ``nan`` or ``inf`` makes it give up). A sigma column must
+be positive; in a file in mm its cells are read with ``e-3`` appended
+(``syntax.with_sigma_exponent``: one copy of the body), CRLF files then left to
+the byte-scanning path.
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..util.parallel import Background, map_blocks
-from .syntax import MAX_LINE_CHARS, TARGET_NAME, Fallback, Layout, Parsed
+from .syntax import TARGET_NAME, Fallback, Layout, Parsed, body_end, with_sigma_exponent
 from .value import BASE, POSE
 
 
@@ -36,61 +38,47 @@ class Targets(NamedTuple):
 def parse_arrow(pa, data: bytes, start: int, first_line: int, layout: Layout) -> Parsed:
     """The data rows of ``data[start:]`` by pyarrow (``pa``, its ``csv`` module loaded); raise
     ``Fallback`` at any doubt. ``first_line``: the 1-based number of the line at ``start``."""
-    stop = _body_end(data, start)
+    stop = body_end(data, start)
     if stop <= start:
         raise Fallback
+    if layout.shifts_sigma:
+        if data.find(b"\r", start) >= 0:
+            raise Fallback
+        buffer = pa.py_buffer(with_sigma_exponent(data, start, stop, layout.sigma_exponent))
+    else:
+        buffer = pa.py_buffer(data).slice(start, stop - start)
     breaks = Background(_check_line_breaks, data, start, stop)  # while pyarrow parses
     try:
-        table = _read_table(pa, data, start, stop, layout)
+        table = _read_table(pa, buffer, layout)
     finally:
         breaks.join()
     breaks.result()
     names, n, t = layout.names, len(layout.names), int(layout.target)
     kind = _codes(table.column(0), {"base": BASE, "pose": POSE, **{s: i for i, s in enumerate(names)}})
     targets = _targets(table.column(1), kind) if t else None
-    q, points, nulls, nan = _floats(table, 1 + t, n)
+    q, points, sigma, nulls, nan = _floats(table, 1 + t, n, int(layout.sigma))
     _check_nulls(q, nulls, nan, kind, layout.version)
     lines = np.arange(first_line, first_line + len(kind), dtype=np.int64)
-    return Parsed(kind, q, points, lines, (), targets)
-
-
-def _body_end(data: bytes, start: int) -> int:
-    """Offset just past the body's last byte that is not a line break (trailing blank lines off:
-    the slow path skips them; pyarrow would read them as rows)."""
-    stop = len(data)
-    while stop > start and data[stop - 1] in b"\r\n":
-        stop -= 1
-    return stop
+    return Parsed(kind, q, points, lines, (), targets, sigma)
 
 
 def _check_line_breaks(data: bytes, start: int, stop: int) -> None:
-    """``Fallback`` on a lone ``\\r`` or a line longer than ``MAX_LINE_CHARS`` bytes.
-
-    From a line's start, the last newline within the next ``MAX_LINE_CHARS + 1``
-    bytes ends a run of lines none of which is too long, and the next run
-    starts after it: one search per ten thousand bytes, each stopping at the
-    newline nearest the window's end.
-    """
+    """``Fallback`` on a lone ``\\r`` (pyarrow would end a line there, the spec does not)."""
     if data.find(b"\r", start, stop) >= 0 and data.count(b"\r", start, stop) != data.count(b"\r\n", start, stop):
         raise Fallback
-    rfind, at = data.rfind, start
-    while stop - at > MAX_LINE_CHARS:
-        end = rfind(b"\n", at, at + MAX_LINE_CHARS + 1)
-        if end < 0:
-            raise Fallback
-        at = end + 1
 
 
-def _read_table(pa, data: bytes, start: int, stop: int, layout: Layout):
-    """The body as a pyarrow Table: the label (and target) dictionary-encoded, the rest float64
-    (null where empty); ``Fallback`` on any refusal (a wrong cell count, a cell not a number)."""
+def _read_table(pa, buffer, layout: Layout):
+    """The body (a pyarrow buffer) as a pyarrow Table: the label (and target) dictionary-encoded,
+    the rest float64 (null where empty); ``Fallback`` on any refusal (a wrong cell count, a cell
+    not a number)."""
     columns = [f"c{k}" for k in range(layout.n_cells)]
     words = 1 + int(layout.target)
     types = {c: (pa.dictionary(pa.int32(), pa.binary()) if k < words else pa.float64())
              for k, c in enumerate(columns)}
     try:
         return pa.csv.read_csv(
-            pa.py_buffer(data).slice(start, stop - start),
+            buffer,
             read_options=pa.csv.ReadOptions(column_names=columns, use_threads=True),
             parse_options=pa.csv.ParseOptions(delimiter=",", quote_char=False, double_quote=False,
                                               escape_char=False, newlines_in_values=False,
@@ -148,29 +136,31 @@ def _targets(column, kind: np.ndarray) -> Targets:
 _CHUNKS_PER_BLOCK = 8
 
 
-def _floats(table, first: int, n: int) -> tuple[np.ndarray, np.ndarray, int, int]:
-    """((N, n) joint values and (N, 3) x, y, z: the float columns from ``first`` on, NaN where
-    null; their number of nulls, and of NaN in the joint values); ``Fallback`` on a value not
-    finite where it is not null (a literal ``inf``, an overflow) or a NaN among x, y, z.
+def _floats(table, first: int, n: int, sigma: int) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, int, int]:
+    """((N, n) joint values, (N, 3) x, y, z and (N,) sigma (None if ``sigma`` is 0): the float
+    columns from ``first`` on, NaN where null; their number of nulls, and of NaN in the joint
+    values); ``Fallback`` on a value not finite where it is not null (a literal ``inf``, an
+    overflow), a NaN among x, y, z, sigma, or a sigma not positive.
 
     The arrays are column-major (each column contiguous, as Arrow holds it: a copy of its
     buffers, and what the per-column work after it reads best), filled a block of chunks at a
     time on every core (``parallel.map_blocks``).
     """
-    q_columns, p_columns = np.empty((n, table.num_rows)), np.empty((3, table.num_rows))
-    columns = [table.column(first + k).chunks for k in range(n + 3)]
+    q_columns, p_columns = np.empty((n, table.num_rows)), np.empty((3 + sigma, table.num_rows))
+    columns = [table.column(first + k).chunks for k in range(n + 3 + sigma)]
     sizes = [len(chunk) for chunk in columns[0]]
     if any([len(chunk) for chunk in column] != sizes for column in columns) or sum(sizes) != table.num_rows:
         raise Fallback  # not the reader's layout: nothing is assumed
     starts = np.concatenate(([0], np.cumsum(sizes)))
 
     def block(b: int) -> tuple[int, int, bool]:
-        """Chunks of block ``b``: (nulls, NaN in q, every value finite but the NaN in q)."""
+        """Chunks of block ``b``: (nulls, NaN in q, every value finite but the NaN in q, and the
+        sigmas positive)."""
         lo, hi = b * _CHUNKS_PER_BLOCK, min((b + 1) * _CHUNKS_PER_BLOCK, len(sizes))
         nulls = 0
         for c in range(lo, hi):
             at, rows = int(starts[c]), sizes[c]
-            for k in range(n + 3):
+            for k in range(n + 3 + sigma):
                 chunk = columns[k][c]
                 column = np.frombuffer(chunk.buffers()[1], dtype=np.float64, count=rows, offset=8 * chunk.offset)
                 if chunk.null_count:
@@ -181,12 +171,13 @@ def _floats(table, first: int, n: int) -> tuple[np.ndarray, np.ndarray, int, int
         mine_q, mine_p = q_columns[:, starts[lo]:starts[hi]], p_columns[:, starts[lo]:starts[hi]]
         nan = int(np.count_nonzero(np.isnan(mine_q)))
         finite = np.count_nonzero(np.isfinite(mine_q)) == mine_q.size - nan and bool(np.isfinite(mine_p).all())
-        return nulls, nan, finite
+        return nulls, nan, finite and (not sigma or bool((mine_p[3] > 0).all()))
 
     results = map_blocks(block, -(-len(sizes) // _CHUNKS_PER_BLOCK))
     if not all(finite for _, _, finite in results):
         raise Fallback
-    return q_columns.T, p_columns.T, sum(r[0] for r in results), sum(r[1] for r in results)
+    return (q_columns.T, p_columns[:3].T, p_columns[3] if sigma else None,
+            sum(r[0] for r in results), sum(r[1] for r in results))
 
 
 def _check_nulls(q: np.ndarray, nulls: int, n_nan: int, kind: np.ndarray, version: int) -> None:

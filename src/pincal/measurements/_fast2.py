@@ -6,7 +6,10 @@ joined without the comment lines, empty cells become ``nan`` by two byte
 replacements, and one C parser reads the numbers (pyarrow's CSV reader if
 installed, else numpy's ``loadtxt``). The number of NaN read must be the
 number of empty cells counted in the bytes (so a literal ``nan`` makes it
-give up), and NaN may stand only where the spec allows an empty cell.
+give up), and NaN may stand only where the spec allows an empty cell. A sigma
+column is read in metres: in a file in mm, each line gets ``e-3`` after its last
+cell before the parse (``syntax.with_sigma_exponent``); every sigma must be
+positive and finite.
 """
 
 from __future__ import annotations
@@ -19,7 +22,7 @@ import numpy as np
 from ..util.parallel import Background
 from . import _fast
 from ._fast import body_lines, float_columns, label_codes, without_crlf
-from .syntax import Fallback, Layout, Parsed, comment_text
+from .syntax import Fallback, Layout, Parsed, body_end, comment_text, with_sigma_exponent
 from .value import BASE, POSE
 
 #: Longest target name the vectorised path reads (longer ones go to the slow path) [bytes].
@@ -33,13 +36,15 @@ def parse_fast_v2(data: bytes, start: int, first_line: int, layout: Layout) -> P
     """The data rows of ``data[start:]`` of a version 2 file; raise ``Fallback`` at any doubt."""
     if data.find(b"\r", start) >= 0:
         data, start = without_crlf(data, start)
-    n, t = len(layout.names), int(layout.target)
     u = np.frombuffer(data, dtype=np.uint8)
     # pyarrow (for a body this big) refuses a row of the wrong cell count itself: the commas are
     # counted for loadtxt only.
     may_arrow = _fast.pyarrow_module() if u.size - start >= _fast.PYARROW_MIN_BYTES else None
-    # pyarrow parses the body (as if it had no comment lines) while numpy checks it.
-    early = None if may_arrow is None else Background(_numbers_pyarrow, may_arrow, memoryview(data)[start:], n, t)
+    # pyarrow parses the body (as if it had no comment lines) while numpy checks it (not when the
+    # sigma cells need their exponent first).
+    early = None
+    if may_arrow is not None and not layout.shifts_sigma:
+        early = Background(_numbers_pyarrow, may_arrow, memoryview(data)[start:], layout)
     try:
         return _parse_checked(data, u, start, first_line, layout, may_arrow, early)
     finally:
@@ -67,19 +72,26 @@ def _parse_checked(data: bytes, u: np.ndarray, start: int, first_line: int, layo
     arrow = may_arrow if len(body) >= _fast.PYARROW_MIN_BYTES else None
     if arrow is None and may_arrow is not None and body.count(b",") != (layout.n_cells - 1) * rows.size:
         raise Fallback  # the comment lines made the body small: loadtxt's count, not done by the scan
+    if layout.shifts_sigma:
+        body = bytes(with_sigma_exponent(body, 0, body_end(body, 0), layout.sigma_exponent))
     if arrow is None:
-        values = _numbers_loadtxt(body, n, t)
+        values = _numbers_loadtxt(body, layout)
     elif early is not None and not comment_spans:
         values = early.result()
     else:
-        values = _numbers_pyarrow(arrow, body, n, t)
+        values = _numbers_pyarrow(arrow, body, layout)
     nan = np.isnan(values)
-    if (values.shape != (rows.size, n + 3) or np.count_nonzero(nan) != empty
+    if (values.shape != (rows.size, n + 3 + layout.sigma) or np.count_nonzero(nan) != empty
             or np.count_nonzero(np.isfinite(values)) != values.size - empty):
         raise Fallback
     _check_empty_cells(nan, kind, n)
-    comments = tuple(comment_text(data[s:e].decode("ascii")) for s, e in comment_spans)
-    return Parsed(kind, values[:, :n], values[:, n:], rows + first_line, comments, targets)
+    sigma = None
+    if layout.sigma:
+        sigma = np.ascontiguousarray(values[:, n + 3])
+        if not (sigma > 0).all():
+            raise Fallback
+    comments = tuple(comment_text(data[a:e].decode("ascii")) for a, e in comment_spans)
+    return Parsed(kind, values[:, :n], values[:, n:n + 3], rows + first_line, comments, targets, sigma)
 
 
 def _without_comments(data: bytes, start: int, comment_spans: list[tuple[int, int]]) -> bytes:
@@ -109,24 +121,26 @@ def _targets(u: np.ndarray, starts: np.ndarray, kind: np.ndarray, names: tuple[s
     return np.ascontiguousarray(grid[:, :_TARGET_WIDTH]).view(f"S{_TARGET_WIDTH}").ravel()
 
 
-def _numbers_loadtxt(body: bytes, n: int, t: int) -> np.ndarray:
-    """(R, n + 3) joint values (NaN where empty) and x, y, z of the data lines ``body``."""
+def _numbers_loadtxt(body: bytes, layout: Layout) -> np.ndarray:
+    """(R, n + 3 [+ 1]) joint values (NaN where empty), x, y, z [and sigma] of the data lines ``body``."""
     filled = body.replace(b",,", b",nan,").replace(b",,", b",nan,")
+    t = int(layout.target)
     try:
         return np.loadtxt(io.BytesIO(filled), delimiter=",", comments=None, quotechar=None,
-                          usecols=range(1 + t, n + 4 + t), dtype=np.float64, ndmin=2)
+                          usecols=range(1 + t, layout.n_cells), dtype=np.float64, ndmin=2)
     except Exception as e:  # any refusal: the slow path says why
         raise Fallback from e
 
 
-def _numbers_pyarrow(pa, body: bytes, n: int, t: int) -> np.ndarray:
-    """(R, n + 3) joint values (NaN where empty) and x, y, z of the data lines ``body``, by pyarrow."""
-    return float_columns(pa, pa.py_buffer(body), n + 4 + t, 1 + t)
+def _numbers_pyarrow(pa, body: bytes, layout: Layout) -> np.ndarray:
+    """(R, n + 3 [+ 1]) joint values (NaN where empty), x, y, z [and sigma] of the data lines
+    ``body``, by pyarrow."""
+    return float_columns(pa, pa.py_buffer(body), layout.n_cells, 1 + int(layout.target))
 
 
 def _check_empty_cells(nan: np.ndarray, kind: np.ndarray, n: int) -> None:
     """Empty cells only where version 2 allows them: every joint cell of a base row, the swept
-    joint's cell of a sweep row; ``Fallback`` otherwise."""
+    joint's cell of a sweep row (never x, y, z or sigma); ``Fallback`` otherwise."""
     allowed = np.zeros_like(nan)
     base = kind == BASE
     allowed[base, :n] = True

@@ -24,6 +24,7 @@ from .syntax import (
     comment_text,
     next_line,
     semicolon_problem,
+    sigma_value,
 )
 from .value import BASE, POSE
 
@@ -64,6 +65,7 @@ def parse_blocks(data: bytes, start: int, first_line: int, layout: Layout,
         np.concatenate([p.points for p in parts]), np.concatenate([p.lines for p in parts]),
         tuple(itertools.chain.from_iterable(p.comments for p in parts)),
         np.concatenate([p.targets for p in parts]) if layout.target else None,
+        np.concatenate([p.sigma for p in parts]) if layout.sigma else None,
     )
 
 
@@ -73,7 +75,7 @@ def _parse_slow(data: bytes, start: int, stop: int, first_line: int, layout: Lay
     raises with its cause (``first_line``: the 1-based number of the line at ``start``)."""
     names = layout.names
     lookup = {"base": BASE, "pose": POSE, **{name: i for i, name in enumerate(names)}}
-    kinds, targets, qs, points, lines, comments = [], [], [], [], [], []
+    kinds, targets, qs, points, sigmas, lines, comments = [], [], [], [], [], [], []
     pos, line = start, first_line - 1
     while pos < stop:
         end, text = next_line(data, pos, line + 1, path)
@@ -85,13 +87,14 @@ def _parse_slow(data: bytes, start: int, stop: int, first_line: int, layout: Lay
         if not text.strip():
             continue
         try:
-            kind, target, q, p = _parse_row(text, layout, lookup, truncated=end == len(data))
+            kind, target, q, p, sigma = _parse_row(text, layout, lookup, truncated=end == len(data))
         except RowError as e:
             raise MeasurementFileError(path, line, str(e)) from None
         kinds.append(kind)
         targets.append(target)
         qs.append(q)
         points.append(p)
+        sigmas.append(sigma)
         lines.append(line)
     n = len(names)
     return Parsed(
@@ -99,13 +102,14 @@ def _parse_slow(data: bytes, start: int, stop: int, first_line: int, layout: Lay
         np.array(points, dtype=np.float64).reshape(-1, 3), np.array(lines, dtype=np.int64),
         tuple(comments),
         np.array([t.encode("ascii") for t in targets], dtype="S") if layout.target else None,
+        np.array(sigmas, dtype=np.float64) if layout.sigma else None,
     )
 
 
 def _parse_row(text: str, layout: Layout, lookup: dict[str, int],
-               truncated: bool) -> tuple[int, str, list[float], list[float]]:
-    """(kind, target ('' if none), q (n,) [file units], point (3,) [file units]) of one data
-    line; ``RowError`` if it is bad.
+               truncated: bool) -> tuple[int, str, list[float], list[float], float]:
+    """(kind, target ('' if none), q (n,) [file units], point (3,) [file units], sigma [m] (NaN
+    if no column)) of one data line; ``RowError`` if it is bad.
 
     ``truncated``: the line is the last and has no newline. In version 2 the
     swept joint's cell of a sweep row may be empty (NaN: a points-only sweep).
@@ -136,12 +140,13 @@ def _parse_row(text: str, layout: Layout, lookup: dict[str, int],
         else:
             q = [math.nan if (layout.version >= 2 and j == kind and not cell) else
                  _number(cell, name, label) for j, (name, cell) in enumerate(zip(names, joint_cells))]
-        p = [_number(cell, axis, label) for axis, cell in zip("xyz", cells[n + 1 + t:])]
+        p = [_number(cell, axis, label) for axis, cell in zip("xyz", cells[n + 1 + t:n + 4 + t])]
+        sigma = _sigma(cells[-1], layout.sigma_exponent) if layout.sigma else math.nan
     except RowError as e:
         if truncated and len(cells) == layout.n_cells:
             raise RowError(f"{e}; the last line has no newline: is the file truncated?") from None
         raise
-    return kind, target, q, p
+    return kind, target, q, p, sigma
 
 
 def _target(cell: str, kind: int) -> str:
@@ -161,7 +166,8 @@ def _cell_count_problem(text: str, count: int, layout: Layout, truncated: bool) 
     """Why a line with ``count`` cells (not ``layout.n_cells``) is refused."""
     n, expected = len(layout.names), layout.n_cells
     columns = "sweep, target," if layout.target else "sweep,"
-    what = f"{count} cell{'s' * (count != 1)}, expected {expected} ({columns} {n} joints, x, y, z)"
+    what = (f"{count} cell{'s' * (count != 1)}, expected {expected} ({columns} {n} joints, x, y, z"
+            f"{', sigma' if layout.sigma else ''})")
     if ";" in text:
         return f"{what}: {semicolon_problem(text)}"
     if truncated and count < expected:
@@ -184,6 +190,23 @@ def _number(cell: str, column: str, label: str) -> float:
     if not cell.strip():
         _refuse_empty(column, label)
     raise RowError(f"non-numeric value {cell!r} in column {column!r}")
+
+
+def _sigma(cell: str, exponent: int) -> float:
+    """The sigma [m] in ``cell`` (``syntax.sigma_value``): a positive finite number, or ``RowError``."""
+    if NUMBER_PATTERN.fullmatch(cell):
+        value = sigma_value(cell, exponent)
+        if not math.isfinite(value):
+            raise RowError(f"non-finite value {cell!r} in column 'sigma' (overflows a float)")
+        if value <= 0:
+            raise RowError(f"sigma {cell!r} is not positive: it is the standard deviation of each "
+                           "coordinate of the row's point, > 0")
+        return value
+    if NON_FINITE_PATTERN.fullmatch(cell):
+        raise RowError(f"non-finite value {cell!r} in column 'sigma'")
+    if not cell.strip():
+        raise RowError("empty cell in column 'sigma': every row needs its sigma when the file has the column")
+    raise RowError(f"non-numeric value {cell!r} in column 'sigma'")
 
 
 def _refuse_empty(column: str, label: str) -> NoReturn:

@@ -25,6 +25,7 @@ class Preamble(NamedTuple):
     version: int  # 1 or 2
     target: bool  # a target column (version 2)
     directives: Directives
+    sigma: bool = False  # a sigma column (version 2)
 
 
 def check_joint_names(joint_names: Sequence[str]) -> tuple[str, ...]:
@@ -65,10 +66,10 @@ def read_preamble(data: bytes, names: tuple[str, ...], path: str | Path) -> Prea
                 version = v
             seen_comment = True
         elif text.strip():
-            target = _check_header(text, names, path, line, version, data[end + 1:end + 1 + 4096])
+            target, sigma = _check_header(text, names, path, line, version, data[end + 1:end + 1 + 4096])
             if version == 2:
                 _refuse_late_directive(data, end + 1, line, path)
-            return Preamble(tuple(comments), line, end + 1, version, target, found)
+            return Preamble(tuple(comments), line, end + 1, version, target, found, sigma)
         pos = end + 1
     raise MeasurementFileError(
         path, None, "no header line: the file holds only comments and blank lines"
@@ -100,15 +101,17 @@ def _refuse_late_directive(data: bytes, body_start: int, header_line: int, path:
 
 
 def _check_header(text: str, names: tuple[str, ...], path: str | Path, line: int, version: int,
-                  after: bytes) -> bool:
-    """Refuse a header that is not exactly ``sweep,[target,]<names...>,x,y,z`` (target only in
-    version 2), saying what is wrong; whether it has the target column. ``after``: the bytes
-    that follow (to tell a ``;`` separator with ``.`` decimals from a comma-decimal export)."""
+                  after: bytes) -> tuple[bool, bool]:
+    """Refuse a header that is not exactly ``sweep,[target,]<names...>,x,y,z[,sigma]`` (target and
+    sigma only in version 2), saying what is wrong; whether it has the target column, and the
+    sigma column. ``after``: the bytes that follow (to tell a ``;`` separator with ``.``
+    decimals from a comma-decimal export)."""
     cells = text.split(",")
     target = version == 2 and cells[1:2] == ["target"]
-    expected = ["sweep", *(["target"] if target else []), *names, "x", "y", "z"]
+    sigma = version == 2 and "sigma" in cells
+    expected = ["sweep", *(["target"] if target else []), *names, "x", "y", "z", *(["sigma"] if sigma else [])]
     if cells == expected:
-        return target
+        return target, sigma
     next_line = after.split(b"\n", 1)[0].decode("utf-8", "replace")
     raise MeasurementFileError(path, line, _header_problem(cells, expected, names, next_line))
 
@@ -134,7 +137,7 @@ def _header_problem(cells: list[str], expected: list[str], names: tuple[str, ...
     for c in dict.fromkeys(cells):
         if c not in expected:
             hint = (" (surrounding whitespace)" if c.strip() in expected
-                    else " (a version 2 column: the file says v1)" if c == "target"
+                    else " (a version 2 column: the file says v1)" if c in ("target", "sigma")
                     else f" (not a joint of the chain: {', '.join(names)})")
             problems.append(f"unexpected column {c!r}{hint}")
     if not problems:

@@ -6,6 +6,7 @@ from __future__ import annotations
 import contextlib
 import hashlib
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -31,7 +32,7 @@ from .checks import (
 from .directives import check_couplings, format_coupling
 from .preamble import Preamble, check_joint_names, read_preamble
 from .sweeps import group_sweeps
-from .syntax import Fallback, Layout, Parsed, read_bytes
+from .syntax import LENGTH_EXPONENTS, Fallback, Layout, Parsed, read_bytes
 from .value import ANGLE_UNITS, BASE, LENGTH_UNITS, Coupling, Measurements
 
 __all__ = ["read_measurements"]
@@ -83,9 +84,11 @@ def read_measurements(path: str | Path, robot, *, lock_tolerance: float = LOCK_T
     check_lock_tolerance(lock_tolerance)
     check_limit_tolerance(limit_tolerance)
     couplings = _check_api_couplings(couplings, names)
-    meas = _read(path, names, lock_tolerance, couplings)
+    meas = _read(path, names, couplings)
     groups = row_groups(meas)
     check_group_units(meas, groups, lower, upper, reach, limit_tolerance)
+    if meas.version == 2:  # sweeps once the values are known plausible: a wild one is named as such
+        meas = replace(meas, sweep=group_sweeps(meas.kind, meas.q, lock_tolerance, names, meas.source_lines, path))
     check_group_geometry(meas, groups, lock_tolerance)
     return meas
 
@@ -128,12 +131,12 @@ def _parse(data: bytes, pre: Preamble, layout: Layout, path: str | Path) -> Pars
         return parse_blocks(data, start, first, layout, path)
 
 
-def _read(path: str | Path, names: tuple[str, ...], lock_tolerance: float = LOCK_TOLERANCE,
-          api_couplings: tuple[Coupling, ...] = ()) -> Measurements:
-    """Parse ``path`` into rows: syntax, units, couplings and sweeps (no unit or geometry checks)."""
+def _read(path: str | Path, names: tuple[str, ...], api_couplings: tuple[Coupling, ...] = ()) -> Measurements:
+    """Parse ``path`` into rows: syntax, units and couplings (no unit or geometry checks; sweeps by
+    the version 1 rule, which the caller replaces with version 2's in a version 2 file)."""
     data = read_bytes(path)
     pre = read_preamble(data, names, path)
-    layout = Layout(names, pre.version, pre.target)
+    layout = Layout(names, pre.version, pre.target, pre.sigma, LENGTH_EXPONENTS[pre.directives.units[0]] * pre.sigma)
     parsed = _parse(data, pre, layout, path)
     # The hash of a big file is left to a thread (hashlib lets go of the GIL) once the parse, which
     # keeps every core busy, is done: the checks and the calibration leave a core free beside it.
@@ -160,15 +163,11 @@ def _read(path: str | Path, names: tuple[str, ...], lock_tolerance: float = LOCK
             path, int(parsed.lines[base[0]]), f"a base row, but '# base: device' (line {d.base_line}) "
             "says the device frame is the robot's root frame: leave the base rows out, or the directive")
     target, targets = _target_indices(parsed.targets)
-    if pre.version == 1:
-        sweep = None  # the version 1 rule
-    else:
-        sweep = group_sweeps(parsed.kind, q, lock_tolerance, names, parsed.lines, path)
     return Measurements(
         names, parsed.kind, q, points, parsed.lines, source=str(path), comments=comments,
-        target=target, targets=targets, sweep=sweep, couplings=couplings,
+        target=target, targets=targets, couplings=couplings,
         base_frame="device" if d.base_device else "plane" if base.size else "none",
-        units=d.units, version=pre.version, digest=sha256,
+        units=d.units, version=pre.version, digest=sha256, sigma=parsed.sigma,
     )
 
 
@@ -200,7 +199,15 @@ def _apply_couplings(q: np.ndarray, kind: np.ndarray, lines: np.ndarray, couplin
                 f"a points-only sweep of {names[c.source]!r}, but {names[c.joint]!r} is coupled to it "
                 f"({format_coupling(c, names)}): the model angle of {names[c.joint]!r} is unknown "
                 "without its reading")
-        out[:, c.joint] = q[:, c.joint] + c.factor * q[:, c.source]
+        with np.errstate(over="ignore"):
+            out[:, c.joint] = q[:, c.joint] + c.factor * q[:, c.source]
+        wild = np.flatnonzero(np.isinf(out[:, c.joint]))
+        if wild.size:  # readings near the largest float: no joint reads that
+            r = int(wild[0])
+            raise MeasurementFileError(
+                path, int(lines[r]), f"the model angle of {names[c.joint]!r} ({format_coupling(c, names)}) "
+                f"overflows: {names[c.joint]!r} = {q[r, c.joint]:.6g}, {names[c.source]!r} = "
+                f"{q[r, c.source]:.6g} are not plausible joint readings")
     return out
 
 

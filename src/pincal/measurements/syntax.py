@@ -1,4 +1,5 @@
-"""What both parsers share: the version line, line splitting, the parsed rows."""
+"""What the parsers share: reading the file (the line limit held while reading), line
+splitting, the layout of the columns, the parsed rows."""
 
 from __future__ import annotations
 
@@ -17,20 +18,89 @@ TARGET_NAME = re.compile(r"[A-Za-z0-9_-]+")
 
 #: Longest line a reader accepts [characters].
 MAX_LINE_CHARS = 10_000
+#: No UTF-8 line of this many bytes is short enough (4 bytes a character at most, and a CR) [bytes].
+_HOPELESS_LINE_BYTES = 4 * MAX_LINE_CHARS + 2
 VERSION_PATTERN = re.compile(r"#\s*pincal-measurements\b\s*(\S*)")
 # A number as the slow path accepts it: what the fast path's parsers accept as finite, with the
 # whitespace loadtxt strips (other control characters make the fast path give up).
 NUMBER_PATTERN = re.compile(r"[ \t\v\f]*[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?[ \t\v\f]*")
 NON_FINITE_PATTERN = re.compile(r"[ \t\v\f]*[+-]?(?:nan|inf|infinity)[ \t\v\f]*", re.IGNORECASE)
 COMMA_DECIMAL_PATTERN = re.compile(r"[0-9],[0-9]")
-RESERVED_WORDS = ("sweep", "base", "pose", "x", "y", "z", "target")
+RESERVED_WORDS = ("sweep", "base", "pose", "x", "y", "z", "target", "sigma")
+#: The power of ten of each length unit in metres: a ``sigma`` cell ``s`` in the file's unit is
+#: read as the decimal ``s`` times ``10**exponent`` (the decimal point moved: exact), in metres.
+LENGTH_EXPONENTS = {"m": 0, "mm": -3}
 
-def read_bytes(path: str | Path) -> bytes:
+#: Bytes read at a time (``read_bytes``).
+READ_CHUNK = 1 << 20
+
+
+def read_bytes(path: str | Path) -> bytearray:
+    """The bytes of the file, read a chunk at a time; the first line past the length limit
+    stops the reading and is refused (its line number and its length so far).
+
+    A line is too long when it has more than ``MAX_LINE_CHARS`` characters (UTF-8),
+    or no line break in its first ``4 * MAX_LINE_CHARS + 2`` bytes (no UTF-8 line that
+    long is short enough): so the reading stops within a chunk of that, whatever the
+    line's length. The parsers may take every line of what this returns for short
+    enough. The result is a ``bytearray`` (one buffer, grown as the chunks come: no copy
+    at the end) that nothing changes afterwards.
+    """
+    data, at = bytearray(), 0
     try:
-        with open(path, "rb") as f:
-            return f.read()
+        with open(path, "rb", buffering=0) as f:
+            while _read_chunk(f, data):
+                if at == 0 and data.startswith(b"\xef\xbb\xbf"):
+                    at = 3  # a byte-order mark is no character of line 1
+                at = _vouch_lines(data, at, False, path)
     except OSError as e:
         raise MeasurementFileError(path, None, f"cannot read the file: {e.strerror or e}") from e
+    _vouch_lines(data, at, True, path)
+    return data
+
+
+_ZEROS = bytes(READ_CHUNK)
+
+
+def _read_chunk(f, data: bytearray) -> int:
+    """Append the next chunk of ``f`` to ``data`` (read in place); its size, 0 at the end."""
+    size = len(data)
+    data += _ZEROS
+    with memoryview(data) as view:
+        got = f.readinto(view[size:]) or 0
+    del data[size + got:]
+    return got
+
+
+def _vouch_lines(data: bytearray, at: int, end_of_file: bool, path: str | Path) -> int:
+    """The start of the first line of ``data[at:]`` not yet known short enough (``at``: a line
+    start); refuse the first line too long.
+
+    From a line start, the last newline within the next ``MAX_LINE_CHARS + 1`` bytes
+    ends a run of lines none of which is too long: one backward search per ten
+    thousand bytes. Where there is none, the line is measured (characters, not bytes).
+    """
+    rfind, find, size = data.rfind, data.find, len(data)
+    while size - at > MAX_LINE_CHARS or (end_of_file and at < size):
+        end = rfind(b"\n", at, at + MAX_LINE_CHARS + 1)
+        if end >= 0:
+            at = end + 1
+            continue
+        end = find(b"\n", at + MAX_LINE_CHARS + 1, at + _HOPELESS_LINE_BYTES)
+        if end < 0 and size - at >= _HOPELESS_LINE_BYTES:
+            raise MeasurementFileError(
+                path, 1 + data.count(b"\n", 0, at),
+                f"line longer than {MAX_LINE_CHARS} characters: no line break in its first "
+                f"{size - at} bytes (the rest of the file is not read)")
+        if end < 0 and not end_of_file:
+            return at  # the line's end is in a chunk to come
+        end = size if end < 0 else end
+        if end - at > MAX_LINE_CHARS and _utf8_length(data[at:end]) > MAX_LINE_CHARS:
+            raise MeasurementFileError(
+                path, 1 + data.count(b"\n", 0, at),
+                f"line longer than {MAX_LINE_CHARS} characters ({end - at} bytes)")
+        at = end + 1
+    return at
 
 
 class Fallback(Exception):
@@ -52,6 +122,7 @@ class Parsed(NamedTuple):
     # If a target column: (N,) target name of each row (b'' on base rows), or the Arrow parser's
     # ``_arrow.Targets`` (the rows already indexed by name).
     targets: object = None
+    sigma: np.ndarray | None = None  # (N,) [m] if a sigma column: in metres already (``sigma_value``)
 
 
 class Layout(NamedTuple):
@@ -60,10 +131,59 @@ class Layout(NamedTuple):
     names: tuple[str, ...]  # the chain joints
     version: int = 1
     target: bool = False  # a target column after sweep (version 2)
+    sigma: bool = False  # a sigma column after z (version 2)
+    # The sigma cells are read as their decimal times 10**sigma_exponent (LENGTH_EXPONENTS of the
+    # file's length unit): in metres, exactly.
+    sigma_exponent: int = 0
 
     @property
     def n_cells(self) -> int:
-        return len(self.names) + 4 + self.target
+        return len(self.names) + 4 + self.target + self.sigma
+
+    @property
+    def shifts_sigma(self) -> bool:
+        """Whether the sigma cells need an exponent added (a sigma column, a length unit not metres)."""
+        return self.sigma and self.sigma_exponent != 0
+
+
+def sigma_value(cell: str, exponent: int) -> float:
+    """The sigma [m] of a cell that ``NUMBER_PATTERN`` matches, in a file whose length unit is
+    ``10**exponent`` m: the cell's decimal with ``exponent`` added to its own (the decimal
+    point moved), rounded once to a float. So ``repr`` of a value in metres with its decimal
+    point moved three places (what the writer writes in mm) reads back to the bit; the
+    fast paths read the same by parsing ``<cell>e<exponent>`` (``with_sigma_exponent``)."""
+    text = cell.strip(" \t\v\f")
+    if not exponent:
+        return float(text)
+    mantissa, _, power = text.lower().partition("e")
+    return float(f"{mantissa}e{int(power or 0) + exponent}")
+
+
+def body_end(data, start: int) -> int:
+    """Offset just past the last byte from ``start`` on that is not a line break (trailing blank
+    lines off: the slow path skips them; a CSV reader would read them as rows)."""
+    stop = len(data)
+    while stop > start and data[stop - 1] in b"\r\n":
+        stop -= 1
+    return stop
+
+
+def with_sigma_exponent(data, start: int, stop: int, exponent: int) -> memoryview:
+    """The lines ``data[start:stop]`` with ``e<exponent>`` after each one's last cell (its sigma), in
+    one copy: a C float parser then reads each sigma as ``sigma_value`` does.
+
+    ``data[start:stop]`` holds whole lines with LF ends (no CR), ``stop`` just past the last
+    line's last cell and only line breaks after it. A sigma cell with an exponent of its own, or
+    empty, no longer parses (the fast path gives up); so does a blank line among the rows.
+    """
+    suffix = b"e%d" % exponent
+    k = len(suffix)
+    out = data.replace(b"\n", suffix + b"\n")
+    a = start + k * data.count(b"\n", 0, start)
+    b = len(out) - (len(data) - stop) - k * data.count(b"\n", stop)  # counted on the short ends
+    if stop < len(data):
+        return memoryview(out)[a:b + k]
+    return memoryview(bytes(memoryview(out)[a:b]) + suffix)
 
 
 def next_line(data: bytes, start: int, line: int, path: str | Path) -> tuple[int, str]:

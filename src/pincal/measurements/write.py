@@ -3,16 +3,17 @@
 from __future__ import annotations
 
 import math
+from decimal import Decimal
 from pathlib import Path
 
 import numpy as np
 
 from ..util.output import atomic_file
 from .directives import DIRECTIVE, format_coupling
-from .syntax import HEADER_LINE, HEADER_LINE_V2
+from .syntax import HEADER_LINE, HEADER_LINE_V2, LENGTH_EXPONENTS
 from .value import ANGLE_UNITS, BASE, LENGTH_UNITS, Measurements
 
-__all__ = ["write_measurements"]
+__all__ = ["sigma_cell", "write_measurements"]
 
 
 def _format_rows(meas: Measurements) -> list[str]:
@@ -33,20 +34,34 @@ def _cell(v: float) -> str:
     return "" if math.isnan(v) else repr(v)
 
 
+def sigma_cell(sigma: float, exponent: int) -> str:
+    """The text of a sigma [m] in a file whose length unit is ``10**exponent`` m: ``repr`` of
+    the value with its decimal point moved (exact, no exponent: ``2e-05`` m is ``0.02`` in
+    mm), which the reader reads back to the bit (``syntax.sigma_value``)."""
+    if not exponent:
+        return repr(sigma)
+    return format(Decimal(repr(sigma)).scaleb(-exponent), "f")
+
+
 def _format_rows_v2(meas: Measurements, units: tuple[str, str]) -> list[str]:
-    """One version 2 text line per row: controller readings in ``units``, empty cells for NaN."""
+    """One version 2 text line per row: controller readings in ``units``, empty cells for NaN,
+    the sigma last if the value has one."""
     q = meas.readings(meas.q)
     if units[1] != "rad":
         q = q / ANGLE_UNITS[units[1]]
     points = meas.points * 1e3 if units[0] == "mm" else meas.points
     names = [meas.sweep_name(k) for k in range(-2, meas.n_joints)]
+    exponent = LENGTH_EXPONENTS[units[0]]
+    sigmas = [None] * len(meas) if meas.sigma is None else [sigma_cell(s, exponent) for s in meas.sigma.tolist()]
     out = []
-    for kind, t, qi, p in zip(meas.kind.tolist(), meas.target.tolist(), q.tolist(), points.tolist()):
+    for kind, t, qi, p, sigma in zip(meas.kind.tolist(), meas.target.tolist(), q.tolist(), points.tolist(), sigmas):
         cells = [names[kind + 2]]
         if meas.targets:
             cells.append("" if t < 0 else meas.targets[t])
         cells += ["" if kind == BASE else _cell(v) for v in qi]
         cells += [repr(v) for v in p]
+        if sigma is not None:
+            cells.append(sigma)
         out.append(",".join(cells))
     return out
 
@@ -57,17 +72,20 @@ def write_measurements(meas: Measurements, path: str | Path, comments: tuple[str
 
     Version 1 (byte for byte as before) unless the value needs version 2
     (``meas.needs_version_2()``: targets, points-only sweeps, several sweeps of
-    a joint or none, couplings, ``base_frame == "device"``, units other than
-    SI asked by ``units``) or ``version=2`` is asked. Version 2 writes the directives
-    (``# units:``, ``# base: device``, one ``# coupling:`` per coupling), a
+    a joint or none, couplings, ``base_frame == "device"``, per-point sigma, units
+    other than SI asked by ``units``) or ``version=2`` is asked. Version 2 writes the
+    directives (``# units:``, ``# base: device``, one ``# coupling:`` per coupling), a
     target column when ``meas.targets``, the controller's readings
-    (``meas.readings(meas.q)``) and empty cells where ``q`` is NaN.
+    (``meas.readings(meas.q)``), empty cells where ``q`` is NaN, and a ``sigma``
+    column when ``meas.sigma`` is not None.
 
     Numbers are written with full precision (``repr(float)``), divided by the
     unit's size in SI (``mm``: ``v * 1e3``; ``deg``: ``v / (π / 180)``), so
     reading the file back gives the same floats in SI units (exactly, or
-    within 1e-15 relative when converted). The comments are ``meas.comments``
-    then ``comments``, each on one ``# `` line.
+    within 1e-15 relative when converted). A sigma is ``repr`` of its value in
+    metres with the decimal point moved (``sigma_cell``): it reads back to the bit in
+    mm as in metres. The comments are ``meas.comments`` then ``comments``, each on one
+    ``# `` line.
 
     Args:
         units: (length, angle) to write (``meas.units`` is what the file read declared;
@@ -86,7 +104,7 @@ def write_measurements(meas: Measurements, path: str | Path, comments: tuple[str
         raise ValueError(f"version must be 1, 2 or None, got {version!r}")
     if version == 1 and needs_2:
         raise ValueError("this value needs version 2 of the format (targets, points-only or "
-                         "repeated sweeps, couplings, a device base or units other than SI)")
+                         "repeated sweeps, couplings, a device base, per-point sigma or units other than SI)")
     all_comments = (*meas.comments, *comments)
     if any("\n" in c or "\r" in c for c in all_comments):
         raise ValueError("a comment holds a line break; write one comment per line")
@@ -100,7 +118,8 @@ def write_measurements(meas: Measurements, path: str | Path, comments: tuple[str
         if meas.base_frame == "device":
             directives.append("# base: device")
         directives += [f"# coupling: {format_coupling(c, meas.joint_names)}" for c in meas.couplings]
-        columns = ["sweep", *(["target"] if meas.targets else []), *meas.joint_names, "x", "y", "z"]
+        columns = ["sweep", *(["target"] if meas.targets else []), *meas.joint_names, "x", "y", "z",
+                   *(["sigma"] if meas.sigma is not None else [])]
         text = [HEADER_LINE_V2, *directives, *(f"# {c}" for c in all_comments), ",".join(columns),
                 *_format_rows_v2(meas, units)]
     else:
