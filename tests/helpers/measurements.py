@@ -29,6 +29,10 @@ LOWER = np.radians([-155.0, -180.0, -15.0, -350.0, -130.0, -350.0])
 UPPER = np.radians([155.0, 65.0, 158.0, 350.0, 130.0, 350.0])
 KR5_REACH = 1.92  # [m], pincal.robot.load.load_robot("kr5").reach
 
+#: Good files the fast paths give up on by design (the slow path reads them): a sigma with an
+#: exponent of its own in a file in mm (``syntax.with_sigma_exponent``).
+SLOW_PATH_GOOD = ("kr5_v2_sigma_mm_exponents.csv",)
+
 MFE, MUE = MeasurementFileError, MeasurementUnitsError
 #: (file in data/bad, error class, line, word in the reason, extra read_measurements arguments)
 BAD = [
@@ -55,7 +59,11 @@ BAD = [
     ("two_point_sweep.csv", MFE, 27, "sweep 'joint_a3' has 2 points", {}),
     ("coincident_points.csv", MFE, 35, "coincident", {}),
     ("collinear_points.csv", MFE, 19, "collinear", {}),
-    ("locked_joint_varies.csv", MFE, 15, "locked joint 'joint_a3' changes", {}),
+    ("locked_joint_varies.csv", MFE, 15,
+     "locked joint 'joint_a3' is 1.94 on this line but 1.93 on most rows of the sweep (line 11)", {}),
+    # the odd row is the sweep's first: it is named, not the second
+    ("locked_joint_odd_first_row.csv", MFE, 11,
+     "locked joint 'joint_a3' is 1.94 on this line but 1.93 on most rows of the sweep (line 12)", {}),
     ("swept_joint_two_values.csv", MFE, 51, "2 distinct values", {}),
     ("comma_decimal.csv", MFE, 4, "comma-decimal", {}),
     ("comma_decimal_values.csv", MFE, 5, "comma decimals", {}),
@@ -97,6 +105,25 @@ BAD = [
     ("v2_undeclared_millimetres.csv", MUE, 9, "declare them with '# units: length=mm'", {}),
     ("v2_metres_declared_mm.csv", MUE, 9, "they look like metres", {}),
     ("v2_locked_joint_varies.csv", MFE, 15, "differs in locked joint 'joint_a3' by 0.01 rad", {}),
+    # the sigma column (version 2)
+    ("v2_sigma_empty.csv", MFE, 30, "empty cell in column 'sigma'", {}),
+    ("v2_sigma_zero.csv", MFE, 31, "sigma '0' is not positive", {}),
+    ("v2_sigma_negative.csv", MFE, 32, "sigma '-0.021' is not positive", {}),
+    ("v2_sigma_nan.csv", MFE, 33, "non-finite value 'nan' in column 'sigma'", {}),
+    ("v2_sigma_overflow.csv", MFE, 34, "non-finite value '1e999' in column 'sigma' (overflows a float)", {}),
+    ("v2_sigma_text.csv", MFE, 35, "non-numeric value '0.0x1' in column 'sigma'", {}),
+    ("v2_sigma_in_v1.csv", MFE, 4, "unexpected column 'sigma' (a version 2 column: the file says v1)", {}),
+    ("v2_sigma_not_last.csv", MFE, 4, "columns out of order: column 8 is 'sigma', expected 'x'", {}),
+    ("v2_sigma_too_large.csv", MUE, 40, "sigma = 250 mm is more than 0.1 of the points' span (1839.77 mm)", {}),
+    ("v2_sigma_metres_in_mm.csv", MUE, 44, "sigma = 5e-06 mm (5e-09 m) is below 0.1 µm", {}),
+    # the units diagnoses name the row that holds the bad value
+    ("wild_coordinate.csv", MUE, 40, "x = 1e+308 m is not a plausible coordinate: 1e+308 m from the median "
+     "point, while the other points span 1.84 m", {}),
+    ("v2_wild_coordinate_mm.csv", MUE, 33, "z = -1e+308 mm is not a plausible coordinate", {}),
+    ("wild_joint_value.csv", MUE, 30, "joint 'joint_a2' = 1e+308 rad is beyond its limits [-3.142, 1.134] rad "
+     "by more than the limit tolerance 0.001 rad: beyond the limit by 1e+308 rad, more than a turn", {}),
+    ("v2_wild_joint_value.csv", MUE, 30, "more than a turn: not a plausible value of this joint; check this "
+     "line's value", {}),
 ]
 
 
@@ -151,6 +178,9 @@ def assert_same_rows(a: Measurements, b: Measurements) -> None:
     np.testing.assert_array_equal(a.sweep, b.sweep)
     assert (a.targets, a.couplings, a.base_frame, a.units, a.version) == \
         (b.targets, b.couplings, b.base_frame, b.units, b.version)
+    assert (a.sigma is None) == (b.sigma is None)
+    if a.sigma is not None:
+        np.testing.assert_array_equal(a.sigma, b.sigma)  # to the bit
 
 
 def assert_valid(meas: Measurements) -> None:
@@ -162,6 +192,7 @@ def assert_valid(meas: Measurements) -> None:
     assert np.isnan(meas.q[base]).all() and np.isfinite(meas.q[~base]).all()
     assert np.isfinite(meas.points).all()
     assert (np.diff(meas.source_lines) > 0).all() and meas.source_lines[0] >= 2
+    assert meas.sigma is None or (meas.sigma.shape == (n,) and (meas.sigma > 0).all() and np.isfinite(meas.sigma).all())
 
 
 def simulated(rng: np.random.Generator, per_sweep: int = 40) -> Measurements:

@@ -51,18 +51,23 @@ def _corrupt(data: bytes, edit: tuple) -> bytes:
     return b"\n".join(lines)
 
 
-_EDITS = st.one_of(
-    st.tuples(st.just("drop_cell"), st.integers(0, 70), st.integers(0, 9)),
-    st.tuples(st.just("swap_columns"), st.integers(0, 9), st.integers(0, 9)),
-    st.tuples(st.just("duplicate_line"), st.integers(0, 70)),
-    st.tuples(st.just("set_cell"), st.integers(4, 61), st.integers(0, 9),
-              st.text(alphabet="0123456789.eE+- \t\x0b\x1cnaifNAIF_x", max_size=8)),
-    st.tuples(st.just("overwrite"), st.integers(0, len(GOOD_BYTES)),
-              st.one_of(st.binary(min_size=1, max_size=3), st.sampled_from(
-                  [b",", b"\n", b"\r", b"#", b"nan", b"-", b"e", b"9999", b" ", b"\x00", b";",
-                   b"\xc3", b"\xff", b"\x0b", b"base,"]))),
-    st.tuples(st.just("truncate"), st.integers(0, len(GOOD_BYTES))),
-)
+def _edits(cells: int, size: int):
+    """Edits of a file of ``cells`` cells a row and about ``size`` bytes."""
+    return st.one_of(
+        st.tuples(st.just("drop_cell"), st.integers(0, 70), st.integers(0, cells - 1)),
+        st.tuples(st.just("swap_columns"), st.integers(0, cells - 1), st.integers(0, cells - 1)),
+        st.tuples(st.just("duplicate_line"), st.integers(0, 70)),
+        st.tuples(st.just("set_cell"), st.integers(4, 61), st.integers(0, cells - 1),
+                  st.text(alphabet="0123456789.eE+- \t\x0b\x1cnaifNAIF_x", max_size=8)),
+        st.tuples(st.just("overwrite"), st.integers(0, size),
+                  st.one_of(st.binary(min_size=1, max_size=3), st.sampled_from(
+                      [b",", b"\n", b"\r", b"#", b"nan", b"-", b"e", b"9999", b" ", b"\x00", b";",
+                       b"\xc3", b"\xff", b"\x0b", b"base,"]))),
+        st.tuples(st.just("truncate"), st.integers(0, size)),
+    )
+
+
+_EDITS = _edits(10, len(GOOD_BYTES))
 
 
 @pytest.fixture(scope="module")
@@ -118,3 +123,28 @@ def test_corrupted_v2_file_is_refused_or_read_validly(scratch, backend, edits):
         sweep = np.flatnonzero(fast.kind >= 0)
         allowed[sweep, fast.kind[sweep]] = True
         assert not (nan & ~allowed).any()
+
+
+SIGMA_FILES = {name: (DATA / "good" / name).read_bytes() for name in ("kr5_v2_sigma.csv", "kr5_v2_sigma_mm.csv")}
+
+
+@pytest.fixture(scope="module")
+def sigma_files_read():
+    """The unedited sigma files read, each with its sigma (else the edits prove nothing)."""
+    for name in SIGMA_FILES:
+        assert outcome(DATA / "good" / name).sigma.shape == (57,)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("name", sorted(SIGMA_FILES))
+@settings(max_examples=80, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(data=st.data())
+def test_corrupted_sigma_file_is_refused_or_read_validly(scratch, sigma_files_read, backend, name, data):
+    """A sigma column, in metres or in mm (the fast paths add its exponent at each line end):
+    both paths agree on every edit, and what is read has a positive finite sigma per row."""
+    size = len(SIGMA_FILES[name])
+    edits = data.draw(st.lists(_edits(11 + ("mm" in name), size), min_size=1, max_size=3))
+    fast = both_paths_agree(scratch, backend, SIGMA_FILES[name], edits)
+    if isinstance(fast, Measurements):
+        assert_valid(fast)  # a sigma, if any, positive and finite on every row

@@ -8,15 +8,21 @@ with the error class, line and a key word of the reason the reader must give.
 
 from __future__ import annotations
 
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
 from unittest import mock
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from helpers import DATA
 from helpers.measurements import BAD, GOOD, GOOD_BYTES, KR5_REACH, LOWER, NAMES, assert_valid, read
 from pincal.errors import MeasurementFileError, MeasurementUnitsError
-from pincal.measurements import BASE, Measurements, _slow, read_measurements, write_measurements
+from pincal.measurements import BASE, Measurements, _slow, read_measurements, syntax, write_measurements
 from pincal.measurements import read as reader
 
 # ----------------------------------------------------------------------------- valid files
@@ -86,8 +92,10 @@ def test_sha256_is_the_files_whether_hashed_at_once_or_beside_the_calibration(la
 # ----------------------------------------------------------------------------- refusals
 
 
+@pytest.mark.filterwarnings("error::RuntimeWarning")
 @pytest.mark.parametrize("name, error, line, word, kwargs", BAD, ids=[b[0] for b in BAD])
 def test_refuses(name, error, line, word, kwargs):
+    """Each bad file: its class, line and cause, with no numpy warning on the way (overflows included)."""
     path = DATA / "bad" / name
     with pytest.raises(error) as info:
         read(path, **kwargs)
@@ -168,6 +176,73 @@ def test_long_line_of_multibyte_characters_counts_characters(tmp_path):
     path = tmp_path / "accents.csv"
     path.write_text("\n".join(lines), encoding="utf-8")
     assert read(path).comments[0] == "é" * 9_000
+
+
+def _first_long_line(data: bytes) -> int | None:
+    """The oracle of the line limit: the 1-based number of the first line with more than 10 000
+    characters (UTF-8: bytes that are not continuation bytes; a byte-order mark is none of line 1's),
+    or with no line break in its first 40 002 bytes; None if there is none."""
+    for number, line in enumerate(data.split(b"\n"), 1):
+        if number == 1 and line.startswith(b"\xef\xbb\xbf"):
+            line = line[3:]
+        characters = sum(1 for b in line if b & 0xC0 != 0x80)
+        if characters > 10_000 or len(line) >= 40_002:
+            return number
+    return None
+
+
+_LINE = st.tuples(st.sampled_from([b"x", "é".encode(), "€".encode(), b"\x80"]),
+                  st.sampled_from([0, 1, 2, 3_333, 4_999, 5_000, 5_001, 9_999, 10_000, 10_001, 13_334, 20_001]))
+
+
+@settings(max_examples=200, deadline=None)
+@given(lines=st.lists(_LINE, min_size=1, max_size=6), final_newline=st.booleans(), bom=st.booleans(),
+       chunk=st.sampled_from([1, 3, 7, 4_096, 10_001, 40_003, 1 << 20]))
+def test_reading_stops_at_the_first_line_past_the_limit_whatever_the_chunks(lines, final_newline, bom, chunk):
+    """``read_bytes`` against the oracle on lines of ASCII and multibyte characters (and stray
+    continuation bytes) around the limit, read in chunks of any size: the same bytes back, or the
+    same first line refused."""
+    data = (b"\xef\xbb\xbf" if bom else b"") + b"\n".join(text * count for text, count in lines)
+    data += b"\n" if final_newline else b""
+    expected = _first_long_line(data)
+    with tempfile.TemporaryDirectory() as folder, mock.patch.object(syntax, "READ_CHUNK", chunk), \
+            mock.patch.object(syntax, "_ZEROS", bytes(chunk)):
+        path = Path(folder) / "lines.csv"
+        path.write_bytes(data)
+        if expected is None:
+            assert syntax.read_bytes(path) == data
+        else:
+            with pytest.raises(MeasurementFileError, match="line longer than 10000 characters") as info:
+                syntax.read_bytes(path)
+            assert info.value.line == expected
+
+
+@pytest.mark.slow
+def test_a_line_past_the_limit_stops_the_reading_with_memory_to_spare(tmp_path):
+    """A 300 MB line after the good file's rows: refused at its line once a chunk of it is read,
+    the process's peak RSS (getrusage, in a fresh process) growing by a few chunks, not 300 MB."""
+    path = tmp_path / "one_long_line.csv"
+    with open(path, "wb") as f:
+        f.write(GOOD_BYTES)
+        for _ in range(300):
+            f.write(b"1" * 1_000_000)
+    code = (
+        "import resource, sys\n"
+        "from pincal.errors import MeasurementFileError\n"
+        "from pincal.measurements import read_measurements\n"
+        "before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss\n"
+        "try:\n"
+        "    read_measurements(sys.argv[1], [f'joint_a{i}' for i in range(1, 7)])\n"
+        "except MeasurementFileError as e:\n"
+        "    grown = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before\n"
+        "    print(e.line, grown * 1024, e.reason, sep='\\n')\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code, str(path)], capture_output=True, text=True, check=True)
+    line, grown, reason = out.stdout.splitlines()
+    assert int(line) == 62
+    assert int(grown) < 4 * syntax.READ_CHUNK + (8 << 20), f"peak RSS grew by {int(grown) >> 20} MiB"
+    read_of_it = int(reason.split("no line break in its first ")[1].split(" bytes")[0])
+    assert 40_002 <= read_of_it <= syntax.READ_CHUNK + len(GOOD_BYTES)
 
 
 def test_missing_file(tmp_path):

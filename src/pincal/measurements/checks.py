@@ -358,14 +358,19 @@ def _check_sweep(meas: Measurements, group: RowGroup, lock_tolerance: float, wha
         if hint is not None:
             raise MeasurementFileError(meas.source, _line(meas, int(rows[r])),
                                        coupling_message(meas.joint_names, j, k, *hint, lock_tolerance))
-        r, k, ref = _odd_lock(q, j, lock_tolerance) or (r, k, 0)
+        odd = _odd_lock(q, j, lock_tolerance)
+        if odd is not None:  # one row (or a few) off the lock the others keep: that row is named
+            r, k, ref = odd
+            change = (f"locked joint {meas.joint_names[k]!r} is {float(q[r, k])!r} on this line but "
+                      f"{float(q[ref, k])!r} on most rows of the sweep (line {_line(meas, int(rows[ref]))}), "
+                      f"more than the lock tolerance {lock_tolerance:g} rad apart")
+        else:  # a drift: from the first row on
+            change = (f"locked joint {meas.joint_names[k]!r} changes from {float(q0[k])!r} "
+                      f"(line {_line(meas, group.first)}) to {float(q[r, k])!r}, by more than the lock "
+                      f"tolerance {lock_tolerance:g} rad")
         raise MeasurementFileError(
             meas.source, _line(meas, int(rows[r])),
-            f"in {what}, locked joint {meas.joint_names[k]!r} changes from {float(q[ref, k])!r} "
-            f"(line {_line(meas, int(rows[ref]))}) to {float(q[r, k])!r}, by more than the lock "
-            f"tolerance {lock_tolerance:g} rad (if that is the encoders' jitter, raise "
-            "--lock-tolerance)",
-        )
+            f"in {what}, {change} (if that is the encoders' jitter, raise --lock-tolerance)")
     if points_only:
         return
     swept = meas.q[group.rows, j]
