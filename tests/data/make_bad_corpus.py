@@ -454,6 +454,12 @@ def sigma_bad_files(lines: list[str]) -> dict[str, bytes]:
         return out
 
     put("v2_wild_coordinate_mm.csv", set_v2(33, "z", "-1e308"))
+    put("v2_sweep_first_row_empty.csv", set_v2(19, "joint_a2", ""))
+    one_filled = list(v2)  # joint_a2's sweep (lines 19-26) points only but for line 24
+    for k in range(19, 27):
+        if k != 24:
+            one_filled[k - 1] = set_v2(k, "joint_a2", "")[k - 1]
+    put("v2_sweep_one_row_filled.csv", one_filled)
     put("v2_wild_joint_value.csv", set_v2(30, "joint_a2", "1e308"))
     return text
 

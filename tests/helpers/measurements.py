@@ -122,6 +122,8 @@ BAD = [
     ("v2_wild_coordinate_mm.csv", MUE, 33, "z = -1e+308 mm is not a plausible coordinate", {}),
     ("wild_joint_value.csv", MUE, 30, "joint 'joint_a2' = 1e+308 rad is beyond its limits [-3.142, 1.134] rad "
      "by more than the limit tolerance 0.001 rad: beyond the limit by 1e+308 rad, more than a turn", {}),
+    ("v2_sweep_first_row_empty.csv", MFE, 19, "the swept joint's cell is empty on 1 of its 8 rows", {}),
+    ("v2_sweep_one_row_filled.csv", MFE, 24, "the swept joint's cell is empty on 7 of its 8 rows", {}),
     ("v2_wild_joint_value.csv", MUE, 30, "more than a turn: not a plausible value of this joint; check this "
      "line's value", {}),
 ]

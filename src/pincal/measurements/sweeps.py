@@ -34,7 +34,8 @@ def group_sweeps(kind: np.ndarray, q: np.ndarray, lock_tolerance: float, names: 
     Raises:
         MeasurementFileError: A sweep with fewer than ``MIN_POINTS`` rows (naming
             the likely coupling or stray locked joint when one explains it), or
-            whose swept cells are partly empty.
+            whose swept cells are partly empty (naming the first row of the fewer:
+            empty among filled ones, or filled among empty ones).
     """
     sweep = np.full(len(kind), -1, dtype=np.int64)
     count = 0
@@ -50,7 +51,10 @@ def group_sweeps(kind: np.ndarray, q: np.ndarray, lock_tolerance: float, names: 
                 _refuse_small(q, rows, members, j, lock_tolerance, names, lines, path)
             empty = np.isnan(q[members, j])
             if empty.any() and not empty.all():
-                odd = int(members[np.flatnonzero(empty != empty[0])[0]])
+                # The odd rows are the fewer (on a tie, those unlike the first): the first of them is named.
+                fewer = np.sign(empty.size - 2 * int(empty.sum()))
+                odd_empty = bool(fewer > 0) if fewer else not empty[0]
+                odd = int(members[np.flatnonzero(empty == odd_empty)[0]])
                 raise MeasurementFileError(
                     path, _line(lines, odd),
                     f"sweep {names[j]!r} (from line {_line(lines, int(members[0]))}): the swept "
