@@ -4,8 +4,10 @@ Modules: ``value`` (the rows, ``Coupling``), ``write``, ``read`` (preamble,
 then a parser, then units, couplings, sweeps, checks), ``preamble`` (version
 line, header), ``directives`` (version 2's ``# units:``, ``# base:``,
 ``# coupling:``), ``_arrow``, ``_fast`` and ``_slow`` (the parsers), ``_fast2`` (the
-vectorised parser of version 2 files), ``syntax`` (what they share),
-``sweeps`` (version 2 sweeps, undeclared couplings), ``checks`` (units and geometry).
+vectorised parser of version 2 files), ``syntax`` (what they share: reading the file
+a chunk at a time, the first line past the length limit refused as it comes),
+``sweeps`` (version 2 sweeps, undeclared couplings), ``checks`` (units and geometry),
+``plausible`` (a wild coordinate, sigmas in another unit, spans without overflow).
 
 Reading has fast parsers and a slow one that must agree (the tests hold them to it):
 
@@ -14,8 +16,8 @@ Reading has fast parsers and a slow one that must agree (the tests hold them to 
   parses every column, labels and targets dictionary-encoded (never Python
   strings), and a few vectorised passes over the parsed columns check what
   pyarrow does not (labels, empty cells only where allowed, finite values,
-  no lone CR, no line past the length limit). A comment or blank line among
-  the rows makes it give up to:
+  positive sigmas, no lone CR). A comment or blank line among the rows makes
+  it give up to:
 - the byte-scanning fast path for well-formed files: the file is read once
   as bytes; line starts, sweep labels, the empty joint cells of base rows
   and the cell count are checked with numpy; the numbers are parsed by one
@@ -28,8 +30,10 @@ Reading has fast parsers and a slow one that must agree (the tests hold them to 
   whitespace-only line, a non-ASCII comment after the header) it returns
   the value the fast path would have.
 
-Then the same checks run on the rows whichever path read them: units
-(``checks.check_units``) and geometry (``checks.check_degenerate``).
+Every parser reads a ``sigma`` column in metres, exactly: the cell's decimal
+times the unit (``syntax.sigma_value``; the C parsers read ``<cell>e-3`` in a
+file in mm). Then the same checks run on the rows whichever path read them:
+units (``checks.check_units``) and geometry (``checks.check_degenerate``).
 """
 
 from __future__ import annotations

@@ -51,7 +51,8 @@ def read_measurements(path: str | Path, robot, *, lock_tolerance: float = LOCK_T
         robot: The nominal robot (``robots.Robot``, or anything with its
             ``joint_names`` (n,), ``lower`` and ``upper`` (n,) [rad] and
             ``reach`` [m]): the header must be exactly
-            ``sweep,[target,]<joint_names...>,x,y,z`` (target in version 2 only),
+            ``sweep,[target,]<joint_names...>,x,y,z[,sigma]`` (target and sigma in
+            version 2 only),
             joint values beyond the limits are refused, and a cloud wider than
             ``REACH_FACTOR`` reaches as not metres. A plain sequence of joint
             names checks the header alone (no limits, no reach).
@@ -66,7 +67,8 @@ def read_measurements(path: str | Path, robot, *, lock_tolerance: float = LOCK_T
 
     Returns:
         The rows in file order, in SI units, ``q`` the model's angles (couplings
-        applied); ``comments`` without the version line and the directives.
+        applied), ``sigma`` [m] if the file has the column; ``comments`` without the
+        version line and the directives.
 
     Raises:
         MeasurementFileError: The file breaks the spec (see
