@@ -82,10 +82,8 @@ def write_measurements(meas: Measurements, path: str | Path, comments: tuple[str
     Numbers are written with full precision (``repr(float)``), divided by the
     unit's size in SI (``mm``: ``v * 1e3``; ``deg``: ``v / (π / 180)``), so
     reading the file back gives the same floats in SI units (exactly, or
-    within 1e-15 relative when converted). A sigma is ``repr`` of its value in
-    metres with the decimal point moved (``sigma_cell``): it reads back to the bit in
-    mm as in metres. The comments are ``meas.comments`` then ``comments``, each on one
-    ``# `` line.
+    within 1e-15 relative when converted); a sigma, ``sigma_cell``, to the bit in mm
+    as in metres. The comments are ``meas.comments`` then ``comments``, one ``# `` line each.
 
     Args:
         units: (length, angle) to write (``meas.units`` is what the file read declared;
