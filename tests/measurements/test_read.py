@@ -8,6 +8,7 @@ with the error class, line and a key word of the reason the reader must give.
 
 from __future__ import annotations
 
+import contextlib
 import subprocess
 import sys
 import tempfile
@@ -200,21 +201,29 @@ _LINE = st.tuples(st.sampled_from([b"x", "é".encode(), "€".encode(), b"\x80"]
        chunk=st.sampled_from([1, 3, 7, 4_096, 10_001, 40_003, 1 << 20]))
 def test_reading_stops_at_the_first_line_past_the_limit_whatever_the_chunks(lines, final_newline, bom, chunk):
     """``read_bytes`` against the oracle on lines of ASCII and multibyte characters (and stray
-    continuation bytes) around the limit, read in chunks of any size: the same bytes back, or the
-    same first line refused."""
+    continuation bytes) around the limit, the file scanned through a memory map or read in chunks
+    of any size (as a file that cannot be mapped is): the same bytes back, or the same refusal of
+    the same first line."""
     data = (b"\xef\xbb\xbf" if bom else b"") + b"\n".join(text * count for text, count in lines)
     data += b"\n" if final_newline else b""
     expected = _first_long_line(data)
+    outcomes = []
     with tempfile.TemporaryDirectory() as folder, mock.patch.object(syntax, "READ_CHUNK", chunk), \
             mock.patch.object(syntax, "_ZEROS", bytes(chunk)):
         path = Path(folder) / "lines.csv"
         path.write_bytes(data)
-        if expected is None:
-            assert syntax.read_bytes(path) == data
-        else:
-            with pytest.raises(MeasurementFileError, match="line longer than 10000 characters") as info:
-                syntax.read_bytes(path)
-            assert info.value.line == expected
+        for unmapped in (False, True):
+            with mock.patch.object(syntax, "_scanned_then_read", return_value=None) if unmapped \
+                    else contextlib.nullcontext():
+                try:
+                    outcomes.append(syntax.read_bytes(path))
+                except MeasurementFileError as e:
+                    outcomes.append((e.line, e.reason))
+    assert outcomes[0] == outcomes[1]
+    if expected is None:
+        assert type(outcomes[0]) is bytes and outcomes[0] == data
+    else:
+        assert outcomes[0][0] == expected and outcomes[0][1].startswith("line longer than 10000 characters")
 
 
 @pytest.mark.slow
@@ -241,8 +250,8 @@ def test_a_line_past_the_limit_stops_the_reading_with_memory_to_spare(tmp_path):
     line, grown, reason = out.stdout.splitlines()
     assert int(line) == 62
     assert int(grown) < 4 * syntax.READ_CHUNK + (8 << 20), f"peak RSS grew by {int(grown) >> 20} MiB"
-    read_of_it = int(reason.split("no line break in its first ")[1].split(" bytes")[0])
-    assert 40_002 <= read_of_it <= syntax.READ_CHUNK + len(GOOD_BYTES)
+    assert reason == ("line longer than 10000 characters: no line break in its first 40002 bytes (the rest "
+                      "of the file is not read)")
 
 
 def test_missing_file(tmp_path):

@@ -3,6 +3,7 @@ splitting, the layout of the columns, the parsed rows."""
 
 from __future__ import annotations
 
+import mmap
 import re
 from pathlib import Path
 from typing import NamedTuple
@@ -35,46 +36,76 @@ LENGTH_EXPONENTS = {"m": 0, "mm": -3}
 READ_CHUNK = 1 << 20
 
 
-def read_bytes(path: str | Path) -> bytearray:
-    """The bytes of the file, read a chunk at a time; the first line past the length limit
-    stops the reading and is refused (its line number and its length so far).
+def read_bytes(path: str | Path) -> bytes:
+    """The bytes of the file, once every line is known short enough: the first line past the
+    length limit stops the reading and is refused (its line number and its length so far).
 
     A line is too long when it has more than ``MAX_LINE_CHARS`` characters (UTF-8),
     or no line break in its first ``4 * MAX_LINE_CHARS + 2`` bytes (no UTF-8 line that
-    long is short enough): so the reading stops within a chunk of that, whatever the
-    line's length. The parsers may take every line of what this returns for short
-    enough. The result is a ``bytearray`` (one buffer, grown as the chunks come: no copy
-    at the end) that nothing changes afterwards.
+    long is short enough: the rest of it is not read). A file is scanned through a
+    read-only memory map (the kernel reads its pages as the scan reaches them; nothing
+    is copied), then read whole; one that cannot be mapped (empty, a pipe) is read a
+    chunk of ``READ_CHUNK`` bytes at a time, each scanned as it comes. Either way the
+    memory taken before a refusal is the lines before the long one and a chunk of it.
+    The parsers may take every line of what this returns for short enough.
     """
-    data, at = bytearray(), 0
     try:
         with open(path, "rb", buffering=0) as f:
-            while _read_chunk(f, data):
-                if at == 0 and data.startswith(b"\xef\xbb\xbf"):
-                    at = 3  # a byte-order mark is no character of line 1
-                at = _vouch_lines(data, at, False, path)
+            data = _scanned_then_read(f, path)
+            return _read_in_chunks(f, path) if data is None else data
     except OSError as e:
         raise MeasurementFileError(path, None, f"cannot read the file: {e.strerror or e}") from e
-    _vouch_lines(data, at, True, path)
+
+
+def _first_line_start(data) -> int:
+    return 3 if data[:3] == b"\xef\xbb\xbf" else 0  # a byte-order mark is no character of line 1
+
+
+def _scanned_then_read(f, path: str | Path) -> bytes | None:
+    """The bytes of ``f`` once scanned through a memory map, or None if it cannot be mapped."""
+    try:
+        view = mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ)
+    except (OSError, ValueError):  # empty, or not a file that maps
+        return None
+    with view:
+        _vouch_lines(view, _first_line_start(view), True, path)
+        size = len(view)
+    data = f.read()
+    if len(data) != size:  # the file changed since it was scanned: what was read is scanned again
+        _vouch_lines(data, _first_line_start(data), True, path)
     return data
 
 
 _ZEROS = bytes(READ_CHUNK)
 
 
-def _read_chunk(f, data: bytearray) -> int:
-    """Append the next chunk of ``f`` to ``data`` (read in place); its size, 0 at the end."""
-    size = len(data)
-    data += _ZEROS
-    with memoryview(data) as view:
-        got = f.readinto(view[size:]) or 0
-    del data[size + got:]
-    return got
+def _read_in_chunks(f, path: str | Path) -> bytes:
+    """The bytes of ``f``, read into one buffer a chunk at a time, each scanned as it comes."""
+    data, at = bytearray(), 0
+    while True:
+        size = len(data)
+        data += _ZEROS
+        with memoryview(data) as buffer:
+            got = f.readinto(buffer[size:]) or 0
+        del data[size + got:]
+        if not got:
+            break
+        at = _vouch_lines(data, _first_line_start(data) if at == 0 else at, False, path)
+    _vouch_lines(data, at, True, path)
+    return bytes(data)
 
 
-def _vouch_lines(data: bytearray, at: int, end_of_file: bool, path: str | Path) -> int:
-    """The start of the first line of ``data[at:]`` not yet known short enough (``at``: a line
-    start); refuse the first line too long.
+def _line_of(data, at: int) -> int:
+    """The 1-based number of the line starting at byte ``at`` (a map is counted a chunk at a time)."""
+    if hasattr(data, "count"):
+        return 1 + data.count(b"\n", 0, at)
+    return 1 + sum(data[k:min(k + READ_CHUNK, at)].count(b"\n") for k in range(0, at, READ_CHUNK))
+
+
+def _vouch_lines(data, at: int, end_of_file: bool, path: str | Path) -> int:
+    """The start of the first line of ``data[at:]`` (bytes, a bytearray or a memory map; ``at`` a
+    line start) not yet known short enough, past the end at the end of the file; refuse the
+    first line too long.
 
     From a line start, the last newline within the next ``MAX_LINE_CHARS + 1`` bytes
     ends a run of lines none of which is too long: one backward search per ten
@@ -89,16 +120,15 @@ def _vouch_lines(data: bytearray, at: int, end_of_file: bool, path: str | Path) 
         end = find(b"\n", at + MAX_LINE_CHARS + 1, at + _HOPELESS_LINE_BYTES)
         if end < 0 and size - at >= _HOPELESS_LINE_BYTES:
             raise MeasurementFileError(
-                path, 1 + data.count(b"\n", 0, at),
+                path, _line_of(data, at),
                 f"line longer than {MAX_LINE_CHARS} characters: no line break in its first "
-                f"{size - at} bytes (the rest of the file is not read)")
+                f"{_HOPELESS_LINE_BYTES} bytes (the rest of the file is not read)")
         if end < 0 and not end_of_file:
             return at  # the line's end is in a chunk to come
         end = size if end < 0 else end
         if end - at > MAX_LINE_CHARS and _utf8_length(data[at:end]) > MAX_LINE_CHARS:
             raise MeasurementFileError(
-                path, 1 + data.count(b"\n", 0, at),
-                f"line longer than {MAX_LINE_CHARS} characters ({end - at} bytes)")
+                path, _line_of(data, at), f"line longer than {MAX_LINE_CHARS} characters ({end - at} bytes)")
         at = end + 1
     return at
 
