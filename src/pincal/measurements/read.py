@@ -134,8 +134,8 @@ def _parse(data: bytes, pre: Preamble, layout: Layout, path: str | Path) -> Pars
 
 
 def _read(path: str | Path, names: tuple[str, ...], api_couplings: tuple[Coupling, ...] = ()) -> Measurements:
-    """Parse ``path`` into rows: syntax, units and couplings (no unit or geometry checks; sweeps by
-    the version 1 rule, which the caller replaces with version 2's in a version 2 file)."""
+    """Parse ``path`` into rows: syntax, units and couplings (no unit or geometry checks; in a
+    version 2 file, sweeps for the caller to replace with version 2's)."""
     data = read_bytes(path)
     pre = read_preamble(data, names, path)
     layout = Layout(names, pre.version, pre.target, pre.sigma, LENGTH_EXPONENTS[pre.directives.units[0]] * pre.sigma)
@@ -165,9 +165,11 @@ def _read(path: str | Path, names: tuple[str, ...], api_couplings: tuple[Couplin
             path, int(parsed.lines[base[0]]), f"a base row, but '# base: device' (line {d.base_line}) "
             "says the device frame is the robot's root frame: leave the base rows out, or the directive")
     target, targets = _target_indices(parsed.targets)
+    # Version 2's sweeps are grouped once the units are checked (read_measurements): till then each
+    # joint's rows stand as one sweep, numbered by the joint (a placeholder cheaper to make).
     return Measurements(
         names, parsed.kind, q, points, parsed.lines, source=str(path), comments=comments,
-        target=target, targets=targets, couplings=couplings,
+        target=target, targets=targets, sweep=np.maximum(parsed.kind, -1), couplings=couplings,
         base_frame="device" if d.base_device else "plane" if base.size else "none",
         units=d.units, version=pre.version, digest=sha256, sigma=parsed.sigma,
     )
