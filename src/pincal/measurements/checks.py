@@ -178,13 +178,25 @@ def joint_limits(limit: np.ndarray | None, n: int, default: float, what: str) ->
     return np.where(np.isnan(out), default, out)
 
 
+def check_wild_joints(meas: Measurements, groups: dict[int, RowGroup], lower: np.ndarray | None,
+                      upper: np.ndarray | None, limit_tolerance: float = LIMIT_TOLERANCE) -> None:
+    """Refuse the first row with a joint value beyond its limits by more than a turn past the
+    tolerance (as ``check_units`` would: degrees, or not a plausible value), before anything else
+    looks at the readings (version 2's sweeps: a wild reading is no sweep of its own)."""
+    lo = joint_limits(lower, meas.n_joints, -2 * np.pi, "lower")
+    hi = joint_limits(upper, meas.n_joints, 2 * np.pi, "upper")
+    _check_degrees(meas, groups, lo, hi, limit_tolerance, slack=2 * np.pi)
+
+
 def _check_degrees(meas: Measurements, groups: dict[int, RowGroup], lo: np.ndarray,
-                   hi: np.ndarray, tol: float) -> None:
-    """Refuse the first row with a joint value beyond its limits (group extremes tell whether)."""
-    if all((g.q_min >= lo - tol).all() and (g.q_max <= hi + tol).all()
+                   hi: np.ndarray, tol: float, slack: float = 0.0) -> None:
+    """Refuse the first row with a joint value beyond its limits by more than ``tol + slack``
+    (group extremes tell whether), saying degrees if they look like degrees."""
+    far = tol + slack
+    if all((g.q_min >= lo - far).all() and (g.q_max <= hi + far).all()
            for g in groups.values() if g.kind != BASE):
         return
-    out = (meas.q < lo - tol) | (meas.q > hi + tol)
+    out = (meas.q < lo - far) | (meas.q > hi + far)
     rows = np.flatnonzero(out.any(axis=1))
     if rows.size == 0:
         return  # the extremes were NaN (points-only sweeps, rows made in memory)

@@ -26,6 +26,7 @@ from .checks import (
     check_limit_tolerance,
     check_lock_tolerance,
     check_reach,
+    check_wild_joints,
     joint_limits,
     row_groups,
 )
@@ -88,9 +89,10 @@ def read_measurements(path: str | Path, robot, *, lock_tolerance: float = LOCK_T
     couplings = _check_api_couplings(couplings, names)
     meas = _read(path, names, couplings)
     groups = row_groups(meas)
-    check_group_units(meas, groups, lower, upper, reach, limit_tolerance)
-    if meas.version == 2:  # sweeps once the values are known plausible: a wild one is named as such
+    if meas.version == 2:  # sweeps once no reading is wild (more than a turn past a limit: named as such)
+        check_wild_joints(meas, groups, lower, upper, limit_tolerance)
         meas = replace(meas, sweep=group_sweeps(meas.kind, meas.q, lock_tolerance, names, meas.source_lines, path))
+    check_group_units(meas, groups, lower, upper, reach, limit_tolerance)
     check_group_geometry(meas, groups, lock_tolerance)
     return meas
 
@@ -135,7 +137,7 @@ def _parse(data: bytes, pre: Preamble, layout: Layout, path: str | Path) -> Pars
 
 def _read(path: str | Path, names: tuple[str, ...], api_couplings: tuple[Coupling, ...] = ()) -> Measurements:
     """Parse ``path`` into rows: syntax, units and couplings (no unit or geometry checks; in a
-    version 2 file, sweeps for the caller to replace with version 2's)."""
+    version 2 file, placeholder sweeps for the caller to replace with version 2's)."""
     data = read_bytes(path)
     pre = read_preamble(data, names, path)
     layout = Layout(names, pre.version, pre.target, pre.sigma, LENGTH_EXPONENTS[pre.directives.units[0]] * pre.sigma)
@@ -165,7 +167,7 @@ def _read(path: str | Path, names: tuple[str, ...], api_couplings: tuple[Couplin
             path, int(parsed.lines[base[0]]), f"a base row, but '# base: device' (line {d.base_line}) "
             "says the device frame is the robot's root frame: leave the base rows out, or the directive")
     target, targets = _target_indices(parsed.targets)
-    # Version 2's sweeps are grouped once the units are checked (read_measurements): till then each
+    # Version 2's sweeps are grouped once no reading is wild (read_measurements): till then each
     # joint's rows stand as one sweep, numbered by the joint (a placeholder cheaper to make).
     return Measurements(
         names, parsed.kind, q, points, parsed.lines, source=str(path), comments=comments,
