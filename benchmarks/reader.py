@@ -79,25 +79,35 @@ def worker(path: Path, repeat: int) -> dict:
     from pincal.measurements import read_measurements
     from pincal.robot.load import load_robot
 
+    def cpu() -> float:
+        usage = resource.getrusage(resource.RUSAGE_SELF)
+        return usage.ru_utime + usage.ru_stime
+
     robot = load_robot("kr5")
     before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    best, refused, rows = float("inf"), None, 0
+    best, best_cpu, refused, rows = float("inf"), float("inf"), None, 0
     for _ in range(repeat):
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), cpu()
         try:
             rows = len(read_measurements(path, robot))  # the value freed before the next run
         except PincalError as e:
             refused = f"line {e.line}: {e.reason}"
-        best = min(best, time.perf_counter() - start)
+        best, best_cpu = min(best, time.perf_counter() - start), min(best_cpu, cpu() - start_cpu)
     grown = (resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before) * 1024
-    return {"read": best, "refused": refused, "rows": rows, "pyarrow": "pyarrow" in sys.modules, "grown": grown}
+    return {"read": best, "cpu": best_cpu, "refused": refused, "rows": rows, "pyarrow": "pyarrow" in sys.modules,
+            "grown": grown}
 
 
 # --------------------------------------------------------------------------- driver side
 
 
+#: A worker starts through a shell that forks it: exec'd straight from the driver, its ru_maxrss would
+#: start at the driver's own (Linux keeps the high-water mark across exec).
+_FRESH = ("sh", "-c", '"$@"; exit $?', "sh")
+
+
 def _run(python: str, path: Path, repeat: int) -> dict:
-    done = subprocess.run([python, __file__, "--worker", str(path), "--repeat", str(repeat)],
+    done = subprocess.run([*_FRESH, python, __file__, "--worker", str(path), "--repeat", str(repeat)],
                           capture_output=True, text=True, env={**os.environ, "OPENBLAS_NUM_THREADS": "1"})
     if done.returncode != 0:
         raise RuntimeError(f"worker {python} {path} failed:\n{done.stderr[-3000:]}")
@@ -112,15 +122,17 @@ def measure(pythons: dict[str, str], paths: dict[str, Path], repeat: int, rounds
             for label, python in pythons.items():
                 result = _run(python, path, 1 if name == "long line" else repeat)
                 kept = out[name].get(label)
-                if kept is None or result["read"] < kept["read"]:
-                    out[name][label] = result
+                if kept is not None:  # the best of each figure over the rounds
+                    result = {**result, **{k: min(result[k], kept[k]) for k in ("read", "cpu")}}
+                out[name][label] = result
     return out
 
 
 def _cell(result: dict, name: str) -> str:
+    """Wall and CPU time [s] (user + system, every thread), or "-" if refused."""
     if result["refused"] is not None and name != "long line":
-        return "      -"
-    return f"{result['read']:7.3f}"
+        return "-"
+    return f"{result['read']:.3f} {result['cpu']:.3f}"
 
 
 def report(results: dict, pythons: dict[str, str], paths: dict[str, Path], args, elapsed: float,
@@ -132,26 +144,30 @@ def report(results: dict, pythons: dict[str, str], paths: dict[str, Path], args,
         f"machine: {os.cpu_count()} CPUs, load average {load[0]:.1f} at the start and {load[1]:.1f} at the end "
         "(the machine is shared); checkouts: " + ", ".join(f"{k} = {v}" for k, v in pythons.items()),
         "",
-        f"{'file':<20} {'rows':>8} {'MB':>6} | " + " ".join(f"{label + ' s':>9}" for label in labels)
-        + (f" | {labels[-1]}/{labels[0]}" if len(labels) > 1 else ""),
-        "-" * (40 + 10 * len(labels) + 14),
+        "times: wall and CPU (user + system, every thread) [s]; ratios of the last checkout to the first",
+        "",
+        f"{'file':<20} {'rows':>8} {'MB':>6} | " + " ".join(f"{label + ' wall cpu':>15}" for label in labels)
+        + (" | wall   cpu" if len(labels) > 1 else ""),
+        "-" * (40 + 16 * len(labels) + 14),
     ]
     for name, path in paths.items():
         if name == "long line":
             continue
         row = results[name]
         rows = max(r["rows"] for r in row.values())
-        cells = " ".join(f"{_cell(row[label], name):>9}" for label in labels)
+        cells = " ".join(f"{_cell(row[label], name):>15}" for label in labels)
         ratio = ""
         if len(labels) > 1 and row[labels[0]]["refused"] is None and row[labels[-1]]["refused"] is None:
-            ratio = f" | {row[labels[-1]]['read'] / row[labels[0]]['read']:8.2f}"
+            a, b = row[labels[0]], row[labels[-1]]
+            ratio = f" | {b['read'] / a['read']:4.2f}  {b['cpu'] / a['cpu']:4.2f}"
         lines.append(f"{name:<20} {rows:>8} {path.stat().st_size / 1e6:6.1f} | {cells}{ratio}")
     lines += ["", "sigma against the same rows without it (the same checkout):"]
     for label in labels:
         for units in ("m/rad", "mm/deg"):
             with_sigma, without = results[f"v2 {units} + sigma"][label], results[f"v2 {units}"][label]
             if with_sigma["refused"] is None:
-                lines.append(f"  {label}, {units}: {with_sigma['read'] / without['read']:.2f} x")
+                lines.append(f"  {label}, {units}: wall {with_sigma['read'] / without['read']:.2f} x, "
+                             f"CPU {with_sigma['cpu'] / without['cpu']:.2f} x")
     small = results["small 6 x 36"]
     lines += ["", "the 6 x 36 file imports pyarrow: " + ", ".join(
         f"{label} {'yes' if small[label]['pyarrow'] else 'no'}" for label in labels)]

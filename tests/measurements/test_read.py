@@ -246,7 +246,10 @@ def test_a_line_past_the_limit_stops_the_reading_with_memory_to_spare(tmp_path):
         "    grown = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before\n"
         "    print(e.line, grown * 1024, e.reason, sep='\\n')\n"
     )
-    out = subprocess.run([sys.executable, "-c", code, str(path)], capture_output=True, text=True, check=True)
+    # Through a shell that forks it: a process exec'd straight from this one would start its
+    # ru_maxrss at this process's own (Linux keeps the high-water mark across exec).
+    fresh = ["sh", "-c", '"$@"; exit $?', "sh"]
+    out = subprocess.run([*fresh, sys.executable, "-c", code, str(path)], capture_output=True, text=True, check=True)
     line, grown, reason = out.stdout.splitlines()
     assert int(line) == 62
     assert int(grown) < 4 * syntax.READ_CHUNK + (8 << 20), f"peak RSS grew by {int(grown) >> 20} MiB"
