@@ -201,19 +201,18 @@ _LINE = st.tuples(st.sampled_from([b"x", "é".encode(), "€".encode(), b"\x80"]
        chunk=st.sampled_from([1, 3, 7, 4_096, 10_001, 40_003, 1 << 20]))
 def test_reading_stops_at_the_first_line_past_the_limit_whatever_the_chunks(lines, final_newline, bom, chunk):
     """``read_bytes`` against the oracle on lines of ASCII and multibyte characters (and stray
-    continuation bytes) around the limit, the file scanned through a memory map or read in chunks
-    of any size (as a file that cannot be mapped is): the same bytes back, or the same refusal of
-    the same first line."""
+    continuation bytes) around the limit, read in chunks of any size, into a buffer of the file's
+    size or one grown a chunk at a time (as where the first cannot be had): the same bytes back,
+    or the same refusal of the same first line."""
     data = (b"\xef\xbb\xbf" if bom else b"") + b"\n".join(text * count for text, count in lines)
     data += b"\n" if final_newline else b""
     expected = _first_long_line(data)
     outcomes = []
-    with tempfile.TemporaryDirectory() as folder, mock.patch.object(syntax, "READ_CHUNK", chunk), \
-            mock.patch.object(syntax, "_ZEROS", bytes(chunk)):
+    with tempfile.TemporaryDirectory() as folder, mock.patch.object(syntax, "READ_CHUNK", chunk):
         path = Path(folder) / "lines.csv"
         path.write_bytes(data)
-        for unmapped in (False, True):
-            with mock.patch.object(syntax, "_scanned_then_read", return_value=None) if unmapped \
+        for grown in (False, True):
+            with mock.patch.object(syntax, "_room_for", return_value=bytearray()) if grown \
                     else contextlib.nullcontext():
                 try:
                     outcomes.append(syntax.read_bytes(path))
@@ -221,7 +220,7 @@ def test_reading_stops_at_the_first_line_past_the_limit_whatever_the_chunks(line
                     outcomes.append((e.line, e.reason))
     assert outcomes[0] == outcomes[1]
     if expected is None:
-        assert type(outcomes[0]) is bytes and outcomes[0] == data
+        assert outcomes[0] == data
     else:
         assert outcomes[0][0] == expected and outcomes[0][1].startswith("line longer than 10000 characters")
 

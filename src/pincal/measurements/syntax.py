@@ -3,7 +3,10 @@ splitting, the layout of the columns, the parsed rows."""
 
 from __future__ import annotations
 
-import mmap
+import contextlib
+import ctypes
+import functools
+import os
 import re
 from pathlib import Path
 from typing import NamedTuple
@@ -33,91 +36,119 @@ RESERVED_WORDS = ("sweep", "base", "pose", "x", "y", "z", "target", "sigma")
 LENGTH_EXPONENTS = {"m": 0, "mm": -3}
 
 #: Bytes read at a time (``read_bytes``).
-READ_CHUNK = 1 << 20
+READ_CHUNK = 4 << 20
 
 
-def read_bytes(path: str | Path) -> bytes:
-    """The bytes of the file, once every line is known short enough: the first line past the
-    length limit stops the reading and is refused (its line number and its length so far).
+def read_bytes(path: str | Path) -> bytearray:
+    """The bytes of the file, read a chunk of ``READ_CHUNK`` bytes at a time, each scanned as it
+    comes: the first line past the length limit stops the reading and is refused (its line
+    number and its length so far).
 
     A line is too long when it has more than ``MAX_LINE_CHARS`` characters (UTF-8),
     or no line break in its first ``4 * MAX_LINE_CHARS + 2`` bytes (no UTF-8 line that
-    long is short enough: the rest of it is not read). A file is scanned through a
-    read-only memory map (the kernel reads its pages as the scan reaches them; nothing
-    is copied), then read whole; one that cannot be mapped (empty, a pipe) is read a
-    chunk of ``READ_CHUNK`` bytes at a time, each scanned as it comes. Either way the
-    memory taken before a refusal is the lines before the long one and a chunk of it.
-    The parsers may take every line of what this returns for short enough.
+    long is short enough: the rest of it is not read). The chunks are read into one buffer
+    the size of the file, none of it written before it is read into (``_room_for``): the
+    memory taken before a refusal is the lines before the long one and a chunk of it, and a
+    well-formed file is read as fast as at once. The result is a ``bytearray`` that nothing
+    changes afterwards; the parsers may take every line of it for short enough.
     """
     try:
         with open(path, "rb", buffering=0) as f:
-            data = _scanned_then_read(f, path)
-            return _read_in_chunks(f, path) if data is None else data
+            data, filled, at = _room_for(os.fstat(f.fileno()).st_size + 1), 0, 0
+            while True:
+                if filled == len(data):
+                    data += bytes(READ_CHUNK)  # more than the file's size said (or not a regular file)
+                with memoryview(data) as buffer:
+                    got = f.readinto(buffer[filled:filled + READ_CHUNK]) or 0
+                if not got:
+                    break
+                filled += got
+                at = _vouch_lines(data, at or _first_line_start(data, filled), filled, False, path)
     except OSError as e:
         raise MeasurementFileError(path, None, f"cannot read the file: {e.strerror or e}") from e
-
-
-def _first_line_start(data) -> int:
-    return 3 if data[:3] == b"\xef\xbb\xbf" else 0  # a byte-order mark is no character of line 1
-
-
-def _scanned_then_read(f, path: str | Path) -> bytes | None:
-    """The bytes of ``f`` once scanned through a memory map, or None if it cannot be mapped."""
-    try:
-        view = mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ)
-    except (OSError, ValueError):  # empty, or not a file that maps
-        return None
-    with view:
-        _vouch_lines(view, _first_line_start(view), True, path)
-        size = len(view)
-    data = f.read()
-    if len(data) != size:  # the file changed since it was scanned: what was read is scanned again
-        _vouch_lines(data, _first_line_start(data), True, path)
+    del data[filled:]
+    _vouch_lines(data, at, filled, True, path)
     return data
 
 
-_ZEROS = bytes(READ_CHUNK)
+@functools.cache
+def _resize():
+    """CPython's ``PyByteArray_Resize`` (which does not write the bytes it adds), or None."""
+    try:
+        resize = ctypes.pythonapi.PyByteArray_Resize
+    except (AttributeError, ValueError):  # not CPython
+        return None
+    resize.argtypes, resize.restype = (ctypes.py_object, ctypes.c_ssize_t), ctypes.c_int
+    return resize
 
 
-def _read_in_chunks(f, path: str | Path) -> bytes:
-    """The bytes of ``f``, read into one buffer a chunk at a time, each scanned as it comes."""
-    data, at = bytearray(), 0
-    while True:
-        size = len(data)
-        data += _ZEROS
-        with memoryview(data) as buffer:
-            got = f.readinto(buffer[size:]) or 0
-        del data[size + got:]
-        if not got:
-            break
-        at = _vouch_lines(data, _first_line_start(data) if at == 0 else at, False, path)
-    _vouch_lines(data, at, True, path)
-    return bytes(data)
+def _room_for(size: int) -> bytearray:
+    """A bytearray of ``size`` bytes, none of them written: their memory is not taken till
+    something is read into it (``bytearray(size)`` would first write zeros over all of it, and
+    so hold a 2 GB file's size in memory before the scan refuses its first line). An empty one
+    where that cannot be had (not CPython, no memory to reserve): it then grows a chunk at a time."""
+    data, resize = bytearray(), _resize()
+    if resize is not None:
+        with contextlib.suppress(MemoryError):
+            resize(data, size)
+    return data
+
+
+def _first_line_start(data: bytearray, filled: int) -> int:
+    """Where line 1's characters start in the ``filled`` bytes read: after a byte-order mark."""
+    return 3 if filled >= 3 and data[:3] == b"\xef\xbb\xbf" else 0
 
 
 def _line_of(data, at: int) -> int:
-    """The 1-based number of the line starting at byte ``at`` (a map is counted a chunk at a time)."""
-    if hasattr(data, "count"):
-        return 1 + data.count(b"\n", 0, at)
-    return 1 + sum(data[k:min(k + READ_CHUNK, at)].count(b"\n") for k in range(0, at, READ_CHUNK))
+    """The 1-based number of the line starting at byte ``at``."""
+    return 1 + data.count(b"\n", 0, at)
 
 
-def _vouch_lines(data, at: int, end_of_file: bool, path: str | Path) -> int:
-    """The start of the first line of ``data[at:]`` (bytes, a bytearray or a memory map; ``at`` a
-    line start) not yet known short enough, past the end at the end of the file; refuse the
-    first line too long.
+#: The windows of the fast scan: a run of bytes with no line break spans at most two windows less
+#: two bytes, so where every window holds one, no line is too long [bytes].
+_WINDOW = MAX_LINE_CHARS // 2
 
-    From a line start, the last newline within the next ``MAX_LINE_CHARS + 1`` bytes
-    ends a run of lines none of which is too long: one backward search per ten
-    thousand bytes. Where there is none, the line is measured (characters, not bytes).
+
+def _vouch_lines(data, at: int, size: int, end_of_file: bool, path: str | Path) -> int:
+    """The start of the first line of ``data[at:size]`` (``at`` a line start; the bytes past
+    ``size`` are not read yet) not yet known short enough, past the end at the end of the file;
+    refuse the first line too long.
+
+    The fast scan, a chunk at a time: the first line break of each window of ``_WINDOW`` bytes
+    from ``at``, found by numpy for all the chunk's windows at once; every line before the last
+    break of the windows that all hold one is short enough. Past a window without a break, and
+    at the end, the exact scan (``_vouch_exactly``).
     """
-    rfind, find, size = data.rfind, data.find, len(data)
-    while size - at > MAX_LINE_CHARS or (end_of_file and at < size):
-        end = rfind(b"\n", at, at + MAX_LINE_CHARS + 1)
+    batch = max(2, READ_CHUNK // _WINDOW)
+    while size - at >= 2 * _WINDOW:
+        count = min((size - at) // _WINDOW, batch)
+        windows = np.frombuffer(data, dtype=f"S{_WINDOW}", count=count, offset=at)
+        first = np.char.find(windows, b"\n")
+        del windows  # no view of the buffer outlives this (it grows with the next chunk, a map is closed)
+        missing = np.flatnonzero(first < 0)
+        whole = int(missing[0]) if missing.size else count  # windows 0 .. whole - 1 hold a break
+        if whole:
+            at = data.rfind(b"\n", at + (whole - 1) * _WINDOW, at + whole * _WINDOW) + 1
+        if missing.size:  # line by line past the window without a break (a long line is refused there)
+            past = _vouch_exactly(data, at, size, end_of_file, path, until=at + MAX_LINE_CHARS + 1)
+            if past == at:
+                return at  # the line's end is in a chunk to come
+            at = past
+    return _vouch_exactly(data, at, size, end_of_file, path)
+
+
+def _vouch_exactly(data, at: int, size: int, end_of_file: bool, path: str | Path, until: int | None = None) -> int:
+    """``_vouch_lines`` line run by line run (up to ``until``, if given): from a line start, the
+    last newline within the next ``MAX_LINE_CHARS + 1`` bytes ends a run of lines none of which
+    is too long (one backward search per ten thousand bytes). Where there is none, the line is
+    measured (characters, not bytes), and refused if too long."""
+    rfind, find = data.rfind, data.find
+    while (size - at > MAX_LINE_CHARS or (end_of_file and at < size)) and (until is None or at < until):
+        end = rfind(b"\n", at, min(at + MAX_LINE_CHARS + 1, size))
         if end >= 0:
             at = end + 1
             continue
-        end = find(b"\n", at + MAX_LINE_CHARS + 1, at + _HOPELESS_LINE_BYTES)
+        end = find(b"\n", at + MAX_LINE_CHARS + 1, min(at + _HOPELESS_LINE_BYTES, size))
         if end < 0 and size - at >= _HOPELESS_LINE_BYTES:
             raise MeasurementFileError(
                 path, _line_of(data, at),
