@@ -202,8 +202,8 @@ _LINE = st.tuples(st.sampled_from([b"x", "é".encode(), "€".encode(), b"\x80"]
 def test_reading_stops_at_the_first_line_past_the_limit_whatever_the_chunks(lines, final_newline, bom, chunk):
     """``read_bytes`` against the oracle on lines of ASCII and multibyte characters (and stray
     continuation bytes) around the limit, read in chunks of any size, into a buffer of the file's
-    size or one grown a chunk at a time (as where the first cannot be had): the same bytes back,
-    or the same refusal of the same first line."""
+    size or one grown a chunk at a time (as where the first cannot be had), with or without the
+    fast scan (numpy 1 has none): the same bytes back, or the same refusal of the same first line."""
     data = (b"\xef\xbb\xbf" if bom else b"") + b"\n".join(text * count for text, count in lines)
     data += b"\n" if final_newline else b""
     expected = _first_long_line(data)
@@ -211,14 +211,15 @@ def test_reading_stops_at_the_first_line_past_the_limit_whatever_the_chunks(line
     with tempfile.TemporaryDirectory() as folder, mock.patch.object(syntax, "READ_CHUNK", chunk):
         path = Path(folder) / "lines.csv"
         path.write_bytes(data)
-        for grown in (False, True):
-            with mock.patch.object(syntax, "_room_for", return_value=bytearray()) if grown \
-                    else contextlib.nullcontext():
+        variants = (contextlib.nullcontext(), mock.patch.object(syntax, "_room_for", return_value=bytearray()),
+                    mock.patch.object(syntax, "_FIND", None))  # as is; grown a chunk at a time; no fast scan
+        for variant in variants:
+            with variant:
                 try:
                     outcomes.append(syntax.read_bytes(path))
                 except MeasurementFileError as e:
                     outcomes.append((e.line, e.reason))
-    assert outcomes[0] == outcomes[1]
+    assert outcomes[0] == outcomes[1] == outcomes[2]
     if expected is None:
         assert outcomes[0] == data
     else:

@@ -107,6 +107,9 @@ def _line_of(data, at: int) -> int:
 #: The windows of the fast scan: a run of bytes with no line break spans at most two windows less
 #: two bytes, so where every window holds one, no line is too long [bytes].
 _WINDOW = MAX_LINE_CHARS // 2
+#: numpy's string search that stops at the first match, in C (numpy 2; numpy 1's ``np.char.find``
+#: copies each window to a Python bytes: there the exact scan is as fast).
+_FIND = getattr(getattr(np, "strings", None), "find", None)
 
 
 def _vouch_lines(data, at: int, size: int, end_of_file: bool, path: str | Path) -> int:
@@ -120,10 +123,10 @@ def _vouch_lines(data, at: int, size: int, end_of_file: bool, path: str | Path) 
     at the end, the exact scan (``_vouch_exactly``).
     """
     batch = max(2, READ_CHUNK // _WINDOW)
-    while size - at >= 2 * _WINDOW:
+    while _FIND is not None and size - at >= 2 * _WINDOW:
         count = min((size - at) // _WINDOW, batch)
         windows = np.frombuffer(data, dtype=f"S{_WINDOW}", count=count, offset=at)
-        first = np.char.find(windows, b"\n")
+        first = _FIND(windows, b"\n")
         del windows  # no view of the buffer outlives this (it grows with the next chunk, a map is closed)
         missing = np.flatnonzero(first < 0)
         whole = int(missing[0]) if missing.size else count  # windows 0 .. whole - 1 hold a break
