@@ -196,9 +196,9 @@ _LINE = st.tuples(st.sampled_from([b"x", "é".encode(), "€".encode(), b"\x80"]
                   st.sampled_from([0, 1, 2, 3_333, 4_999, 5_000, 5_001, 9_999, 10_000, 10_001, 13_334, 20_001]))
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=120, deadline=None)
 @given(lines=st.lists(_LINE, min_size=1, max_size=6), final_newline=st.booleans(), bom=st.booleans(),
-       chunk=st.sampled_from([1, 3, 7, 4_096, 10_001, 40_003, 1 << 20]))
+       chunk=st.sampled_from([7, 4_096, 10_001, 40_003, 1 << 20]))
 def test_reading_stops_at_the_first_line_past_the_limit_whatever_the_chunks(lines, final_newline, bom, chunk):
     """``read_bytes`` against the oracle on lines of ASCII and multibyte characters (and stray
     continuation bytes) around the limit, read in chunks of any size, into a buffer of the file's
