@@ -83,10 +83,13 @@ def _resize():
 
 
 def _room_for(size: int) -> bytearray:
-    """A bytearray of ``size`` bytes, none of them written: their memory is not taken till
-    something is read into it (``bytearray(size)`` would first write zeros over all of it, and
-    so hold a 2 GB file's size in memory before the scan refuses its first line). An empty one
-    where that cannot be had (not CPython, no memory to reserve): it then grows a chunk at a time."""
+    """A bytearray of ``size`` bytes. Past a chunk, none of them written: their memory is not
+    taken till something is read into it (``bytearray(size)`` would first write zeros over all
+    of it, and so hold a 2 GB file's size in memory before the scan refuses its first line);
+    where that cannot be had (not CPython, no memory to reserve), an empty one, then grown a
+    chunk at a time."""
+    if size <= READ_CHUNK:
+        return bytearray(size)
     data, resize = bytearray(), _resize()
     if resize is not None:
         with contextlib.suppress(MemoryError):
