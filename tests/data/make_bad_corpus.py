@@ -13,7 +13,9 @@ expect: the good file's layout is fixed (line 1 version, 2-3 comments,
 4 header, 5-10 base, 11-58 sweeps a1..a6 of 8 lines each, 59-61 pose).
 
 Self-contained on purpose (numpy only, its own forward kinematics): the
-corpus must not change when pincal does.
+corpus must not change when pincal does. The files of the sigma column and of
+the units diagnoses come from ``make_sigma_corpus.py`` beside it (written by this
+script too).
 """
 
 from __future__ import annotations
@@ -405,9 +407,11 @@ def _jitter(lines: list[str]) -> list[str]:
 
 
 def main() -> None:
+    import make_sigma_corpus  # the sigma column and the units diagnoses, beside (it imports this)
+
     lines = good_lines()
-    for folder, files in (("good", good_variants(lines)),
-                          ("bad", {**bad_files(lines), **v2_bad_files(lines)})):
+    for folder, files in (("good", {**good_variants(lines), **make_sigma_corpus.good_files(lines)}),
+                          ("bad", {**bad_files(lines), **v2_bad_files(lines), **make_sigma_corpus.bad_files(lines)})):
         (HERE / folder).mkdir(exist_ok=True)
         for name, content in files.items():
             (HERE / folder / name).write_bytes(content)

@@ -7,6 +7,7 @@ before a bad line (``helpers.BACKENDS``, ``helpers.numbers_by``).
 
 from __future__ import annotations
 
+import contextlib
 from contextlib import contextmanager
 from unittest import mock
 
@@ -18,6 +19,7 @@ from helpers.measurements import (
     BAD,
     GOOD,
     GOOD_BYTES,
+    SLOW_PATH_GOOD,
     assert_same_rows,
     fast_path_only,
     outcome,
@@ -34,7 +36,7 @@ from pincal.measurements.syntax import MAX_LINE_CHARS
 @pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize("name", sorted(p.name for p in (DATA / "good").glob("*.csv")))
 def test_fast_path_reads_every_good_file_as_the_slow_path_does(name, backend):
-    with fast_path_only(), numbers_by(backend):
+    with (contextlib.nullcontext() if name in SLOW_PATH_GOOD else fast_path_only()), numbers_by(backend):
         fast = read(DATA / "good" / name)
     with slow_path_only():
         slow = read(DATA / "good" / name)
@@ -59,7 +61,7 @@ def arrow_must_read():
 
 @pytest.mark.skipif(_fast.pyarrow_module() is None, reason="pyarrow not installed")
 @pytest.mark.parametrize("name", sorted(p.name for p in (DATA / "good").glob("*.csv")
-                                        if "comments" not in p.name))
+                                        if "comments" not in p.name and p.name not in SLOW_PATH_GOOD))
 def test_arrow_parser_reads_good_files_itself(name):
     """Every good file without a comment or blank line among its rows (CRLF, a byte-order mark,
     no final newline, targets, empty swept cells, units included) is read by pyarrow's table."""
@@ -78,8 +80,6 @@ def _with_cell(row: bytes, k: int, text: bytes) -> bytes:
 
 # Rows 0-3 of GOOD_BYTES are the preamble and header, 4-9 base rows, 10-17 joint_a1's sweep.
 @pytest.mark.parametrize("edit, word", [
-    # One long number pyarrow would read: the line breaks the spec's length limit.
-    (lambda rows: [*rows[:10], _with_cell(rows[10], 2, b"-1." + b"0" * 12_000), *rows[11:]], "longer than"),
     # A lone CR between two whole rows: two rows for pyarrow, one line of 19 cells for the spec.
     (lambda rows: [*rows[:10], rows[10] + b"\r" + rows[11], *rows[12:]], "19 cells"),
     # A literal nan, an overflow: pyarrow reads them as floats.
@@ -113,6 +113,21 @@ def test_arrow_parser_gives_up_where_the_spec_differs_from_pyarrow(tmp_path, edi
         assert_same_rows(fast, slow)
     else:
         assert fast == slow and word in fast[2]
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_a_line_past_the_limit_is_refused_while_reading_before_any_parser(tmp_path, backend):
+    """One long number pyarrow would read: the line breaks the spec's length limit, and the file is
+    refused as it is read, naming that line (no parser, fast or slow, sees it)."""
+    rows = GOOD_BYTES.split(b"\n")
+    path = tmp_path / "long_number.csv"
+    long_row = _with_cell(rows[10], 2, b"-1." + b"0" * 12_000)
+    path.write_bytes(b"\n".join([*rows[:10], long_row, *rows[11:]]))
+    parsers = [mock.patch.object(reader, name, side_effect=AssertionError(f"{name} ran"))
+               for name in ("parse_arrow", "parse_fast", "parse_fast_v2", "parse_blocks")]
+    with numbers_by(backend), parsers[0], parsers[1], parsers[2], parsers[3]:
+        error, line, reason = outcome(path)
+    assert (line, reason) == (11, f"line longer than {MAX_LINE_CHARS} characters ({len(long_row)} bytes)")
 
 
 @pytest.mark.skipif(_fast.pyarrow_module() is None, reason="pyarrow not installed")

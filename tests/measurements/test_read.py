@@ -8,15 +8,22 @@ with the error class, line and a key word of the reason the reader must give.
 
 from __future__ import annotations
 
+import contextlib
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
 from unittest import mock
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from helpers import DATA
 from helpers.measurements import BAD, GOOD, GOOD_BYTES, KR5_REACH, LOWER, NAMES, assert_valid, read
 from pincal.errors import MeasurementFileError, MeasurementUnitsError
-from pincal.measurements import BASE, Measurements, _slow, read_measurements, write_measurements
+from pincal.measurements import BASE, Measurements, _slow, read_measurements, syntax, write_measurements
 from pincal.measurements import read as reader
 
 # ----------------------------------------------------------------------------- valid files
@@ -86,8 +93,10 @@ def test_sha256_is_the_files_whether_hashed_at_once_or_beside_the_calibration(la
 # ----------------------------------------------------------------------------- refusals
 
 
+@pytest.mark.filterwarnings("error::RuntimeWarning")
 @pytest.mark.parametrize("name, error, line, word, kwargs", BAD, ids=[b[0] for b in BAD])
 def test_refuses(name, error, line, word, kwargs):
+    """Each bad file: its class, line and cause, with no numpy warning on the way (overflows included)."""
     path = DATA / "bad" / name
     with pytest.raises(error) as info:
         read(path, **kwargs)
@@ -168,6 +177,84 @@ def test_long_line_of_multibyte_characters_counts_characters(tmp_path):
     path = tmp_path / "accents.csv"
     path.write_text("\n".join(lines), encoding="utf-8")
     assert read(path).comments[0] == "é" * 9_000
+
+
+def _first_long_line(data: bytes) -> int | None:
+    """The oracle of the line limit: the 1-based number of the first line with more than 10 000
+    characters (UTF-8: bytes that are not continuation bytes; a byte-order mark is none of line 1's),
+    or with no line break in its first 40 002 bytes; None if there is none."""
+    for number, line in enumerate(data.split(b"\n"), 1):
+        if number == 1 and line.startswith(b"\xef\xbb\xbf"):
+            line = line[3:]
+        characters = sum(1 for b in line if b & 0xC0 != 0x80)
+        if characters > 10_000 or len(line) >= 40_002:
+            return number
+    return None
+
+
+_LINE = st.tuples(st.sampled_from([b"x", "é".encode(), "€".encode(), b"\x80"]),
+                  st.sampled_from([0, 1, 2, 3_333, 4_999, 5_000, 5_001, 9_999, 10_000, 10_001, 13_334, 20_001]))
+
+
+@settings(max_examples=120, deadline=None)
+@given(lines=st.lists(_LINE, min_size=1, max_size=6), final_newline=st.booleans(), bom=st.booleans(),
+       chunk=st.sampled_from([7, 4_096, 10_001, 40_003, 1 << 20]))
+def test_reading_stops_at_the_first_line_past_the_limit_whatever_the_chunks(lines, final_newline, bom, chunk):
+    """``read_bytes`` against the oracle on lines of ASCII and multibyte characters (and stray
+    continuation bytes) around the limit, read in chunks of any size, into a buffer of the file's
+    size or one grown a chunk at a time (as where the first cannot be had), with or without the
+    fast scan (numpy 1 has none): the same bytes back, or the same refusal of the same first line."""
+    data = (b"\xef\xbb\xbf" if bom else b"") + b"\n".join(text * count for text, count in lines)
+    data += b"\n" if final_newline else b""
+    expected = _first_long_line(data)
+    outcomes = []
+    with tempfile.TemporaryDirectory() as folder, mock.patch.object(syntax, "READ_CHUNK", chunk):
+        path = Path(folder) / "lines.csv"
+        path.write_bytes(data)
+        variants = (contextlib.nullcontext(), mock.patch.object(syntax, "_room_for", return_value=bytearray()),
+                    mock.patch.object(syntax, "_FIND", None))  # as is; grown a chunk at a time; no fast scan
+        for variant in variants:
+            with variant:
+                try:
+                    outcomes.append(syntax.read_bytes(path))
+                except MeasurementFileError as e:
+                    outcomes.append((e.line, e.reason))
+    assert outcomes[0] == outcomes[1] == outcomes[2]
+    if expected is None:
+        assert outcomes[0] == data
+    else:
+        assert outcomes[0][0] == expected and outcomes[0][1].startswith("line longer than 10000 characters")
+
+
+@pytest.mark.slow
+def test_a_line_past_the_limit_stops_the_reading_with_memory_to_spare(tmp_path):
+    """A 300 MB line after the good file's rows: refused at its line once a chunk of it is read,
+    the process's peak RSS (getrusage, in a fresh process) growing by a few chunks, not 300 MB."""
+    path = tmp_path / "one_long_line.csv"
+    with open(path, "wb") as f:
+        f.write(GOOD_BYTES)
+        for _ in range(300):
+            f.write(b"1" * 1_000_000)
+    code = (
+        "import resource, sys\n"
+        "from pincal.errors import MeasurementFileError\n"
+        "from pincal.measurements import read_measurements\n"
+        "before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss\n"
+        "try:\n"
+        "    read_measurements(sys.argv[1], [f'joint_a{i}' for i in range(1, 7)])\n"
+        "except MeasurementFileError as e:\n"
+        "    grown = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before\n"
+        "    print(e.line, grown * 1024, e.reason, sep='\\n')\n"
+    )
+    # Through a shell that forks it: a process exec'd straight from this one would start its
+    # ru_maxrss at this process's own (Linux keeps the high-water mark across exec).
+    fresh = ["sh", "-c", '"$@"; exit $?', "sh"]
+    out = subprocess.run([*fresh, sys.executable, "-c", code, str(path)], capture_output=True, text=True, check=True)
+    line, grown, reason = out.stdout.splitlines()
+    assert int(line) == 62
+    assert int(grown) < 4 * syntax.READ_CHUNK + (8 << 20), f"peak RSS grew by {int(grown) >> 20} MiB"
+    assert reason == ("line longer than 10000 characters: no line break in its first 40002 bytes (the rest "
+                      "of the file is not read)")
 
 
 def test_missing_file(tmp_path):
