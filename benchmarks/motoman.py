@@ -13,9 +13,7 @@ calibration 0.070 mm held out, 0.069 mm on the training rows), nothing tuned to 
   the file's sigma, E found parked and held, outliers tested;
 - (c) the same, the sigma column left out (every point weighed the same).
 
-The file is read by ``read_measurements``. A reader without the sigma column (spec v2's per-point
-uncertainty) refuses it; the script then reads the file less that column and sets
-``Measurements.sigma`` from it (metres, as the file is) and says so.
+The file is read by ``read_measurements``, its sigma column with it.
 
 Run: ``python benchmarks/motoman.py [--sample DIR] [--out FILE]`` (seconds); the stored output is
 ``benchmarks/results/motoman.txt``.
@@ -38,7 +36,7 @@ from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from pincal.errors import MeasurementFileError, PincalWarning  # noqa: E402
+from pincal.errors import PincalWarning  # noqa: E402
 from pincal.identification.registration import register_chain  # noqa: E402
 from pincal.measurements import read_measurements  # noqa: E402
 from pincal.pipeline import calibrate  # noqa: E402
@@ -48,27 +46,6 @@ from pincal.util.output import atomic_file  # noqa: E402
 SAMPLE = Path("/work/shared/samples/motoman-leica-grid")
 #: The README's reference fit [m]: nominal (registration and point fitted), calibrated held out, training rows.
 REFERENCE = {"nominal": 0.249e-3, "held_out": 0.070e-3, "training": 0.069e-3}
-
-
-def read_sample(path: Path, robot, folder: Path):
-    """(the measurements, how they were read): by the reader, or less the sigma column, then its values set."""
-    try:
-        return read_measurements(path, robot), "read_measurements (sigma column read by the reader)"
-    except MeasurementFileError as exc:
-        if "sigma" not in exc.reason:
-            raise
-    lines = path.read_text(encoding="utf-8").splitlines()
-    header = next(i for i, line in enumerate(lines) if not line.startswith("#"))
-    if lines[header].split(",")[-1] != "sigma":
-        raise SystemExit(f"{path}: no sigma column")
-    sigma = np.array([float(line.rsplit(",", 1)[1]) for line in lines[header + 1:] if line.strip()])
-    stripped = lines[:header] + [line.rsplit(",", 1)[0] for line in lines[header:] if line.strip()]
-    copy = folder / path.name
-    copy.write_text("\n".join(stripped) + "\n", encoding="utf-8")
-    meas = read_measurements(copy, robot)
-    how = ("this reader refuses the sigma column: read less that column, Measurements.sigma set from it "
-           "(metres, as the file)")
-    return dataclasses.replace(meas, sigma=sigma, source=str(path)), how
 
 
 def _rms(a: np.ndarray, b: np.ndarray) -> float:
@@ -87,7 +64,7 @@ def _calibrate(train, robot):
 def run(sample: Path) -> list[str]:
     with tempfile.TemporaryDirectory() as folder:
         robot = load_robot_from_dh(sample / "dh_classic.csv", out_urdf=Path(folder) / "nominal.urdf")
-        meas, how = read_sample(sample / "measurements.csv", robot, Path(folder))
+        meas = read_measurements(sample / "measurements.csv", robot)
     held = np.arange(len(meas)) % 5 == 4
     train, test = meas.subset(~held), meas.subset(held)
     rows = train.pose_rows()
@@ -98,7 +75,7 @@ def run(sample: Path) -> list[str]:
     lines = [
         "pincal on a real campaign of poses (benchmarks/motoman.py): Yaskawa Motoman right arm, Leica tracker",
         f"sample: {sample} ({len(meas)} poses, one reflector, sigma {meas.sigma.min() * 1e6:.0f}-"
-        f"{meas.sigma.max() * 1e6:.0f} um); nominal: its dh_classic.csv (--dh); read: {how}",
+        f"{meas.sigma.max() * 1e6:.0f} um); nominal: its dh_classic.csv (--dh)",
         f"split: every 5th row held out ({int(held.sum())} rows), the other {int((~held).sum())} calibrated; "
         "errors: RMS of the distances to the measured points, device frame",
         "",

@@ -133,8 +133,6 @@ def run(args) -> int:
     )
     plan, units = _variant_plan(args, robot, sweep_plan(args, robot))
     campaign = simulate(truth, plan, seed=args.seed)
-    if plan.sigma is not None:
-        _check_sigma_written(campaign.measurements, args.work_dir / "sigma.csv", units)
     if args.truth is not None:
         from ..simulation import write_truth
 
@@ -143,13 +141,3 @@ def run(args) -> int:
     commit_outputs()
     print(f"wrote {args.out} ({len(campaign.measurements)} rows)")
     return 0
-
-
-def _check_sigma_written(meas, probe, units) -> None:
-    """Refuse ``--sigma`` when the file writer would leave the sigma column out (nothing dropped silently)."""
-    from ..measurements import write_measurements
-
-    write_measurements(meas.subset(slice(0, 1)), probe, units=units)
-    header = next(line for line in probe.read_text(encoding="utf-8").splitlines() if not line.startswith("#"))
-    if header.split(",")[-1] != "sigma":
-        raise PincalError("--sigma: this pincal's measurement writer does not write the sigma column")
