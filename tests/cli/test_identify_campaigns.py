@@ -92,16 +92,22 @@ def test_a_parked_joint_is_said_in_every_output(tmp_path, capsys):
     assert len(held) == 4 and all(f["kind"] == "convention" and "held at reading" in f["reason"] for f in held)
 
 
-def test_simulate_sigma_needs_a_writer_of_the_column(tmp_path, capsys):
-    """--sigma writes the sigma column (spec v2) or refuses: it is never dropped silently."""
-    meas = tmp_path / "sigma.csv"
-    status = main(["simulate", "--robot", "kr5", "--no-sweep", "all", "--poses", "20", "--sigma", "0.005,0.02",
-                   "--out", str(meas)])
-    if status == 2:
-        assert "sigma column" in capsys.readouterr().err and not meas.exists()
-    else:
-        header = next(line for line in meas.read_text().splitlines() if not line.startswith("#"))
-        assert status == 0 and header.endswith(",sigma")
+@pytest.mark.parametrize("units", ["m,rad", "mm,deg"])
+def test_simulated_sigmas_are_written_read_and_weigh_the_points(tmp_path, units):
+    """--sigma: each point's noise drawn with its own σ, the σ's written as the sigma column, read
+    back by identify and used as weights: the variance factor χ²/dof of the stated σ's is then 1."""
+    import json
+
+    meas, out = tmp_path / "sigma.csv", tmp_path / "result"
+    assert main(["simulate", "--robot", "kr5", "--no-sweep", "all", "--poses", "200", "--sigma", "0.005,0.05",
+                 "--noise-kind", "gaussian", "--units", units, "--out", str(meas)]) == 0
+    header = next(line for line in meas.read_text().splitlines() if not line.startswith("#"))
+    assert header.endswith(",sigma")
+    assert main(["identify", str(meas), "--robot", "kr5", "--out", str(out)]) == 0
+    report = json.loads((out / "report.json").read_text())
+    assert report["weighting"]["per_point_sigma"] is True
+    # 600 coordinates less 27 parameters: χ²/dof of true σ's is 1 within a few 0.06 (its std √(2/573)).
+    assert abs(report["refinement"]["variance_factor"] - 1.0) < 0.25
 
 
 @pytest.mark.parametrize("option", [["--sigma", "0.02,0.01"], ["--sigma", "0.01"], ["--park", "joint_a9"]])
