@@ -6,7 +6,6 @@ from .campaign import (
     DroppedConfiguration,
     ShiftedConfiguration,
     plan_campaign,
-    random_free_poses,
     write_joints,
 )
 from .collision import CollisionChecker, UnsafeConfigurationError, build_collision_checker, interpolate
@@ -33,7 +32,6 @@ __all__ = [
     "PoseSelection",
     "pose_table",
     "predict_campaign",
-    "random_free_poses",
     "select_poses",
     "ShiftedConfiguration",
     "UnsafeConfigurationError",

@@ -51,7 +51,6 @@ __all__ = [
     "DroppedConfiguration",
     "ShiftedConfiguration",
     "plan_campaign",
-    "random_free_poses",
     "write_joints",
 ]
 
@@ -212,35 +211,6 @@ def _sweep_side(checker, base_q, j, readings, label, step, dropped):
                                                 f"where the sweep is blocked"))
         break
     return kept
-
-
-def random_free_poses(
-    robot: Robot, checker: CollisionChecker, count: int, rng: np.random.Generator,
-    margin: float, start: np.ndarray | None = None, step: float = np.deg2rad(3.0), max_draws: int = 100,
-) -> np.ndarray:
-    """(≤ count, n) random configurations inside the limits less ``margin`` [rad], free.
-
-    With ``start``, each reading is taken a whole number of turns nearer
-    ``start`` where the limits allow (the same pose, a shorter move), and the
-    straight move from ``start`` must be free too. At most
-    ``max_draws`` draws per pose are made; fewer poses come back if they run out.
-    """
-    lower, upper = robot.lower + margin, robot.upper - margin
-    out = []
-    for _ in range(count * max_draws):
-        if len(out) == count:
-            break
-        q = rng.uniform(lower, upper)
-        if start is not None:
-            # The same pose a whole number of turns nearer the start, where the limits allow.
-            near = q + 2 * np.pi * np.round((start - q) / (2 * np.pi))
-            q = np.where((near >= lower) & (near <= upper), near, q)
-        if not checker.is_free(q):
-            continue
-        if start is not None and not checker.path_free(start, q, step):
-            continue
-        out.append(q)
-    return np.array(out).reshape(-1, robot.n_joints)
 
 
 def _order(lock, sweeps, poses):

@@ -98,12 +98,13 @@ def _jacobians(model: AxisModel, q: np.ndarray) -> np.ndarray:
 
 
 def free_candidates(robot: Robot, checker: CollisionChecker, count: int, rng: np.random.Generator, margin: float,
-                    start: np.ndarray | None = None, max_draws: int = 20) -> np.ndarray:
+                    start: np.ndarray | None = None, max_draws: int = 20, step: float | None = None) -> np.ndarray:
     """(≤ count, n) random configurations inside the limits less ``margin`` [rad], free where they stand.
 
     With ``start`` (n,), each reading is taken a whole number of turns nearer it where the limits
-    allow (the same pose, a shorter move). At most ``max_draws * count`` draws are made. The moves
-    to them are not checked: ``select_poses`` checks those of the poses it chooses (``eligible``).
+    allow (the same pose, a shorter move); with ``step`` [rad] too, the straight move from ``start``
+    must be free, checked at that spacing (else the moves are not checked: ``select_poses`` checks
+    those of the poses it chooses, ``eligible``). At most ``max_draws * count`` draws are made.
     """
     lower, upper = robot.lower + margin, robot.upper - margin
     out = []
@@ -114,8 +115,11 @@ def free_candidates(robot: Robot, checker: CollisionChecker, count: int, rng: np
         if start is not None:
             near = q + 2 * np.pi * np.round((start - q) / (2 * np.pi))
             q = np.where((near >= lower) & (near <= upper), near, q)
-        if checker.is_free(q):
-            out.append(q)
+        if not checker.is_free(q):
+            continue
+        if start is not None and step is not None and not checker.path_free(start, q, step):
+            continue
+        out.append(q)
     return np.array(out).reshape(-1, robot.n_joints)
 
 
