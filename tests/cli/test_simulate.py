@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from helpers import _robot
 from pincal.cli import main
 from pincal.measurements import read_measurements
@@ -48,3 +50,20 @@ def test_cli_options(tmp_path, capsys):
     assert main(["simulate", "--robot", "kr5", "--out", str(tmp_path / "x.csv"), "--no-sweep", "2",
                  "--poses", "30", "--stream"]) == 0
     assert sorted(set(read_measurements(tmp_path / "x.csv", _robot("kr5")).kind)) == [-2, -1, 0, 2, 3, 4, 5]
+
+
+@pytest.mark.parametrize("command", ["simulate", "plan"])
+def test_a_fixture_on_the_last_axis_is_refused_before_anything_is_written(tmp_path, capsys, command):
+    """The KR5's last axis is its tip frame's z: a point on it cannot see joint_a6 turn (identify would
+    refuse the file; simulate and plan refuse the plan)."""
+    out = ["--out", str(tmp_path / "m.csv")] if command == "simulate" else []
+    assert main([command, "--robot", "kr5", "--fixture", "0,0,80", *out]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--fixture 0,0,80" in err[0] and "last joint's axis" in err[0]
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_targets_about_a_fixture_on_the_last_axis_are_off_it(tmp_path):
+    """Three targets 60 mm apart about that point are each off the axis: a valid campaign."""
+    assert main(["simulate", "--robot", "kr5", "--targets", "3", "--fixture", "0,0,80",
+                 "--out", str(tmp_path / "m.csv")]) == 0

@@ -131,9 +131,11 @@ def lock_readings(text: str, robot, seed: int) -> np.ndarray:
 
 
 def sweep_plan(args, robot):
-    from ..simulation import CampaignPlan
+    """The plan options' ``CampaignPlan``; a fixture on the last joint's axis is refused (``--fixture``;
+    with several targets about it, ``pincal simulate`` checks each)."""
+    from ..simulation import CampaignPlan, targets_in_last
 
-    return CampaignPlan(
+    plan = CampaignPlan(
         points=args.points,
         arc=None if args.arc is None else np.deg2rad(args.arc),
         lock=tuple(lock_readings(args.lock, robot, args.seed)),
@@ -143,6 +145,12 @@ def sweep_plan(args, robot):
         noise_kind=args.noise_kind,
         fixture=tuple(np.asarray(args.fixture) * 1e-3),
     )
+    try:
+        if getattr(args, "targets", 1) == 1:
+            targets_in_last(robot, plan)
+    except ValueError as e:
+        raise PincalError(f"--fixture {','.join(f'{v:g}' for v in args.fixture)}: {e}") from None
+    return plan
 
 
 def couplings_of(args, robot) -> list:

@@ -56,6 +56,7 @@ def _variant_plan(args, robot, plan):
     import dataclasses
 
     from ..measurements import parse_coupling
+    from ..simulation import targets_in_last
 
     units = tuple(v.strip() for v in args.units.split(","))
     if len(units) != 2 or units[0] not in ("m", "mm") or units[1] not in ("rad", "deg"):
@@ -75,6 +76,7 @@ def _variant_plan(args, robot, plan):
             coupling=tuple((c.joint, c.factor, c.source) for c in couplings),
         )
         plan.check(robot.joint_names)
+        targets_in_last(robot, plan)
     except ValueError as e:
         raise PincalError(f"campaign variant: {e}") from None
     return plan, units

@@ -12,6 +12,7 @@ from .simulate import (
     simulate,
     sweep_angles,
     target_offsets,
+    targets_in_last,
 )
 from .stream import StreamProfile, stream_readings
 from .truth import truth_chain, truth_points, write_truth
@@ -30,6 +31,7 @@ __all__ = [
     "stream_readings",
     "sweep_angles",
     "target_offsets",
+    "targets_in_last",
     "truth_chain",
     "truth_points",
     "write_truth",

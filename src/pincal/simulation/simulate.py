@@ -298,8 +298,9 @@ def simulate(
     order whatever the plan, so the default plan's output is unchanged.
 
     Raises:
-        ValueError: The plan does not fit the robot (``CampaignPlan.check``), or a device
-            pose other than the identity with ``base="device"``.
+        ValueError: The plan does not fit the robot (``CampaignPlan.check``), a device pose
+            other than the identity with ``base="device"``, or a target on the last joint's axis
+            (``targets_in_last``).
     """
     plan.check(robot.joint_names)
     if plan.base == "device":
@@ -308,9 +309,7 @@ def simulate(
         device_in_root = np.eye(4)
     rng = np.random.default_rng(seed)
     q, kind, repeat = _configurations(robot, plan, rng)
-    tip = robot.tip_placement()
-    fixture = np.asarray(plan.fixture, dtype=float)
-    points_in_last = np.array([tip.act(fixture + offset) for offset in target_offsets(plan.targets)])
+    points_in_last = targets_in_last(robot, plan)
     t_count = plan.targets
     # Every target at each configuration, in turn: rows are (configuration, target).
     # A repeated configuration repeats the measurement of its run's first one, target by target.
@@ -335,6 +334,26 @@ def simulate(
     meas = _measurements(robot, plan, seed, q, kind, target, len(base), device, sigma)
     names = meas.targets
     return SimulatedCampaign(meas, device_in_root, points_in_last, names or ("",), plan)
+
+
+def targets_in_last(robot: Robot, plan: CampaignPlan) -> np.ndarray:
+    """(T, 3) each target's point in the last joint frame [m]: ``plan.fixture`` in the tip frame and
+    the targets' offsets about it.
+
+    Raises:
+        ValueError: a target within 1 µm of the last joint's axis (no measurement could see that
+            joint turn).
+    """
+    tip = robot.tip_placement()
+    fixture = np.asarray(plan.fixture, dtype=float)
+    points = np.array([tip.act(fixture + offset) for offset in target_offsets(plan.targets)])
+    axis = robot.chain().axes[-1]
+    off = np.linalg.norm(points - np.outer(points @ axis, axis), axis=1)
+    if np.any(off < 1e-6):
+        raise ValueError(f"the measured point ({', '.join(f'{v * 1e3:g}' for v in points[np.argmin(off)])} mm in "
+                         f"the last joint's frame) lies on the last joint's axis: no measurement can see "
+                         f"{robot.joint_names[-1]} turn; move it off the axis")
+    return points
 
 
 def _configurations(robot: Robot, plan: CampaignPlan, rng: np.random.Generator) -> tuple[np.ndarray, ...]:
