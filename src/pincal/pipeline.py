@@ -27,6 +27,7 @@ from .identification.outliers import find_outliers, find_pose_outliers
 from .identification.sweep_circles import thin_streams
 from .measurements import LOCK_TOLERANCE, POSE, Measurements
 from .reports.report import dh_csv, report_dict, write_json
+from .robot.joint_errors import JointErrorTerms, Payload, error_basis
 from .robot.model import Robot
 
 __all__ = ["calibrate", "write_outputs"]
@@ -42,6 +43,8 @@ def calibrate(
     reject_outliers: bool = True,
     heading_point: np.ndarray | None = None,
     lock_tolerance: float = LOCK_TOLERANCE,
+    joint_errors: JointErrorTerms | None = None,
+    payload: Payload | None = None,
 ) -> Calibration:
     """Identify ``robot`` from ``meas``.
 
@@ -59,6 +62,13 @@ def calibrate(
             [m, device frame] (``identify.identify``); default: nominal heading.
         lock_tolerance: A joint whose angle stays this close [rad] on every row was parked
             for the campaign (``parked.find_parked``): held, its axis nominal.
+        joint_errors: Joint error terms identified with the geometry by the refinement
+            (``robot.joint_errors``); ``None`` or none: rigid joints.
+        payload: With compliance on the URDF's inertials: the payload the arm carried.
+
+    Raises:
+        ValueError: ``joint_errors`` without the refinement, or a payload it cannot take
+            (``joint_errors.error_basis``).
     """
     # Streams thinned first: hundreds of dwell points would make the moving ones look like outliers.
     meas, thinned = thin_streams(meas)
@@ -67,10 +77,17 @@ def calibrate(
                                          heading_point=heading_point, thinned=thinned,
                                          lock_tolerance=lock_tolerance)
     if not joint_refinement:
+        if joint_errors is not None and not joint_errors.none:
+            raise ValueError("joint errors are identified by the refinement: they need it")
+        if payload is not None:
+            raise ValueError("--payload is used by compliance with the URDF's inertials alone")
         return _circle_point_only(meas, rejected, identify_without, reject_outliers)
     from .refinement import refine  # lazy: the refinement's imports are not needed without it
 
     cal = identify_without(rejected)
+    basis = None if joint_errors is None or joint_errors.none else \
+        error_basis(robot, joint_errors, payload, cal.points_in_last[0])
+    refine = functools.partial(refine, joint_errors=basis)
     with warnings.catch_warnings(record=True) as caught:  # shown once, by the refinement kept
         warnings.simplefilter("always")
         refined = refine(cal, noise=noise, noise_kind=noise_kind)

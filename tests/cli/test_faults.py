@@ -195,7 +195,8 @@ def test_two_runs_into_one_output_one_writes_the_other_is_refused(results, tmp_p
         (ok, _), (refused, err) = ends
         assert (ok, refused) == (0, 2), ends
         line, = err.strip().splitlines()
-        assert "another pincal run (pid" in line or "exists (a pincal result)" in line, line
+        # The other run named by its pid, or not yet (its claim written but not its pid), or done.
+        assert "another pincal run " in line or "exists (a pincal result)" in line, line
         assert _state(out) == new and leftovers(tmp_path, out.name) == []
 
 

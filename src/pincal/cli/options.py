@@ -9,7 +9,8 @@ import numpy as np
 
 from ..errors import PincalError
 
-__all__ = ["add_dh_convention", "add_plan", "add_robot", "add_xacro", "couplings_of", "floats", "joint_list",
+__all__ = ["add_dh_convention", "add_joint_errors", "add_plan", "add_robot", "add_xacro", "couplings_of", "floats",
+           "joint_error_options", "joint_list",
            "load_nominal", "lock_readings", "robot_inputs", "sweep_plan", "xacro_options"]
 
 
@@ -161,3 +162,44 @@ def couplings_of(args, robot) -> list:
         return [parse_coupling(text, robot.joint_names) for text in args.coupling]
     except ValueError as e:
         raise PincalError(f"--coupling: {e}") from None
+
+
+def add_joint_errors(parser: argparse.ArgumentParser, auto: bool = True) -> None:
+    """``--joint-errors TERMS`` and ``--payload KG[@X,Y,Z]`` (``robot.joint_errors``)."""
+    parser.add_argument(
+        "--joint-errors", default="none", metavar="TERMS",
+        help="joint errors identified with the geometry: none (default, rigid joints), compliance (under the "
+        "gravity of the URDF's inertials and --payload; inertia-free without inertials), compliance:free, "
+        "harmonics[:K] (of each joint's angle, K = 1 by default), comma-separated"
+        + (", or auto (each candidate cross-validated, the simplest within the noise of the best kept)" if auto
+           else ""))
+    parser.add_argument("--payload", metavar="KG[@X,Y,Z]",
+                        help="the payload the arm carried, for compliance: KG at the measured point, or at X,Y,Z "
+                        "in the tip frame [m]")
+
+
+def joint_error_options(args, robot=None):
+    """(``JointErrorTerms`` or ``"auto"``, ``Payload`` or ``None``) of ``--joint-errors`` and ``--payload``;
+    with ``robot``, a payload it cannot take is refused here, before any work.
+
+    Raises:
+        PincalError: an unknown term, a mass not above zero, a payload without compliance on inertials.
+    """
+    from ..robot.joint_errors import JointErrorTerms, Payload, error_basis, parse_joint_errors
+
+    try:
+        terms = parse_joint_errors(args.joint_errors)
+    except ValueError as e:
+        raise PincalError(f"--joint-errors: {e}") from None
+    payload = None
+    if args.payload is not None:
+        try:
+            payload = Payload.parse(args.payload)
+        except ValueError as e:
+            raise PincalError(f"--payload: {e}") from None
+    if robot is not None and payload is not None:
+        try:
+            error_basis(robot, terms if terms != "auto" else JointErrorTerms("inertials"), payload, np.zeros(3))
+        except ValueError as e:
+            raise PincalError(str(e) if str(e).startswith("--payload") else f"--payload: {e}") from None
+    return terms, payload

@@ -19,6 +19,7 @@ from ..geometry.kinematics import SerialChain
 from ..geometry.lines import Line, Plane
 from ..geometry.spatial import perpendicular_basis, wrap_angle
 from ..measurements import Measurements
+from ..robot.joint_errors import JointErrors
 from ..robot.model import Robot, nominal_axes
 from ..util.arrays import distinct
 
@@ -76,6 +77,8 @@ class Calibration:
         thinned: {sweep index: (rows before, rows after)} of streamed sweeps thinned.
         parked: The joints held at one reading for the whole campaign (``parked.find_parked``):
             their axes stay where the start put them, and the model holds at those readings.
+        joint_errors: The joint error model identified with the geometry (``robot.joint_errors``), or
+            ``None`` (rigid joints): the chain then turns by the model angles ``q + Δ(q)``, not the readings.
     """
 
     robot: Robot
@@ -94,6 +97,7 @@ class Calibration:
     heading_point: np.ndarray | None = None
     thinned: dict = dataclasses.field(default_factory=dict)
     parked: tuple[ParkedJoint, ...] = ()
+    joint_errors: JointErrors | None = None
 
     def __repr__(self) -> str:
         """One line: robot, rows (sweeps, base, poses), targets, method, refined or not, outliers; no arrays."""
@@ -167,9 +171,16 @@ class Calibration:
             for s in self.sweeps for c in s.circles
         ]).reshape(-1, 2)
 
+    def model_angles(self, q: np.ndarray) -> np.ndarray:
+        """(N, n) the angles the chain turns by at readings ``q`` (N, n) [rad]: the readings, plus the
+        joint errors' ``Δ(q)`` when identified with them."""
+        q = np.atleast_2d(np.asarray(q, dtype=float))
+        return q if self.joint_errors is None else self.joint_errors.model_angles(q)
+
     def predict(self, q: np.ndarray, target: int = 0) -> np.ndarray:
-        """(N, 3) target ``target``'s point at readings ``q`` (N, n), in the base frame [m]."""
-        return self.chain.points(q, self.points_in_last[target])
+        """(N, 3) target ``target``'s point at readings ``q`` (N, n), in the base frame [m] (the
+        joint errors applied, if any)."""
+        return self.chain.points(self.model_angles(q), self.points_in_last[target])
 
     def predict_device(self, q: np.ndarray, target: np.ndarray | int = 0) -> np.ndarray:
         """(N, 3) the point of ``target`` (an index, or one per row (N,)) at readings ``q``

@@ -11,7 +11,7 @@ readings (the line through ``c_i`` along ``ω_i``) and ``p_t`` is the point
 at zero readings. A base point ``x`` is seen through its signed
 distance ``n · (x - c_B)`` to the base plane (unit normal ``n`` through ``c_B``).
 
-Parameters (4n + 3T + 3), local coordinates about the current model, in this order:
+Parameters (4n + 3T + m + 3), local coordinates about the current model, in this order:
 
 - per joint i: ``axis tilt u``, ``axis tilt v`` [rad], a rotation of the
   axis by ``t_u u_i + t_v v_i`` about its anchor ``c_i``; ``axis shift u``,
@@ -19,6 +19,9 @@ Parameters (4n + 3T + 3), local coordinates about the current model, in this ord
   basis ``(u_i, v_i, ω_i)`` is right-handed, ``u_i`` from
   ``perpendicular_basis(ω_i)``;
 - per target t: ``point: x, y, z`` [m], its point at zero readings (device frame);
+- with a joint error model (``robot.joint_errors``), its m coefficients: the
+  model angle of joint i is then ``q_i + Δ_i(q)``, ``Δ = Σ_m β_m column_m(q)``
+  on the joint owning column m (their values depend on the readings alone);
 - ``base plane: tilt u, tilt v`` [rad] about its anchor, ``offset`` [m] along
   its normal.
 
@@ -40,6 +43,7 @@ from ..geometry.kinematics import undo_readings
 from ..geometry.lines import Line, Plane
 from ..geometry.spatial import cross3, norm3, perpendicular_basis, turn_columns
 from ..identification.calibration import Calibration
+from ..robot.joint_errors import JointErrorBasis, JointErrors
 from ..util.arrays import distinct
 
 __all__ = ["AxisModel", "parameter_names"]
@@ -68,6 +72,8 @@ class AxisModel:
         points: (T, 3) each target's point at zero readings [m].
         plane_normal: (3,) unit normal of the base plane, towards the robot.
         plane_anchor: (3,) a point on the base plane [m]: the plane tilts about it.
+        errors: The joint error model's columns, or ``None`` (rigid joints).
+        error_coef: (m,) its coefficients (``errors.names`` order), or ``None``.
     """
 
     directions: np.ndarray
@@ -75,15 +81,18 @@ class AxisModel:
     points: np.ndarray
     plane_normal: np.ndarray
     plane_anchor: np.ndarray
+    errors: JointErrorBasis | None = None
+    error_coef: np.ndarray | None = None
 
     @classmethod
-    def from_calibration(cls, cal: Calibration) -> AxisModel:
+    def from_calibration(cls, cal: Calibration, errors: JointErrorBasis | None = None) -> AxisModel:
         """The model of a calibration: its zero-reading axes, points and base plane.
 
         Anchors: on each axis, the centre of its first sweep's first circle
         carried back to zero readings (where the data hold the axis best;
         a joint without a sweep: its axis's point nearest the origin); on
-        the plane, the point nearest the base points' centroid.
+        the plane, the point nearest the base points' centroid. With ``errors``, their
+        coefficients start at zero.
         """
         n = cal.robot.n_joints
         points = cal.predict_device(np.zeros((cal.points_in_last.shape[0], n)), np.arange(len(cal.points_in_last)))
@@ -101,7 +110,8 @@ class AxisModel:
         base = cal.measurements.points[cal.measurements.base_rows()]
         centroid = base.mean(axis=0) if len(base) else plane.offset * plane.normal
         anchor = centroid - plane.signed_distance(centroid) * plane.normal
-        return cls(directions, anchors, points, np.array(plane.normal, dtype=float), anchor)
+        coef = None if errors is None else np.zeros(errors.size)
+        return cls(directions, anchors, points, np.array(plane.normal, dtype=float), anchor, errors, coef)
 
     @property
     def n_joints(self) -> int:
@@ -112,8 +122,31 @@ class AxisModel:
         return len(self.points)
 
     @property
+    def n_errors(self) -> int:
+        """m, the joint error coefficients (0 for rigid joints)."""
+        return 0 if self.errors is None else self.errors.size
+
+    @property
     def n_params(self) -> int:
-        return 4 * self.n_joints + 3 * self.n_targets + 3
+        return 4 * self.n_joints + 3 * self.n_targets + self.n_errors + 3
+
+    @property
+    def error_columns(self) -> slice:
+        """The parameter indices of the joint error coefficients."""
+        start = 4 * self.n_joints + 3 * self.n_targets
+        return slice(start, start + self.n_errors)
+
+    def joint_errors(self) -> JointErrors | None:
+        """The joint error model at these coefficients, or ``None`` (rigid joints)."""
+        return None if self.errors is None else JointErrors(self.errors, self.error_coef.copy())
+
+    def model_angles(self, q: np.ndarray, values: np.ndarray | None = None) -> np.ndarray:
+        """(N, n) the model's joint angles at readings ``q`` (N, n) [rad]: ``q + Δ(q)``
+        (``values``: the error columns at ``q``, ``errors.evaluate(q)``, if known)."""
+        q = np.atleast_2d(np.asarray(q, dtype=float))
+        if self.errors is None:
+            return q
+        return q + self.errors.delta(q, self.error_coef, values)
 
     @property
     def point(self) -> np.ndarray:
@@ -139,7 +172,7 @@ class AxisModel:
         return np.array([perpendicular_basis(d) for d in dirs])
 
     def retract(self, delta: np.ndarray) -> AxisModel:
-        """The model moved by the local parameters ``delta`` (4n + 3T + 3,) [rad, m]."""
+        """The model moved by the local parameters ``delta`` (4n + 3T + m + 3,) [rad, m, ...]."""
         delta = np.asarray(delta, dtype=float)
         n = self.n_joints
         directions, anchors = self.directions.copy(), self.anchors.copy()
@@ -157,12 +190,14 @@ class AxisModel:
             normal /= norm3(normal)
         else:
             normal = self.plane_normal.copy()
-        return AxisModel(directions, anchors, points, normal, self.plane_anchor + offset * self.plane_normal)
+        coef = None if self.errors is None else self.error_coef + delta[self.error_columns]
+        return AxisModel(directions, anchors, points, normal, self.plane_anchor + offset * self.plane_normal,
+                         self.errors, coef)
 
     def predict(self, q: np.ndarray, target: np.ndarray | int = 0) -> np.ndarray:
         """(N, 3) the point of ``target`` (an index, or one per row (N,)) at readings
         ``q`` (N, n) [rad], device frame [m]."""
-        q = np.atleast_2d(np.asarray(q, dtype=float))
+        q = self.model_angles(q)
         cos, sin = np.cos(q.T), np.sin(q.T)
         y = self.points[np.broadcast_to(np.asarray(target), (len(q),))].T.copy()  # (3, N)
         for i in range(self.n_joints - 1, -1, -1):
@@ -174,7 +209,7 @@ class AxisModel:
         """A target's point and its Jacobian at readings ``q`` (N, n) [rad].
 
         Returns:
-            (x (N, 3) [m], J (N, 3, 4n + 3T + 3) = ∂x/∂delta [m/rad, 1]); the
+            (x (N, 3) [m], J (N, 3, 4n + 3T + m + 3) = ∂x/∂delta [m/rad, 1]); the
             plane columns and the other targets' are zero.
 
         Axis i moved by the small rigid motion ``ε(y) = w × (y - c_i) + s``
@@ -188,10 +223,14 @@ class AxisModel:
 
     # Reads better whole: one pass down the chain on (3, N) rows, each step's turned basis feeding the
     # next; split, the halves would pass a dozen half-built arrays between them.
-    def columns(self, q: np.ndarray, target: np.ndarray | int = 0, axes: bool = True):
-        """As ``point_jacobian``, component-major for speed: x (3, N), J (4n + 3T + 3, 3, N),
+    def columns(self, q: np.ndarray, target: np.ndarray | int = 0, axes: bool = True,
+                values: np.ndarray | None = None):
+        """As ``point_jacobian``, component-major for speed: x (3, N), J (4n + 3T + m + 3, 3, N),
         and each joint's axis where the joints before it have moved it: directions
         and anchors, (n, 3, N) each (``None`` with ``axes=False``, which saves their copy).
+        With joint errors, ``q`` are readings (``values``: the error columns there, if known), the
+        chain turns by the model angles, and column m of the errors is ``t_j(x) value_m`` with
+        ``t_j = ω_j × (x - a_j)`` the twist of its joint j.
 
         Every operation runs on contiguous rows of N numbers. No rotation is
         formed but the last: with ``B_i = (u_i, v_i, ω_i)`` axis i's basis and
@@ -201,7 +240,11 @@ class AxisModel:
         on the right), its moved anchor ``a_{i+1} = a_i + (U', V', W) B_iᵀ
         (c_{i+1} - c_i)``, and ``(G_{<i} - G_{≤i}) (u, v) = (U - U', V - V')``.
         """
-        q = np.atleast_2d(np.asarray(q, dtype=float))
+        readings = np.atleast_2d(np.asarray(q, dtype=float))
+        if self.errors is not None:
+            values = self.errors.evaluate(readings) if values is None else values
+            axes_asked, axes = axes, True
+        q = self.model_angles(readings, values)
         target = np.broadcast_to(np.asarray(target), (len(q),))
         n_rows, n = len(q), self.n_joints
         cos, sin = np.cos(q.T), np.sin(q.T)
@@ -253,6 +296,13 @@ class AxisModel:
         tilt_u, tilt_v = jac[0:4 * n:4], jac[1:4 * n:4]  # (n, 3, N) views: the tilt columns
         _cross_into(jac[2:4 * n:4], arms, tilt_u)
         _cross_into(jac[3:4 * n:4], arms, tilt_v)
+        if self.errors is not None:
+            twists = np.empty((n, 3, n_rows))
+            _cross_into(moved_directions, arms, twists)
+            for m, j in enumerate(self.errors.owner):
+                np.multiply(twists[j], values[:, m], out=jac[self.error_columns.start + m])
+            if not axes_asked:
+                return x, jac, None, None
         if not axes:
             return x, jac, None, None
         return x, jac, moved_directions, moved
@@ -268,14 +318,17 @@ class AxisModel:
         return d @ self.plane_normal, jac
 
 
-def parameter_names(joint_names: tuple[str, ...], target_names: tuple[str, ...] = ("",)) -> tuple[str, ...]:
-    """The 4n + 3T + 3 names of ``AxisModel``'s local parameters, in order."""
+def parameter_names(joint_names: tuple[str, ...], target_names: tuple[str, ...] = ("",),
+                    error_names: tuple[str, ...] = ()) -> tuple[str, ...]:
+    """The 4n + 3T + m + 3 names of ``AxisModel``'s local parameters, in order (``error_names``: the
+    joint error model's, ``JointErrorBasis.names``)."""
     names = []
     for j in joint_names:
         names += [f"{j}: axis tilt u", f"{j}: axis tilt v", f"{j}: axis shift u", f"{j}: axis shift v"]
     for t in target_names:
         point = f"point {t}" if t else "point"
         names += [f"{point}: x", f"{point}: y", f"{point}: z"]
+    names += list(error_names)
     names += ["base plane: tilt u", "base plane: tilt v", "base plane: offset"]
     return tuple(names)
 

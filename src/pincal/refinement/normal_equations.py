@@ -12,7 +12,10 @@
   (``J ← (I - t tᵀ/|t|²) J``, ``t = ∂x/∂q_j``), so that the normal
   equations are those of the model parameters with every such angle
   optimised out: the Schur complement of the joint problem;
-- a base row has one residual, its signed distance to the base plane.
+- a base row has one residual, its signed distance to the base plane;
+- with joint errors (``AxisModel.errors``) a sweep's locked joints move too (their
+  compliance sees the swept one's torque): every point row is a general one, its
+  error columns evaluated once; every row must then have its readings.
 
 With a per-point uncertainty (``Measurements.sigma``), each row's residuals and Jacobian are
 scaled by ``σ_ref / σ_i`` (``σ_ref`` the RMS of the stated σ's, so that the weights are
@@ -30,6 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import IdentificationError
 from ..measurements import BASE, POSE, Measurements
 from ..util.arrays import distinct
 from ..util.parallel import map_blocks
@@ -153,6 +157,7 @@ class Problem:
     root_weight: np.ndarray | None = None  # (M,) σ_ref/σ_i of the general point rows, or None (equal weights)
     base_root_weight: np.ndarray | None = None  # (B,) the same of the base rows
     sigma_ref: float | None = None  # [m] RMS of the stated per-point σ's, or None (no per-point σ)
+    error_values: np.ndarray | None = None  # (M, m) the joint error columns at the general rows' readings
 
     @classmethod
     def build(cls, meas: Measurements, reference: AxisModel) -> Problem:
@@ -161,9 +166,17 @@ class Problem:
         weight, sigma_ref = row_weights(meas)
         sweeps, general = [], []
         one_target = len(meas.targets) <= 1  # then every row but base rows has target 0
+        errors = reference.errors is not None
         for s in range(meas.n_sweeps):
             rows_s = meas.rows_of_sweep(s)
             j = int(kind[rows_s[0]])
+            if errors:
+                if np.isnan(meas.q[rows_s]).any():
+                    raise IdentificationError(
+                        f"{meas.source}: the sweep of {meas.joint_names[j]} (line {int(meas.source_lines[rows_s[0]])}) "
+                        "has no readings: joint errors depend on every joint's reading (leave --joint-errors out)")
+                general.append(rows_s)
+                continue
             for t in ((0,) if one_target else distinct(meas.target[rows_s])):
                 rows = rows_s if one_target else rows_s[meas.target[rows_s] == t]
                 if np.isnan(meas.q[rows[0], j]):  # points only
@@ -196,9 +209,10 @@ class Problem:
             unknown[nan] = np.argmax(np.isnan(q[nan]), axis=1)
         base_rows = np.flatnonzero(kind == BASE)
         root = None if weight is None else np.sqrt(weight)
+        values = reference.errors.evaluate(q) if errors else None
         return cls(n, len(meas), tuple(sweeps), q, meas.points[at], group, meas.target[at], unknown, rows,
                    meas.points[base_rows], base_rows, None if root is None else root[at],
-                   None if root is None else root[base_rows], sigma_ref)
+                   None if root is None else root[base_rows], sigma_ref, values)
 
     def subsample(self, count: int) -> Problem:
         """The same problem with ``count`` of the general point rows, evenly spread (a warm start)."""
@@ -207,6 +221,7 @@ class Problem:
             self, q=self.q[keep], points=self.points[keep], group=self.group[keep], rows=self.rows[keep],
             target=self.target[keep], unknown=self.unknown[keep],
             root_weight=None if self.root_weight is None else self.root_weight[keep],
+            error_values=None if self.error_values is None else self.error_values[keep],
         )
 
     @property
@@ -264,7 +279,8 @@ class Problem:
             """Block ``b`` of the point rows: (Σwr², Σr², JᵀWr (k,), [(group, JᵀWJ (k, k)), ...])."""
             start, stop = b * step, min((b + 1) * step, len(self.q))
             x, jac = _point_rows(model, self.q[start:stop], self.target[start:stop], self.unknown[start:stop],
-                                 self.points[start:stop])
+                                 self.points[start:stop],
+                                 None if self.error_values is None else self.error_values[start:stop])
             res = x - self.points[start:stop].T
             general[start:stop] = res.T
             jac = jac[:k]  # the base plane's columns are zero on point rows
@@ -329,8 +345,9 @@ def row_weights(meas: Measurements) -> tuple[np.ndarray | None, float | None]:
 
 
 def _point_rows(model: AxisModel, q: np.ndarray, target: np.ndarray, unknown: np.ndarray,
-                measured: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """x (3, M) and J (p, 3, M) of general point rows; each unknown angle optimised out.
+                measured: np.ndarray, values: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """x (3, M) and J (p, 3, M) of general point rows; each unknown angle optimised out
+    (``values``: the joint error columns at ``q``, with joint errors; then no angle is unknown).
 
     For a row whose joint j's angle is unknown: with the joints before j
     turning axis j to ``(ω', a')``, the model's point sweeps the circle
@@ -341,7 +358,7 @@ def _point_rows(model: AxisModel, q: np.ndarray, target: np.ndarray, unknown: np
     """
     rows = np.flatnonzero(unknown >= 0)
     if len(rows) == 0:
-        return model.columns(q, target, axes=False)[:2]
+        return model.columns(q, target, axes=False, values=values)[:2]
     q = q.copy()
     q[rows, unknown[rows]] = 0.0
     sub = q[rows]

@@ -32,6 +32,7 @@ import numpy as np
 
 from ..errors import PincalWarning
 from ..identification.calibration import Calibration, calibration_from_axes
+from ..robot.joint_errors import JointErrorBasis, JointErrors
 from ..util.noise import check_noise_kind
 from .model import AxisModel
 from .normal_equations import CHUNK_ROWS
@@ -130,6 +131,7 @@ def refine(
     *,
     max_iterations: int = MAX_ITERATIONS,
     chunk_rows: int = CHUNK_ROWS,
+    joint_errors: JointErrorBasis | None = None,
 ) -> Calibration:
     """Refine the whole model on every row of ``cal.measurements``, started from ``cal``.
 
@@ -142,6 +144,8 @@ def refine(
         noise_kind: ``"uniform"`` or ``"gaussian"``.
         max_iterations: Levenberg–Marquardt iterations at most.
         chunk_rows: Point rows per chunk of the normal equations.
+        joint_errors: A joint error model to identify with the geometry (its coefficients start at 0),
+            or ``None`` (rigid joints).
 
     Returns:
         A new Calibration from the refined axes, plane and point (same
@@ -154,7 +158,7 @@ def refine(
     check_noise_kind(noise_kind)
     meas = cal.measurements
     fit = fit_model(
-        AxisModel.from_calibration(cal), meas, noise=noise, noise_kind=noise_kind,
+        AxisModel.from_calibration(cal, joint_errors), meas, noise=noise, noise_kind=noise_kind,
         max_iterations=max_iterations, chunk=chunk_rows, held={p.joint: p.reading for p in cal.parked},
     )
     model = fit.model
@@ -164,6 +168,8 @@ def refine(
         parked=cal.parked,
     )
     refinement = Refinement(fit, Uncertainty.of(fit, refined), noise_kind)
+    if joint_errors is not None:
+        refined = dataclasses.replace(refined, joint_errors=_identified_errors(model, refinement))
     for f in refinement.unidentified:
         warnings.warn(f"refinement: {f.name} is not determined by the data ({f.reason})", PincalWarning, stacklevel=2)
     if not fit.converged:
@@ -172,3 +178,12 @@ def refine(
             f"(residual RMS {fit.rms * 1e3:.4g} mm)", PincalWarning, stacklevel=2,
         )
     return dataclasses.replace(refined, refinement=refinement)
+
+
+def _identified_errors(model: AxisModel, refinement: Refinement) -> JointErrors:
+    """The fitted joint error model with each coefficient's standard deviation (``inf`` and held at 0
+    where the data do not determine it)."""
+    std = dict(zip(refinement.free_names, refinement.free_std))
+    names = model.errors.names
+    fixed = tuple(n for n in names if n not in std)
+    return JointErrors(model.errors, model.error_coef.copy(), np.array([std.get(n, np.inf) for n in names]), fixed)

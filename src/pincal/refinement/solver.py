@@ -307,7 +307,7 @@ def fit_model(
     """
     check_refinement_memory(meas.n_joints, meas.n_targets)  # before any array of that size
     problem = Problem.build(meas, model)
-    names = parameter_names(meas.joint_names, meas.targets or ("",))
+    names = parameter_names(meas.joint_names, meas.targets or ("",), () if model.errors is None else model.errors.names)
     held = dict(held or {})
     known = _known(model, meas.base_frame, held)
     start_cost = None

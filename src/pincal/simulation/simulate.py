@@ -25,6 +25,7 @@ import pinocchio as pin
 
 from ..measurements import BASE, POSE, Coupling, Measurements
 from ..measurements.value import BASE_FRAMES
+from ..robot.joint_errors import JointErrors
 from ..robot.model import Robot
 from ..util.noise import sample_noise
 from .stream import StreamProfile, stream_readings
@@ -283,7 +284,7 @@ def base_plane_points(plan: CampaignPlan, rng: np.random.Generator) -> np.ndarra
 
 def simulate(
     robot: Robot, plan: CampaignPlan = CampaignPlan(), seed: int | None = 0,
-    device_in_root: np.ndarray | None = None,
+    device_in_root: np.ndarray | None = None, joint_errors: JointErrors | None = None,
 ) -> SimulatedCampaign:
     """Measure ``robot`` (the real one) as ``plan`` says.
 
@@ -295,7 +296,9 @@ def simulate(
     joint stands still repeat one measurement (the same noise).
 
     The random draws (poses, base points, device, noise) come in the same
-    order whatever the plan, so the default plan's output is unchanged.
+    order whatever the plan, so the default plan's output is unchanged. ``joint_errors``: the
+    real arm's joints turn by their model angles ``q + Δ(q)`` (``robot.joint_errors``), the file
+    holding the readings ``q``.
 
     Raises:
         ValueError: The plan does not fit the robot (``CampaignPlan.check``), a device pose
@@ -320,8 +323,9 @@ def simulate(
     target = np.tile(np.arange(t_count), len(q) // t_count)
     chain = robot.chain()
     root_points = np.empty((len(q), 3))
+    angles = q if joint_errors is None else joint_errors.model_angles(q)
     for t in range(t_count):
-        root_points[target == t] = chain.points(q[target == t], points_in_last[t])
+        root_points[target == t] = chain.points(angles[target == t], points_in_last[t])
 
     base = base_plane_points(plan, rng)
     if plan.base != "plane":
