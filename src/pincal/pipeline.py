@@ -152,7 +152,7 @@ def _without(meas: Measurements, rows: np.ndarray) -> Measurements:
 
 
 def write_outputs(cal: Calibration, directory: str | Path, plots: bool = False, tip=None,
-                  force: bool = False, cross_validation=None) -> list[Path]:
+                  force: bool = False, cross_validation=None, joint_error_choice: dict | None = None) -> list[Path]:
     """Write every output of ``cal`` as the folder ``directory``; returns the paths written, in order.
 
     ``dh.csv``, ``report.json``, ``calibrated.urdf``; the controller exports
@@ -161,7 +161,8 @@ def write_outputs(cal: Calibration, directory: str | Path, plots: bool = False, 
     the PNG figures. ``tip``: the identified tip frame
     (``tip_frame.fit_tip_frame``) to write into the URDF; ``None``: nominal.
     ``cross_validation``: a ``validation.CrossValidation`` of this calibration, written into
-    ``report.json``.
+    ``report.json``; so is ``joint_error_choice`` (``validation.model_choice_dict``). With joint errors,
+    ``joint_errors.json`` too (``exports.joint_errors_file``).
 
     The folder appears complete or not at all, with its marker (``util.output.staged_directory``).
     It may be absent or an empty folder; an existing one is replaced only with ``force``, and
@@ -179,19 +180,25 @@ def write_outputs(cal: Calibration, directory: str | Path, plots: bool = False, 
                cal.robot.urdf_path, cal.robot.source_path]
     directory = Path(directory)
     with staged_directory(directory, force, empty_ok=True, inputs=sources, command="pincal.write_outputs") as tmp:
-        written = _write_files(cal, tmp, plots, tip, cross_validation)
+        written = _write_files(cal, tmp, plots, tip, cross_validation, joint_error_choice)
     return [directory / p.relative_to(tmp) for p in written]
 
 
-def _write_files(cal: Calibration, directory: Path, plots: bool, tip, cross_validation=None) -> list[Path]:
+def _write_files(cal: Calibration, directory: Path, plots: bool, tip, cross_validation=None,
+                 joint_error_choice: dict | None = None) -> list[Path]:
     """Write the outputs of ``cal`` into the folder ``directory``; returns their paths."""
     from .exports import write_exports
     from .robot.load import load_robot
 
     written = [directory / "dh.csv", directory / "report.json", directory / "calibrated.urdf"]
     written[0].write_text(dh_csv(cal), encoding="utf-8")
-    write_json(_report(cal, tip, cross_validation), written[1])
+    write_json(_report(cal, tip, cross_validation, joint_error_choice), written[1])
     write_calibrated_urdf(cal, written[2], tip=tip)
+    if cal.joint_errors is not None:
+        from .exports.joint_errors_file import JOINT_ERRORS_JSON, write_joint_errors
+
+        written.append(write_joint_errors(cal.joint_errors, directory / JOINT_ERRORS_JSON,
+                                          str(cal.robot.source_path)))
     written += write_exports(load_robot(written[2], tip=cal.robot.tip_frame), directory)
     if plots:
         from .reports.plots import write_figures
@@ -200,10 +207,21 @@ def _write_files(cal: Calibration, directory: Path, plots: bool, tip, cross_vali
     return written
 
 
-def _report(cal: Calibration, tip, cross_validation) -> dict:
+def _report(cal: Calibration, tip, cross_validation, joint_error_choice: dict | None = None) -> dict:
     """``report.json``: the calibration's report, and what ``pincal validate`` reads back of it
     (``validation.validation_report``: the nominal model registered, a prediction check), with the
     cross-validation when there is one."""
     from .validation.nominal import validation_report
 
-    return {**report_dict(cal, tip), **validation_report(cal, cross_validation)}
+    report = {**report_dict(cal, tip), **validation_report(cal, cross_validation)}
+    if cal.joint_errors is not None:
+        from .exports.joint_errors_file import JOINT_ERRORS_JSON
+
+        report["joint_errors"] = {
+            "terms": str(cal.joint_errors.terms), "file": JOINT_ERRORS_JSON,
+            "about": "identified jointly with the geometry; calibrated.urdf's positions need them",
+            "not_determined": list(cal.joint_errors.fixed),
+        }
+    if joint_error_choice is not None:
+        report["joint_errors_choice"] = joint_error_choice
+    return report

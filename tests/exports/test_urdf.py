@@ -256,7 +256,7 @@ def test_recalibrating_a_calibrated_urdf_replaces_comment_and_frame(tmp_path):
     write_calibrated_urdf(cal, first, when=WHEN)
     again = load_robot(first)
     assert again.joint_names == nominal.joint_names
-    cal2 = SimpleNamespace(robot=again, chain=truth.chain(), point_in_last=cal.point_in_last * 1.01,
+    cal2 = SimpleNamespace(robot=again, joint_errors=None, chain=truth.chain(), point_in_last=cal.point_in_last * 1.01,
                            measurements=SimpleNamespace(source="<memory>", targets=(), base_frame="plane"))
     second = tmp_path / "second.urdf"
     write_calibrated_urdf(cal2, second, when=datetime(2027, 1, 1, tzinfo=timezone.utc))
@@ -377,7 +377,7 @@ def test_several_targets_and_unchanged_origins(tmp_path):
     """Named targets get one frame each; origins the chain does not change keep their text."""
     nominal = robot("panda")
     points = {"sphere_a": np.array([0.01, 0.0, 0.1]), "sphere_b": np.array([-0.02, 0.03, 0.12])}
-    cal = SimpleNamespace(robot=nominal, chain=nominal.chain(), point_in_last=np.zeros(3),
+    cal = SimpleNamespace(robot=nominal, joint_errors=None, chain=nominal.chain(), point_in_last=np.zeros(3),
                           measurements=SimpleNamespace(source="<memory>", targets=(), base_frame="plane"))
     path = tmp_path / "targets.urdf"
     write_calibrated_urdf(cal, path, targets=points, when=WHEN)

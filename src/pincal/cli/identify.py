@@ -11,9 +11,11 @@ import numpy as np
 from ..errors import PincalError
 from ..util.output import FOLDER, Output
 from .options import (
+    add_joint_errors,
     add_robot,
     couplings_of,
     floats,
+    joint_error_options,
     load_nominal,
     robot_inputs,
 )
@@ -55,6 +57,7 @@ def add_parser(sub) -> None:
                    "(default: the nominal robot's heading at zero readings)")
     p.add_argument("--plots", action="store_true", help="also write the figures as PNG files")
     _add_cross_validation(p)
+    add_joint_errors(p)
     p.add_argument("--force", action="store_true", help="replace an existing output directory")
 
 
@@ -96,6 +99,9 @@ def run(args) -> int:
         from ..refinement.memory import check_refinement_memory
 
         check_refinement_memory(robot.n_joints)
+    terms, payload = joint_error_options(args, robot)
+    if args.no_refine and (terms == "auto" or not terms.none or payload is not None):
+        raise PincalError("--joint-errors and --payload are identified by the refinement: leave --no-refine out")
     reserve_space(args.out, *result_bytes(robot, args.dh is not None))
     couplings = couplings_of(args, robot)
     fixture = None if args.fixture is None else read_fixture(args.fixture)
@@ -105,21 +111,29 @@ def run(args) -> int:
     except ValueError as e:  # an option's value (read_measurements refuses before reading)
         raise PincalError(f"--coupling, --lock-tolerance or --limit-tolerance: {e}") from None
     _check_noise(args, meas)
-    run_calibration = functools.partial(
-        calibrate, robot=robot, method=args.method, joint_refinement=not args.no_refine,
-        noise=None if args.noise is None else args.noise * 1e-3, noise_kind=args.noise_kind,
-        reject_outliers=args.reject_outliers,
-        heading_point=None if args.heading_point is None else np.array(args.heading_point),
-        lock_tolerance=args.lock_tolerance,
-    )
-    cal = run_calibration(meas)
-    cv = None if args.cv is None else _cross_validate(meas, run_calibration, args.cv, cal)
+    run_with = functools.partial(
+        _run_with, payload=payload, calibrate=functools.partial(
+            calibrate, robot=robot, method=args.method, joint_refinement=not args.no_refine,
+            noise=None if args.noise is None else args.noise * 1e-3, noise_kind=args.noise_kind,
+            reject_outliers=args.reject_outliers,
+            heading_point=None if args.heading_point is None else np.array(args.heading_point),
+            lock_tolerance=args.lock_tolerance))
+    choice = None
+    if terms == "auto":
+        from ..validation.model_choice import choose_joint_errors
+
+        choice = choose_joint_errors(meas, run_with, args.cv or AUTO_FOLDS)
+        cal, cv = choice.best.main, choice.best.cross_validation if args.cv else None
+    else:
+        cal = run_with(terms)(meas)
+        cv = None if args.cv is None else _cross_validate(meas, run_with(terms), args.cv, cal)
     tip = None if fixture is None else fit_tip_frame(cal, fixture)
     if cal.rejected_lines:
         lines = ", ".join(str(v) for v in cal.rejected_lines)
         print(f"rejected {len(cal.rejected_lines)} outlier(s) at {args.measurements} lines {lines}")
     with staged_directory(args.out, args.force) as tmp:
-        names = [p.name for p in write_outputs(cal, tmp, plots=args.plots, tip=tip, cross_validation=cv)]
+        names = [p.name for p in write_outputs(cal, tmp, plots=args.plots, tip=tip, cross_validation=cv,
+                                               joint_error_choice=_choice_dict(choice))]
         if args.dh is not None:
             shutil.copyfile(robot.urdf_path, tmp / "nominal.urdf")
             names.append("nominal.urdf")
@@ -134,12 +148,37 @@ def run(args) -> int:
         print(note)
     if cal.refinement is not None:
         print(refinement_summary(cal.refinement))
+    if choice is not None:
+        from ..validation.model_choice import model_choice_table
+
+        print(model_choice_table(choice))
+    if cal.joint_errors is not None:
+        from ..reports.joint_error_table import joint_errors_summary
+
+        print(joint_errors_summary(cal.joint_errors))
     if cv is not None:
         from ..validation import cross_validation_table
 
         print(cross_validation_table(cv))
     print(f"wrote {args.out}/: {', '.join(names)}")
     return 0
+
+
+#: Folds of ``--joint-errors auto`` without ``--cv K``.
+AUTO_FOLDS = 5
+
+
+def _run_with(terms, *, calibrate, payload):
+    """The main run's calibration with the joint error ``terms`` (the payload where they take one)."""
+    return functools.partial(calibrate, joint_errors=terms, payload=payload if terms.compliance else None)
+
+
+def _choice_dict(choice):
+    if choice is None:
+        return None
+    from ..validation.model_choice import model_choice_dict
+
+    return model_choice_dict(choice)
 
 
 def _cross_validate(meas, run_calibration, k: int, main):

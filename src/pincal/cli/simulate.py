@@ -10,9 +10,11 @@ import numpy as np
 from ..errors import PincalError
 from ..util.output import FILE, FOLDER, Output
 from .options import (
+    add_joint_errors,
     add_plan,
     add_robot,
     floats,
+    joint_error_options,
     joint_list,
     load_nominal,
     robot_inputs,
@@ -98,7 +100,79 @@ def add_parser(sub) -> None:
     p.add_argument("--truth", type=Path, metavar="DIR",
                    help="also write the truth: DIR/truth.urdf and DIR/perturbation.json")
     _add_variants(p)
+    _add_joint_errors(p)
     p.add_argument("--force", action="store_true", help="replace existing outputs")
+
+
+#: What ``--joint-errors`` alone gives the simulated arm: a compliance [rad/Nm] on every joint whose
+#: gravity torque varies, and harmonic amplitudes [rad] (both a and b; divided by k for harmonic k).
+DEFAULT_COMPLIANCE, DEFAULT_HARMONIC = 2e-5, 2e-4
+
+
+def _add_joint_errors(parser: argparse.ArgumentParser) -> None:
+    g = parser.add_argument_group(
+        "joint errors", "an arm whose joints turn by their reading plus compliance under gravity and harmonics "
+        "(the model of pincal identify --joint-errors; the torques are the nominal URDF's inertials and --payload)")
+    add_joint_errors(g, auto=False)
+    g.add_argument("--compliance", metavar="JOINT=C[,JOINT=C...]",
+                   help=f"joint compliances [rad/Nm] (the others 0; --joint-errors compliance alone: "
+                   f"{DEFAULT_COMPLIANCE:g} on every joint whose torque varies)")
+    g.add_argument("--harmonics", metavar="JOINT=A1,B1[,A2,B2...]", action="append", default=[],
+                   help=f"a joint's harmonics A_k sin(k q) + B_k cos(k q) [rad] (repeatable, one joint each; "
+                   f"--joint-errors harmonics:K alone: {DEFAULT_HARMONIC:g}/k each)")
+
+
+def _joint_errors(args, robot, plan):
+    """The simulated arm's ``JointErrors`` (on the nominal robot's gravity, as identify models it), or ``None``."""
+    from ..robot.joint_errors import JointErrors, JointErrorTerms, error_basis
+    from ..simulation import targets_in_last
+
+    named, payload = joint_error_options(args)
+    compliance = _joint_values(args.compliance, robot, "--compliance") if args.compliance else {}
+    harmonics = {}
+    for text in args.harmonics:
+        harmonics.update(_joint_values(text, robot, "--harmonics", many=True))
+    order = max([len(v) // 2 for v in harmonics.values()] + [named.harmonics])
+    terms = JointErrorTerms("inertials" if compliance or named.compliance else None, order)
+    if named.compliance == "free" or (args.joint_errors != "none" and str(named) != str(terms)):
+        raise PincalError(f"--joint-errors {args.joint_errors}: the arm's values give {terms} (--compliance, "
+                          "--harmonics); the simulated arm takes compliance on the URDF's inertials")
+    if terms.none:
+        if payload is not None:
+            raise PincalError("--payload: the arm has no compliance (give --compliance or --joint-errors compliance)")
+        return None
+    try:
+        basis = error_basis(robot, terms, payload, targets_in_last(robot, plan)[0])
+    except ValueError as e:
+        raise PincalError(str(e)) from None
+    coef = []
+    for kind, j, k in basis.kinds:
+        name = robot.joint_names[j]
+        if kind == "compliance":
+            coef.append(compliance.get(name, 0.0) if compliance else DEFAULT_COMPLIANCE)
+        else:
+            values = harmonics.get(name)
+            at = 2 * (k - 1) + (kind == "harmonic cos")
+            coef.append(DEFAULT_HARMONIC / k if not harmonics else values[at] if values and at < len(values) else 0.0)
+    return JointErrors(basis, np.array(coef))
+
+
+def _joint_values(text: str, robot, option: str, many: bool = False) -> dict:
+    """{joint name: value} (or values, ``many``) of ``JOINT=V[,JOINT=V]`` / ``JOINT=V1,V2,...``."""
+    pairs = [text] if many else text.split(",")
+    out = {}
+    for pair in pairs:
+        joint, sep, value = pair.partition("=")
+        try:
+            name = robot.joint_names[joint_list(joint.strip(), robot, option)[0]]
+            values = [float(v) for v in value.split(",")]
+        except (ValueError, PincalError, IndexError):
+            raise PincalError(f"{option} {text}: expected JOINT={'A1,B1,...' if many else 'C'} with JOINT a chain "
+                              "joint (name or 1-based index) and numbers") from None
+        if not sep or not np.all(np.isfinite(values)) or (many and len(values) % 2):
+            raise PincalError(f"{option} {text}: expected JOINT={'A1,B1,... (pairs)' if many else 'C'}, finite numbers")
+        out[name] = values if many else values[0]
+    return out
 
 
 def outputs(args) -> list[Output]:
@@ -134,11 +208,12 @@ def run(args) -> int:
         robot, args.perturb_mm * 1e-3, np.deg2rad(args.perturb_deg), seed=args.seed
     )
     plan, units = _variant_plan(args, robot, sweep_plan(args, robot))
-    campaign = simulate(truth, plan, seed=args.seed)
+    errors = _joint_errors(args, robot, plan)
+    campaign = simulate(truth, plan, seed=args.seed, joint_errors=errors)
     if args.truth is not None:
         from ..simulation import write_truth
 
-        write_truth(args.truth, robot, truth, perturbation, campaign, force=args.force)
+        write_truth(args.truth, robot, truth, perturbation, campaign, force=args.force, joint_errors=errors)
     write_measurements(campaign.measurements, args.out, units=units)
     commit_outputs()
     print(f"wrote {args.out} ({len(campaign.measurements)} rows)")

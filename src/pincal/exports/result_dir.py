@@ -40,6 +40,7 @@ from ..errors import PincalError, RobotModelError
 from ..geometry.kinematics import SerialChain
 from ..measurements.directives import check_couplings, parse_coupling
 from ..measurements.value import Coupling
+from ..robot.joint_errors import JointErrors
 from ..robot.load import load_robot, robot_names
 from ..robot.model import Robot
 from .urdf import MEASURED_POINT
@@ -127,6 +128,8 @@ class CalibrationResult:
         base_frame: ``"plane"``, ``"device"`` or ``"none"`` (``base_frame``), or ``None`` (a report
             written before it).
         nominal_note: Why ``nominal`` is ``None`` (empty when it is not).
+        joint_errors: The joint error model of ``joint_errors.json`` (on the nominal robot's gravity), or
+            ``None`` (rigid joints): the chain turns by ``q + Δ(q)``.
     """
 
     directory: Path
@@ -138,6 +141,7 @@ class CalibrationResult:
     nominal: NominalModel | None = None
     base_frame: str | None = None
     nominal_note: str = ""
+    joint_errors: JointErrors | None = None
 
     @property
     def joint_names(self) -> tuple[str, ...]:
@@ -163,10 +167,15 @@ class CalibrationResult:
             raise ResultDirectoryError(path, f"'couplings': {problem}")
         return out
 
+    def model_angles(self, q: np.ndarray) -> np.ndarray:
+        """(N, n) the angles the chain turns by at ``q`` (N, n) [rad]: ``q`` plus the joint errors' ``Δ(q)``."""
+        q = np.atleast_2d(np.asarray(q, dtype=float))
+        return q if self.joint_errors is None else self.joint_errors.model_angles(q)
+
     def predict(self, q: np.ndarray, target: np.ndarray | int = 0) -> np.ndarray:
-        """(N, 3) the point of ``target`` (an index, or one per row (N,)) at the model angles
-        ``q`` (N, n) [rad], in the calibrated root frame [m]."""
-        return _device_points(self.robot.chain(), np.eye(4), self.points_in_last, q, target)
+        """(N, 3) the point of ``target`` (an index, or one per row (N,)) at ``q`` (N, n) [rad] (the
+        measurements' angles, couplings applied), the joint errors applied, in the calibrated root frame [m]."""
+        return _device_points(self.robot.chain(), np.eye(4), self.points_in_last, self.model_angles(q), target)
 
     def predict_device(self, q: np.ndarray, target: np.ndarray | int = 0) -> np.ndarray:
         """(N, 3) as ``predict``, in the device frame [m]."""
@@ -202,7 +211,24 @@ def load_result(directory: str | Path) -> CalibrationResult:
         raise ResultDirectoryError(directory / REPORT_JSON, f"its joints {list(offsets)} are not the chain of "
                                    f"{CALIBRATED_URDF} {list(robot.joint_names)}")
     result = CalibrationResult(directory, robot, report, base, names, points)
-    return _with_validation_keys(result)
+    return _with_validation_keys(_with_joint_errors(result))
+
+
+def _with_joint_errors(result: CalibrationResult) -> CalibrationResult:
+    """``result`` with ``joint_errors.json`` read, on the nominal robot's gravity; refused when the report
+    and the folder disagree on whether there is one."""
+    from .joint_errors_file import JOINT_ERRORS_JSON, read_joint_errors
+
+    path, entry = result.directory / JOINT_ERRORS_JSON, result.report.get("joint_errors")
+    if entry is None and not path.exists():
+        return result
+    if entry is None:
+        raise ResultDirectoryError(path, f"{REPORT_JSON} names no joint errors: the file is not of this result")
+    if not path.is_file():
+        raise ResultDirectoryError(path, f"missing: {REPORT_JSON} says the geometry was identified with joint "
+                                   f"errors ({entry.get('terms') if isinstance(entry, dict) else entry}), and "
+                                   "positions need them")
+    return replace(result, joint_errors=read_joint_errors(path, load_nominal(result)))
 
 
 def _read_report(path: Path) -> dict:
@@ -439,8 +465,10 @@ def _check_predictions(result: CalibrationResult, entry, path: Path) -> None:
         if recorded[name].shape != (len(readings), 3):
             raise ResultDirectoryError(path, f"'prediction_check': target {name!r} has not one point per reading")
         off = float(np.max(np.linalg.norm(result.predict_device(readings, t) - recorded[name], axis=1)))
+        files = f"{CALIBRATED_URDF}, joint_errors.json and {REPORT_JSON}" if result.joint_errors is not None \
+            else f"{CALIBRATED_URDF} and {REPORT_JSON}"
         if not off <= CHECK_TOLERANCE:
             raise ResultDirectoryError(
-                result.directory, f"{CALIBRATED_URDF} and {REPORT_JSON} disagree: at the readings of "
+                result.directory, f"{files} disagree: at the readings of "
                 f"'prediction_check' they put {name!r} {off * 1e3:.4g} mm from where the calibration predicted it "
                 "(one was edited, or they come from different runs): run pincal identify again")

@@ -440,6 +440,10 @@ def write_calibrated_urdf(
         "device": ("Base: the root frame is the measuring device's frame (registered to the robot base "
                    "before measuring).",),
     }.get(cal.measurements.base_frame, ())
+    if cal.joint_errors is not None:
+        notes += (f"Joint errors: this geometry was identified jointly with the joint error terms "
+                  f"{cal.joint_errors.terms} of joint_errors.json beside this file: positions need them (the "
+                  "model angle of each joint is its reading plus those terms; the URDF alone misses by their size).",)
     if tip is None:
         note = nominal_tip_note(cal.robot, np.array(list(points.values())), "a fixture file to pincal identify")
     else:

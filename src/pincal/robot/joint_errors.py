@@ -39,8 +39,8 @@ import pinocchio as pin
 from .model import Robot
 
 __all__ = [
-    "AUTO_CANDIDATES", "JointErrorBasis", "JointErrorTerms", "JointErrors", "Payload",
-    "error_basis", "gravity_torques", "has_inertials", "parse_joint_errors",
+    "AUTO_CANDIDATES", "MOMENTS", "JointErrorBasis", "JointErrorTerms", "JointErrors", "Payload",
+    "basis_of_kinds", "column_name", "error_basis", "gravity_torques", "has_inertials", "parse_joint_errors",
 ]
 
 #: Configurations that decide which inertia-free columns are independent, and their seed.
@@ -286,34 +286,51 @@ def error_basis(robot: Robot, terms: JointErrorTerms, payload: Payload | None = 
     if payload is not None and payload.point is None and point_in_last is None:
         raise ValueError("a payload at the measured point needs the measured point")
     terms = dataclasses.replace(terms, compliance=compliance)
-    kinds, labels, still = [], [], []
+    kinds, still = [], []
     if compliance == "inertials":
         torque = gravity_torques(robot, _draws(robot), payload, point_in_last)
         spread = np.ptp(torque, axis=0)
         for j in range(robot.n_joints):
             if spread[j] > _BASIS_TOLERANCE * max(float(spread.max()), 1e-300):
                 kinds.append(("compliance", j, 0))
-                labels.append(f"{names[j]}: compliance")
             else:
                 still.append(names[j])
     elif compliance == "free":
-        kinds, labels = _free_columns(robot)
+        kinds = _free_columns(robot)
     for j in range(robot.n_joints):
         for k in range(1, terms.harmonics + 1):
-            for kind in ("harmonic sin", "harmonic cos"):
-                kinds.append((kind, j, k))
-                labels.append(f"{names[j]}: harmonic {k} {kind.split()[1]}")
-    return JointErrorBasis(robot, terms, payload, None if point_in_last is None else np.asarray(point_in_last,
-                           dtype=float), tuple(kinds), tuple(labels), tuple(still))
+            kinds += [("harmonic sin", j, k), ("harmonic cos", j, k)]
+    return basis_of_kinds(robot, terms, payload, point_in_last, kinds, tuple(still))
 
 
-_MOMENTS = ("m", "m·x", "m·y", "m·z")
+def basis_of_kinds(robot: Robot, terms: JointErrorTerms, payload: Payload | None, point_in_last: np.ndarray | None,
+                   kinds, without_torque: tuple[str, ...] = ()) -> JointErrorBasis:
+    """The basis of the columns ``kinds`` (as ``JointErrorBasis.kinds``), named; what a file records."""
+    labels = [column_name(robot.joint_names, kind) for kind in kinds]
+    point = None if point_in_last is None else np.asarray(point_in_last, dtype=float)
+    return JointErrorBasis(robot, terms, payload, point, tuple(tuple(k) for k in kinds), tuple(labels),
+                           tuple(without_torque))
 
 
-def _free_columns(robot: Robot) -> tuple[list, list]:
+def column_name(joint_names: tuple[str, ...], kind: tuple[str, int, int]) -> str:
+    """``"joint: compliance"``, ``"joint: harmonic K sin"`` or ``"joint: gravity BODY m·x"``."""
+    what, j, k = kind
+    if what == "compliance":
+        return f"{joint_names[j]}: compliance"
+    if what == "gravity":
+        body, moment = divmod(k, 4)
+        return f"{joint_names[j]}: gravity {joint_names[body]} {MOMENTS[moment]}"
+    return f"{joint_names[j]}: harmonic {k} {what.split()[1]}"
+
+
+#: The first mass moments of a body, in the order of Pinocchio's dynamic parameters.
+MOMENTS = ("m", "m·x", "m·y", "m·z")
+
+
+def _free_columns(robot: Robot) -> list:
     """The inertia-free columns: per joint, its regressor columns independent over the draws."""
     y = _regressor_rows(robot, _draws(robot)).reshape(_BASIS_DRAWS, robot.n_joints, -1)
-    kinds, labels = [], []
+    kinds = []
     scale = float(np.abs(y).max()) or 1.0
     for j in range(robot.n_joints):
         rows = y[:, j, :]
@@ -325,11 +342,8 @@ def _free_columns(robot: Robot) -> tuple[list, list]:
             if np.linalg.norm(rest) > _BASIS_TOLERANCE * scale * np.sqrt(_BASIS_DRAWS) * 1e3:
                 basis = np.column_stack([basis, rest / np.linalg.norm(rest)])
                 keep.append(int(col))
-        for col in sorted(keep):
-            b, k = divmod(col, 4)
-            kinds.append(("gravity", j, col))
-            labels.append(f"{robot.joint_names[j]}: gravity {robot.joint_names[b]} {_MOMENTS[k]}")
-    return kinds, labels
+        kinds += [("gravity", j, col) for col in sorted(keep)]
+    return kinds
 
 
 @dataclass(frozen=True, eq=False)

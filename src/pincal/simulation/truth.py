@@ -7,10 +7,12 @@ from pathlib import Path
 
 import numpy as np
 
+from ..exports.joint_errors_file import JOINT_ERRORS_JSON, write_joint_errors
 from ..exports.urdf import write_chain_urdf
 from ..geometry.dh import DHChain, extract_chain
 from ..geometry.lines import Plane
 from ..identification.calibration import Calibration
+from ..robot.joint_errors import JointErrors
 from ..robot.model import Robot, nominal_axes
 from ..util.output import staged_directory
 from .simulate import Perturbation, SimulatedCampaign
@@ -25,10 +27,12 @@ def write_truth(
     perturbation: Perturbation,
     campaign: SimulatedCampaign,
     force: bool = False,
+    joint_errors: JointErrors | None = None,
 ) -> None:
     """Write ``truth.urdf`` (the real robot, with the frame ``measured_point``, or with
     several targets one frame ``measured_point_<name>`` each) and ``perturbation.json``
-    (SI units; every target's point) into ``directory``, atomically."""
+    (SI units; every target's point) into ``directory``, atomically; with ``joint_errors``, the
+    arm's joint errors as ``joint_errors.json`` (``exports.joint_errors_file``)."""
     names = campaign.target_names
     named = len(campaign.points_in_last) > 1 or names != ("",)
     targets = dict(zip(names, campaign.points_in_last)) if named else None
@@ -58,6 +62,8 @@ def write_truth(
             "plan": _plan_data(plan, nominal.joint_names),
         }
         (tmp / "perturbation.json").write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
+        if joint_errors is not None:
+            write_joint_errors(joint_errors, tmp / JOINT_ERRORS_JSON, str(nominal.source_path))
 
 
 def _plan_data(plan, names: tuple[str, ...]) -> dict:
