@@ -89,7 +89,7 @@ def joint_errors_dict(errors: JointErrors, nominal: str) -> dict:
         "compliance_form": {"inertials": "inertials", "free": "inertia-free", None: None}[basis.terms.compliance],
         "harmonics_order": basis.terms.harmonics,
         "payload": None if payload is None else {
-            "mass_kg": payload.mass,
+            "mass_kg": payload.mass, "tip_frame": basis.robot.tip_frame,
             "point_in_tip_m": None if payload.point is None else list(payload.point),
             "point_in_last_link_m": None if basis.point_in_last is None else basis.point_in_last.tolist()},
         "gravity_from": nominal, "gravity_m_s2": np.asarray(basis.robot.model.gravity.linear).tolist(),
