@@ -10,8 +10,10 @@ import numpy as np
 from ..errors import PincalError
 from ..util.output import FILE, Output
 from .options import (
+    add_joint_errors,
     add_plan,
     add_robot,
+    joint_error_options,
     joint_list,
     load_nominal,
     robot_inputs,
@@ -54,7 +56,7 @@ def _add_campaign(parser: argparse.ArgumentParser) -> None:
                    help="d-optimal (default), or random: the candidates in the order drawn (to compare)")
 
 
-def _campaign(args, robot, plan, checker):
+def _campaign(args, robot, plan, checker, errors):
     """The campaign about --lock, or without one about the default rule's lock (``planning.lock``), and the
     line saying which (``None`` for an explicit --lock); plan, with the lock used."""
     import dataclasses
@@ -63,7 +65,7 @@ def _campaign(args, robot, plan, checker):
     from ..planning.lock import plan_default_campaign
 
     margin, step = np.deg2rad(args.margin), np.deg2rad(args.check_step)
-    poses = {"candidates": args.candidates, "criterion": args.pose_choice}
+    poses = {"candidates": args.candidates, "criterion": args.pose_choice, "errors": errors}
     try:
         if args.lock is not None:
             return plan_campaign(robot, plan, checker, margin, step, args.seed, **poses), None, plan
@@ -73,7 +75,7 @@ def _campaign(args, robot, plan, checker):
     return campaign, choice.note(), dataclasses.replace(plan, lock=choice.lock)
 
 
-def _plan_campaign(args, robot, plan) -> int:
+def _plan_campaign(args, robot, plan, errors) -> int:
     from ..planning import plan_calibration, predict_campaign
     from ..planning.campaign import write_joints
     from ..planning.collision import build_collision_checker
@@ -97,11 +99,12 @@ def _plan_campaign(args, robot, plan) -> int:
             raise PincalError(f"--program urscript: {robot.name} is not a Universal Robots arm")
     _reserve(args, robot)
     checker = build_collision_checker(robot, args.floor, np.array(plan.fixture), args.fixture_radius * 1e-3)
-    campaign, lock_note, plan = _campaign(args, robot, plan, checker)
-    result = predict_campaign(robot, campaign.q, campaign.kind, plan, plan.noise, plan.noise_kind, seed=args.seed)
+    campaign, lock_note, plan = _campaign(args, robot, plan, checker, errors)
+    result = predict_campaign(robot, campaign.q, campaign.kind, plan, plan.noise, plan.noise_kind, seed=args.seed,
+                              errors=errors)
     if args.pose_table or args.target_rms is not None:
         counts = (0, 10, 30, 100) if args.target_rms is None else (0, 5, 10, 20, 30, 50, 100, 200, 500)
-        predictions = _pose_predictions(args, robot, campaign, checker, plan, counts)
+        predictions = _pose_predictions(args, robot, campaign, checker, plan, counts, errors)
     program = urscript_program(campaign, dwell=args.dwell) if args.program is not None else None
     if args.write_joints is not None:
         write_joints(args.write_joints, campaign, args.angle_unit)
@@ -109,7 +112,7 @@ def _plan_campaign(args, robot, plan) -> int:
         with atomic_file(args.program_out) as tmp:
             tmp.write_text(program, encoding="utf-8")
     commit_outputs()
-    drawn = plan_calibration(robot, plan, plan.noise, noise_kind=plan.noise_kind, seed=args.seed)
+    drawn = plan_calibration(robot, plan, plan.noise, noise_kind=plan.noise_kind, seed=args.seed, errors=errors)
     if lock_note is not None:
         print(lock_note)
     print(campaign.summary())
@@ -162,16 +165,17 @@ def add_parser(sub) -> None:
                        "explicit --lock that is not free is an error.")
     add_robot(p)
     add_plan(p)
+    add_joint_errors(p, auto=False)
     _add_campaign(p)
     # No --lock: zero readings, or (with --write-joints / --program) the first free pose of planning.lock's rule.
     p.set_defaults(lock=None)
 
 
-def _pose_predictions(args, robot, campaign, checker, plan, counts):
+def _pose_predictions(args, robot, campaign, checker, plan, counts, errors):
     from ..planning.pose_table import pose_predictions
 
     return pose_predictions(robot, campaign, checker, plan.noise, plan.noise_kind, counts, seed=args.seed,
-                            candidates=args.candidates)
+                            candidates=args.candidates, errors=errors)
 
 
 def _with_poses(args, robot, plan):
@@ -195,8 +199,31 @@ def run(args) -> int:
     check_refinement_memory(robot.n_joints)
     plan = sweep_plan(argparse.Namespace(**{**vars(args), "lock": args.lock or "zero"}), robot)
     plan = _with_poses(args, robot, plan)
+    errors = _joint_errors(args, robot, plan)
     if args.write_joints is None and args.program is None and plan.poses == 0:
-        result = plan_calibration(robot, plan, plan.noise, noise_kind=plan.noise_kind, seed=args.seed)
+        result = plan_calibration(robot, plan, plan.noise, noise_kind=plan.noise_kind, seed=args.seed, errors=errors)
         print(plan_table(result))
         return 0
-    return _plan_campaign(args, robot, plan)
+    return _plan_campaign(args, robot, plan, errors)
+
+
+def _joint_errors(args, robot, plan):
+    """The ``JointErrorBasis`` of --joint-errors and --payload (the payload at the plan's measured point
+    unless placed), or ``None`` for rigid joints; ``auto`` refused: it chooses by cross-validating
+    measured data, and a plan has none (name the terms: the largest auto tries is compliance,harmonics)."""
+    from ..robot.joint_errors import error_basis
+    from ..simulation import targets_in_last
+
+    terms, payload = joint_error_options(args, robot)
+    if terms == "auto":
+        raise PincalError("--joint-errors auto: a plan has no data to choose the terms by; name them (the largest "
+                          "auto tries: compliance,harmonics)")
+    if terms.none:
+        return None
+    try:
+        basis = error_basis(robot, terms, payload, targets_in_last(robot, plan)[0])
+    except ValueError as e:
+        raise PincalError(str(e) if str(e).startswith("--payload") else f"--joint-errors {terms}: {e}") from None
+    print(f"joint errors planned for: {basis.terms}" + ("" if payload is None else f", payload {payload}")
+          + f" ({basis.size} coefficients)")
+    return basis

@@ -37,6 +37,7 @@ import numpy as np
 
 from ..errors import DegenerateSweepError
 from ..measurements import POSE
+from ..robot.joint_errors import JointErrorBasis
 from ..robot.model import Robot
 from ..simulation import CampaignPlan, sweep_angles
 from ..util.arrays import distinct
@@ -247,6 +248,7 @@ def plan_campaign(
     seed: int | None = 0,
     candidates: int = POSE_CANDIDATES,
     criterion: str = "d-optimal",
+    errors: JointErrorBasis | None = None,
 ) -> Campaign:
     """The safe, ordered campaign of ``plan`` (see the module docstring).
 
@@ -259,6 +261,8 @@ def plan_campaign(
         seed: Seed of the pose candidates.
         candidates: Random free configurations the poses are chosen among.
         criterion: How (``poses.CRITERIA``): greedy D-optimal, or the candidates in the order drawn.
+        errors: The joint error model the poses are chosen for (its coefficients among the
+            information's parameters), or ``None``: rigid joints.
 
     Raises:
         UnsafeConfigurationError: the lock configuration is not free.
@@ -282,7 +286,7 @@ def plan_campaign(
     sweeps = [_free_sweep(robot, plan, checker, planned_lock, lock, j, (lower, upper), step, shifted, dropped)
               for j in range(robot.n_joints) if j not in plan.no_sweep]
     chosen = _choose_poses(robot, plan, checker, sweeps, lock, (margin, step), np.random.default_rng(seed),
-                           (candidates, criterion), dropped) if plan.poses else None
+                           (candidates, criterion), dropped, errors) if plan.poses else None
     poses = chosen.q if chosen is not None else np.zeros((0, robot.n_joints))
     blocks = _order(lock, sweeps, list(poses))
     q = np.vstack([b[0] for b in blocks])
@@ -301,7 +305,7 @@ def plan_campaign(
 
 def _choose_poses(robot: Robot, plan: CampaignPlan, checker: CollisionChecker, sweeps: list, lock: np.ndarray,
                   spacing: tuple[float, float], rng: np.random.Generator, how: tuple[int, str],
-                  dropped: list[DroppedConfiguration]) -> PoseSelection:
+                  dropped: list[DroppedConfiguration], errors: JointErrorBasis | None = None) -> PoseSelection:
     """``plan.poses`` poses chosen (``select_poses``) among ``how = (candidates, criterion)``'s count of
     random free configurations, the sweeps' rows the prior, each pose's straight move from ``lock`` free;
     spacing: (margin, step) [rad]. Too few found: said in ``dropped``."""
@@ -310,7 +314,7 @@ def _choose_poses(robot: Robot, plan: CampaignPlan, checker: CollisionChecker, s
     prior = np.vstack([q for q, _ in sweeps]) if sweeps else None
     point = robot.tip_placement().act(np.asarray(plan.fixture, dtype=float))[None]
     chosen = select_poses(robot, pool, plan.poses, point, prior=prior, criterion=criterion,
-                          eligible=lambda q: checker.path_free(lock, q, step))
+                          eligible=lambda q: checker.path_free(lock, q, step), errors=errors)
     if len(chosen) < plan.poses:
         dropped.append(DroppedConfiguration("pose", lock, f"only {len(chosen)} of {plan.poses} poses found free and "
                                             f"reachable among {len(pool)} free candidates"))

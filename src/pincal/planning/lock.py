@@ -108,7 +108,7 @@ def plan_default_campaign(
 
     Args:
         robot, plan, checker, margin, step, seed: As ``plan_campaign``'s.
-        poses: ``plan_campaign``'s ``candidates`` and ``criterion``.
+        poses: ``plan_campaign``'s ``candidates``, ``criterion`` and ``errors``.
 
     Returns:
         The campaign, and the lock chosen with why.

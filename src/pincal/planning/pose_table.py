@@ -13,6 +13,7 @@ import numpy as np
 
 from ..errors import DegenerateSweepError, IdentificationError
 from ..measurements import POSE
+from ..robot.joint_errors import JointErrorBasis
 from ..robot.model import Robot
 from .campaign import POSE_CANDIDATES, Campaign
 from .collision import CollisionChecker
@@ -31,12 +32,14 @@ def pose_predictions(
     seed: int | None = 0,
     n_eval: int = 1000,
     candidates: int = POSE_CANDIDATES,
+    errors: JointErrorBasis | None = None,
 ) -> tuple[tuple[int, float], ...]:
     """Predicted RMS position error [m] of the campaign's sweeps with each count of poses.
 
     The poses: the campaign's own in the order chosen, then more chosen by the same criterion
     among the same candidates (a campaign without poses: ``candidates`` random free ones, greedy
-    D-optimal), up to the largest count (fewer if the candidates run out).
+    D-optimal), up to the largest count (fewer if the candidates run out). ``errors``: the joint
+    error model planned for (chosen and predicted with its coefficients), or ``None``.
 
     Returns:
         ((count, predicted RMS [m]; inf where the rows do not determine the robot), ...) in the
@@ -54,7 +57,8 @@ def pose_predictions(
         pool, initial, criterion = chosen.candidates, tuple(int(i) for i in chosen.chosen), chosen.criterion
     point = robot.tip_placement().act(np.asarray(campaign.plan.fixture, dtype=float))[None]
     prior = campaign.q[sweeps] if sweeps.any() else None
-    order = select_poses(robot, pool, max(counts), point, prior=prior, initial=initial, criterion=criterion).q
+    order = select_poses(robot, pool, max(counts), point, prior=prior, initial=initial, criterion=criterion,
+                         errors=errors).q
     out = []
     for c in counts:
         c = min(c, len(order))
@@ -62,7 +66,7 @@ def pose_predictions(
         kind = np.concatenate([campaign.kind[sweeps], np.full(c, POSE)])
         try:
             rms = predict_campaign(robot, q, kind, campaign.plan, noise, noise_kind, seed=seed,
-                                   n_eval=n_eval).predicted_rms
+                                   n_eval=n_eval, errors=errors).predicted_rms
         except (DegenerateSweepError, IdentificationError):
             rms = float("inf")
         out.append((c, rms))

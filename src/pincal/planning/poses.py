@@ -41,6 +41,7 @@ import numpy as np
 
 from ..refinement.model import AxisModel
 from ..refinement.solver import unidentified
+from ..robot.joint_errors import JointErrorBasis
 from ..robot.model import Robot, nominal_axes
 from .collision import CollisionChecker
 
@@ -80,14 +81,15 @@ class PoseSelection:
         return len(self.chosen)
 
 
-def nominal_model(robot: Robot, points_in_last: np.ndarray) -> AxisModel:
+def nominal_model(robot: Robot, points_in_last: np.ndarray, errors: JointErrorBasis | None = None) -> AxisModel:
     """The nominal robot as the refinement's model, device frame = root frame: zero-reading axes,
     each target's point at zero readings from ``points_in_last`` (T, 3) [m, last joint frame], the
-    root's x-y plane as base plane."""
+    root's x-y plane as base plane; with ``errors``, their coefficients (zero) among the parameters."""
     axes, frames = nominal_axes(robot)
     points = np.atleast_2d(np.asarray(points_in_last, dtype=float)) @ frames[-1][:3, :3].T + frames[-1][:3, 3]
+    coef = None if errors is None else np.zeros(errors.size)
     return AxisModel(np.array([a.direction for a in axes]), np.array([a.point for a in axes]), points,
-                     np.array([0.0, 0.0, 1.0]), np.zeros(3))
+                     np.array([0.0, 0.0, 1.0]), np.zeros(3), errors, coef)
 
 
 def _jacobians(model: AxisModel, q: np.ndarray) -> np.ndarray:
@@ -135,6 +137,7 @@ def select_poses(
     initial: Sequence[int] = (),
     eligible: Callable[[np.ndarray], bool] | None = None,
     criterion: str = "d-optimal",
+    errors: JointErrorBasis | None = None,
 ) -> PoseSelection:
     """Choose ``count`` of ``candidates`` (K, n) [rad] for observability (see the module docstring).
 
@@ -148,6 +151,7 @@ def select_poses(
         eligible: Whether a candidate's configuration may be taken (e.g. its move from the lock is
             free); asked only of the candidates the selection would choose, once each.
         criterion: ``"d-optimal"`` (greedy) or ``"random"`` (the candidates in their order).
+        errors: The joint error model planned for (its coefficients among the parameters), or ``None``.
 
     Raises:
         ValueError: An unknown criterion, or an ``initial`` index out of range.
@@ -158,7 +162,7 @@ def select_poses(
     k_count = len(candidates)
     if any(not 0 <= i < k_count for i in initial):
         raise ValueError(f"initial indices {list(initial)} outside the {k_count} candidates")
-    model = nominal_model(robot, points_in_last)
+    model = nominal_model(robot, points_in_last, errors)
     jac = _jacobians(model, candidates)[:, :, : model.n_params - 3]  # the base plane: the base rows' alone
     prior_info = np.zeros((jac.shape[2],) * 2)
     if prior is not None and len(prior):

@@ -290,7 +290,39 @@ def plan_table(result: PlanResult) -> str:
                 f"{'±' if result.noise_kind == 'uniform' else 'σ '}{result.required_noise(target) * 1e3:.3g} mm"
             )
     lines += std_table(result.parameter_std, result.joint_names)
+    lines += plan_error_lines(result)
     return "\n".join(lines)
+
+
+def plan_error_lines(result: PlanResult) -> list[str]:
+    """A plan's lines on its joint error model (none for rigid joints): each coefficient's predicted
+    std, the joints whose torque the rows do not vary enough for their compliance, the undetermined."""
+    from ..planning.plan import TYPICAL_COMPLIANCE, WEAK_COMPLIANCE_STD
+
+    if not result.error_names:
+        return []
+    units = {"compliance": " rad/Nm", "harmonic": " rad"}
+
+    def std(name, v):
+        unit = next((u for k, u in units.items() if k in name.split(": ")[1]), "")
+        return f"{name} {v:.3g}{unit}" if np.isfinite(v) else f"{name} undetermined"
+
+    lines = ["predicted std of the joint error coefficients: "
+             + "; ".join(std(n, v) for n, v in zip(result.error_names, result.error_std))]
+    weak = result.weak_torque
+    for small, words in ((False, "torque varied too little to tell compliance from the zero offset"),
+                         (True, "compliance unresolved though the rows span the torque: small everywhere (a heavier "
+                          "--payload shows it)")):
+        named = [s for s in weak if s.spans_workspace == small]
+        if named:
+            lines.append(f"{words} (std above {WEAK_COMPLIANCE_STD:.3g} rad/Nm, a tenth of a typical "
+                         f"{TYPICAL_COMPLIANCE:.3g}): " + "; ".join(
+                             f"{s.joint} {s.low:.3g}..{s.high:.3g} Nm over the rows ({s.workspace[0]:.3g}.."
+                             f"{s.workspace[1]:.3g} Nm over the workspace)" for s in named))
+    missing = result.unidentified_errors
+    if missing:
+        lines.append("unidentified joint error parameters: " + ", ".join(f.name for f in missing))
+    return lines
 
 
 def calibration_notes(cal: Calibration) -> list[str]:
