@@ -77,20 +77,25 @@ def calibrate(
                                          heading_point=heading_point, thinned=thinned,
                                          lock_tolerance=lock_tolerance)
     if not joint_refinement:
-        if joint_errors is not None and not joint_errors.none:
-            raise ValueError("joint errors are identified by the refinement: they need it")
-        if payload is not None:
-            raise ValueError("--payload is used by compliance with the URDF's inertials alone")
+        if (joint_errors is not None and not joint_errors.none) or payload is not None:
+            raise ValueError("joint errors (and a payload) are identified by the refinement: they need it")
         return _circle_point_only(meas, rejected, identify_without, reject_outliers)
     from .refinement import refine  # lazy: the refinement's imports are not needed without it
 
     cal = identify_without(rejected)
     basis = None if joint_errors is None or joint_errors.none else \
         error_basis(robot, joint_errors, payload, cal.points_in_last[0])
-    refine = functools.partial(refine, joint_errors=basis)
+    return _refined(meas, cal, rejected, identify_without, reject_outliers,
+                    functools.partial(refine, joint_errors=basis, noise=noise, noise_kind=noise_kind))
+
+
+def _refined(meas: Measurements, cal: Calibration, rejected: np.ndarray, identify_without, reject_outliers: bool,
+             refine) -> Calibration:
+    """The refinement of the start ``cal`` (``refine``: ``Calibration -> Calibration``), pose rows the refined
+    model finds gross outliers excluded and the whole run again without them."""
     with warnings.catch_warnings(record=True) as caught:  # shown once, by the refinement kept
         warnings.simplefilter("always")
-        refined = refine(cal, noise=noise, noise_kind=noise_kind)
+        refined = refine(cal)
     if reject_outliers:
         # Pose rows against the refined model, from the residuals it has anyway (no extra pass over
         # them; and a joint the circles could not give is right there, not at its nominal guess).
@@ -101,7 +106,7 @@ def calibrate(
             cal = identify_without(np.union1d(rejected, kept[poses]))
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always")
-                refined = refine(cal, noise=noise, noise_kind=noise_kind)
+                refined = refine(cal)
     _check(cal)
     for w in caught:
         warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)

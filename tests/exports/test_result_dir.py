@@ -149,7 +149,7 @@ def test_a_nominal_urdf_whose_chain_is_not_the_calibrated_one_is_refused(results
 
 
 def test_what_validation_needs_is_read_back(results):
-    from pincal.exports.result_dir import check_readings
+    from pincal.exports.result_keys import check_readings
     from pincal.validation import register_nominal
 
     for cal, folder in results.values():

@@ -88,8 +88,8 @@ def _add_cross_validation(p) -> None:
 def run(args) -> int:
     from ..identification.tip_frame import fit_tip_frame, nominal_tip_note, read_fixture, tip_note, tip_urdf_edit
     from ..measurements import read_measurements
-    from ..pipeline import calibrate, write_outputs
-    from ..reports.report import calibration_notes, calibration_table, refinement_summary
+    from ..pipeline import write_outputs
+    from ..reports.report import calibration_table
     from ..util.output import commit_outputs, reserve_space, staged_directory
 
     if args.cv is not None and args.cv < 2:
@@ -111,22 +111,7 @@ def run(args) -> int:
     except ValueError as e:  # an option's value (read_measurements refuses before reading)
         raise PincalError(f"--coupling, --lock-tolerance or --limit-tolerance: {e}") from None
     _check_noise(args, meas)
-    run_with = functools.partial(
-        _run_with, payload=payload, calibrate=functools.partial(
-            calibrate, robot=robot, method=args.method, joint_refinement=not args.no_refine,
-            noise=None if args.noise is None else args.noise * 1e-3, noise_kind=args.noise_kind,
-            reject_outliers=args.reject_outliers,
-            heading_point=None if args.heading_point is None else np.array(args.heading_point),
-            lock_tolerance=args.lock_tolerance))
-    choice = None
-    if terms == "auto":
-        from ..validation.model_choice import choose_joint_errors
-
-        choice = choose_joint_errors(meas, run_with, args.cv or AUTO_FOLDS)
-        cal, cv = choice.best.main, choice.best.cross_validation if args.cv else None
-    else:
-        cal = run_with(terms)(meas)
-        cv = None if args.cv is None else _cross_validate(meas, run_with(terms), args.cv, cal)
+    cal, cv, choice = _calibrations(args, robot, meas, terms, payload)
     tip = None if fixture is None else fit_tip_frame(cal, fixture)
     if cal.rejected_lines:
         lines = ", ".join(str(v) for v in cal.rejected_lines)
@@ -144,6 +129,15 @@ def run(args) -> int:
         print(nominal_tip_note(robot, cal.points_in_last))
     else:
         print(tip_note(tip, tip_urdf_edit(robot, cal.chain.placements[-1], {}, tip.tip_in_last)))
+    _print_results(cal, cv, choice)
+    print(f"wrote {args.out}/: {', '.join(names)}")
+    return 0
+
+
+def _print_results(cal, cv, choice) -> None:
+    """The notes, the refinement's summary, the joint error model (and its choice), the cross-validation."""
+    from ..reports.report import calibration_notes, refinement_summary
+
     for note in calibration_notes(cal):
         print(note)
     if cal.refinement is not None:
@@ -160,12 +154,31 @@ def run(args) -> int:
         from ..validation import cross_validation_table
 
         print(cross_validation_table(cv))
-    print(f"wrote {args.out}/: {', '.join(names)}")
-    return 0
 
 
 #: Folds of ``--joint-errors auto`` without ``--cv K``.
 AUTO_FOLDS = 5
+
+
+def _calibrations(args, robot, meas, terms, payload):
+    """(the calibration, its cross-validation or ``None``, the joint error choice or ``None``) of ``meas``;
+    ``terms`` ``"auto"``: every candidate cross-validated, the one chosen kept."""
+    from ..pipeline import calibrate
+
+    run_with = functools.partial(
+        _run_with, payload=payload, calibrate=functools.partial(
+            calibrate, robot=robot, method=args.method, joint_refinement=not args.no_refine,
+            noise=None if args.noise is None else args.noise * 1e-3, noise_kind=args.noise_kind,
+            reject_outliers=args.reject_outliers,
+            heading_point=None if args.heading_point is None else np.array(args.heading_point),
+            lock_tolerance=args.lock_tolerance))
+    if terms != "auto":
+        cal = run_with(terms)(meas)
+        return cal, None if args.cv is None else _cross_validate(meas, run_with(terms), args.cv, cal), None
+    from ..validation.model_choice import choose_joint_errors
+
+    choice = choose_joint_errors(meas, run_with, args.cv or AUTO_FOLDS)
+    return choice.best.main, choice.best.cross_validation if args.cv else None, choice
 
 
 def _run_with(terms, *, calibrate, payload):

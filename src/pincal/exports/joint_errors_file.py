@@ -30,8 +30,8 @@ from ..robot.joint_errors import (
 )
 from ..robot.model import Robot
 
-__all__ = ["FORMAT", "JOINT_ERRORS_JSON", "JointErrorsFileError", "joint_errors_dict", "read_joint_errors",
-           "write_joint_errors"]
+__all__ = ["FORMAT", "JOINT_ERRORS_JSON", "JointErrorsFileError", "joint_errors_dict", "joint_errors_notes",
+           "read_joint_errors", "write_joint_errors"]
 
 JOINT_ERRORS_JSON = "joint_errors.json"
 FORMAT, VERSION = "pincal joint errors", 1
@@ -57,6 +57,15 @@ class JointErrorsFileError(PincalError):
 
 def _finite(v) -> float | None:
     return float(v) if v is not None and math.isfinite(float(v)) else None
+
+
+def joint_errors_notes(errors: JointErrors | None) -> tuple[str, ...]:
+    """The calibrated URDF's note on joint errors: none for rigid joints."""
+    if errors is None:
+        return ()
+    return (f"Joint errors: this geometry was identified jointly with the joint error terms {errors.terms} of "
+            f"{JOINT_ERRORS_JSON} beside this file: positions need them (the model angle of each joint is its "
+            "reading plus those terms; the URDF alone misses by their size).",)
 
 
 def joint_errors_dict(errors: JointErrors, nominal: str) -> dict:

@@ -14,14 +14,13 @@ shows only what the calibration changed:
 - with an identified tip frame (``pincal.tip_frame``), the ``<origin>`` of
   the fixed joint that carries the tip link, or for a tip link that is the
   last chain joint's child, that joint's origin (a screw along its axis);
-- one provenance comment at the top (after the XML declaration): pincal
-  version, measurement file and its SHA-256, UTC date, and what stayed nominal.
+- one provenance comment at the top (after the XML declaration): pincal version, measurement
+  file and its SHA-256, UTC date, what stayed nominal, and any joint errors the geometry needs.
 
-Joint zero offsets are part of the origins (a rotation about the joint
-axis), never ``<calibration>`` tags; numbers as every export writes them, a
-rotation near the file's in its rpy branch (``_rpy_near``). The file is edited
-as text (``pincal.xmltext``) and the same edits are made to the lxml tree; the
-written bytes are parsed again and must give that tree, or nothing is written.
+Joint zero offsets are part of the origins (a rotation about the joint axis), never
+``<calibration>`` tags; numbers as every export writes them, a rotation near the file's in its
+rpy branch (``_rpy_near``). The file is edited as text (``pincal.xmltext``) and the same edits
+are made to the lxml tree; the written bytes are parsed again and must give that tree, or nothing is written.
 
 Pinocchio merges fixed joints into its joint placements: the placement of
 chain joint i in joint i-1's frame is ``F_i · origin_i``, ``F_i`` the
@@ -53,6 +52,7 @@ from ..robot.load import parse_urdf_xml
 from ..robot.model import Robot
 from ..util.output import atomic_file
 from ._frames import fmt
+from .joint_errors_file import joint_errors_notes
 from .provenance import PROVENANCE_MARKER, comment_safe, urdf_provenance
 from .xmltext import XMLTextError, apply_edits, line_prefix, match_elements, same_document, scan, whole_lines
 
@@ -439,11 +439,7 @@ def write_calibrated_urdf(
                  "on axis 1 and the heading about it are the nominal robot's.",),
         "device": ("Base: the root frame is the measuring device's frame (registered to the robot base "
                    "before measuring).",),
-    }.get(cal.measurements.base_frame, ())
-    if cal.joint_errors is not None:
-        notes += (f"Joint errors: this geometry was identified jointly with the joint error terms "
-                  f"{cal.joint_errors.terms} of joint_errors.json beside this file: positions need them (the "
-                  "model angle of each joint is its reading plus those terms; the URDF alone misses by their size).",)
+    }.get(cal.measurements.base_frame, ()) + joint_errors_notes(cal.joint_errors)
     if tip is None:
         note = nominal_tip_note(cal.robot, np.array(list(points.values())), "a fixture file to pincal identify")
     else:

@@ -239,6 +239,22 @@ def _order(lock, sweeps, poses):
     return ordered
 
 
+def _free_lock(robot: Robot, checker: CollisionChecker, planned: np.ndarray, limits, margin: float,
+               shifted: list) -> np.ndarray:
+    """(n,) the planned lock inside the ``limits`` (lower, upper) less the margin, a shift recorded."""
+    lower, upper = limits
+    if np.any(lower >= upper):
+        j = int(np.argmax(lower >= upper))
+        raise ValueError(f"a margin of {np.rad2deg(margin):.3g} deg leaves joint {robot.joint_names[j]!r} no range")
+    lock = np.clip(planned, lower, upper)
+    if np.any(lock != planned):
+        shifted.append(ShiftedConfiguration("lock", planned, lock))
+    contacts = checker.collisions(lock)
+    if contacts:
+        raise UnsafeConfigurationError("the lock configuration", lock, contacts)
+    return lock
+
+
 def plan_campaign(
     robot: Robot,
     plan: CampaignPlan,
@@ -270,18 +286,10 @@ def plan_campaign(
         ValueError: the margin leaves no range to a joint.
     """
     lower, upper = robot.lower + margin, robot.upper - margin
-    if np.any(lower >= upper):
-        j = int(np.argmax(lower >= upper))
-        raise ValueError(f"a margin of {np.rad2deg(margin):.3g} deg leaves joint {robot.joint_names[j]!r} no range")
     dropped: list[DroppedConfiguration] = []
     shifted: list[ShiftedConfiguration] = []
     planned_lock = plan.lock_configuration(robot)
-    lock = np.clip(planned_lock, lower, upper)
-    if np.any(lock != planned_lock):
-        shifted.append(ShiftedConfiguration("lock", planned_lock, lock))
-    contacts = checker.collisions(lock)
-    if contacts:
-        raise UnsafeConfigurationError("the lock configuration", lock, contacts)
+    lock = _free_lock(robot, checker, planned_lock, (lower, upper), margin, shifted)
 
     sweeps = [_free_sweep(robot, plan, checker, planned_lock, lock, j, (lower, upper), step, shifted, dropped)
               for j in range(robot.n_joints) if j not in plan.no_sweep]

@@ -19,7 +19,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import IdentificationError
-from ..exports.result_dir import NominalModel, result_keys
+from ..exports.result_dir import NominalModel
+from ..exports.result_keys import result_keys
 from ..identification.calibration import Calibration
 from ..identification.registration import register_chain
 from .heldout import predictable_rows
