@@ -44,6 +44,10 @@ registered to the same points (``registration.register_chain``); each case's
 mean of the per-seed ratios measured/predicted is printed beside the root mean
 square one.
 
+Joint errors last (``--joint-error-seeds`` seeds, default 20; ``benchmarks/joint_errors.py``):
+the UR5 and KR5 compliant under a 2 kg payload, 80 poses, the compliance fit against its
+prediction and against the rigid fit, and the compliance z-scores.
+
 Run: ``python benchmarks/accuracy.py [--seeds N] [--variant-seeds N] [--jobs J] [--out FILE]``
 (several minutes); the stored output is ``benchmarks/results/accuracy.txt``.
 """
@@ -61,6 +65,12 @@ from pathlib import Path
 
 import numpy as np
 
+from accuracy_tables import aggregate as _aggregate
+from accuracy_tables import errors as _errors
+from accuracy_tables import mm as _mm
+from accuracy_tables import own_ratio as _own_ratio
+from accuracy_tables import ratio as _ratio
+from joint_errors import joint_error_lines
 from pincal.errors import PincalWarning
 from pincal.identification.circle_point import identify
 from pincal.identification.registration import register_chain
@@ -113,11 +123,6 @@ class Run:
     targets: tuple[float, ...] = ()  # RMS error of every target [m] (several targets)
     orientation: float = 0.0  # RMS over poses of the last link's orientation error [rad] (three targets)
     rejected: int = 0  # rows rejected as gross outliers
-
-
-def _errors(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
-    e = np.linalg.norm(a - b, axis=1)
-    return float(np.sqrt(np.mean(e**2))), float(e.max())
 
 
 def run_case(case: Case, seed: int) -> Run:
@@ -238,27 +243,6 @@ def _run_all(cases, seeds, jobs):
     for (c, _), r in zip(tasks, results):
         out.setdefault(c, []).append(r)
     return out
-
-
-def _aggregate(runs, field):
-    values = np.array([getattr(r, field) for r in runs])
-    return float(np.sqrt(np.mean(values[:, 0] ** 2))), float(np.mean(values[:, 1]))
-
-
-def _own_ratio(runs) -> float:
-    """(c)/(d): each seed's RMS error over its own prediction, root mean square over seeds
-    (1 when the prediction is right: E[rms²] is the predicted rms²)."""
-    return float(np.sqrt(np.mean([(r.pincal[0] / r.predicted[0]) ** 2 for r in runs])))
-
-
-def _mm(value: float, width: int) -> str:
-    """``value`` [m] in mm, four decimals (one from 100 mm: a failed case stays readable)."""
-    mm = value * 1e3
-    return f"{mm:>{width}.4f}" if abs(mm) < 100 else f" {mm:>{width - 1}.1f}"
-
-
-def _ratio(value: float, width: int, decimals: int) -> str:
-    return f"{value:>{width}.{decimals}f}" if abs(value) < 10 else f" {value:>{width - 1}.1f}"
 
 
 def _table(results: dict, title: str) -> list[str]:
@@ -409,6 +393,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--only-variants", action="store_true", help="run the campaign variants alone")
     parser.add_argument("--pose-seeds", type=int, default=40, help="seeds per campaign of poses (default 40)")
     parser.add_argument("--only-poses", action="store_true", help="run the campaigns of poses alone")
+    parser.add_argument("--joint-error-seeds", type=int, default=20, help="seeds per joint error case (default 20)")
     args = parser.parse_args(argv)
     start = time.perf_counter()
     pose_lines = _pose_table(_run_all(pose_cases(), args.pose_seeds, args.jobs), args.pose_seeds)
@@ -447,6 +432,7 @@ def main(argv: list[str] | None = None) -> int:
     lines += _table(extras, "supplement (±0.1 mm)")
     lines += [""] + variant_lines
     lines += [""] + pose_lines
+    lines += [""] + joint_error_lines(args.joint_error_seeds, args.jobs)
     lines += ["", f"({time.perf_counter() - start:.0f} s)"]
     text = "\n".join(lines) + "\n"
     print(text, end="")
