@@ -100,9 +100,10 @@ def run(args: argparse.Namespace, out: TextIO | None = None) -> int:
     html = getattr(args, "html", None)
     if html is not None:
         _write_page(args, (nominal, calibrated, calibration, q), Path(html))
-        out.write(f"wrote {html}\n")
+        out.write(_joint_errors_line(args, nominal) + f"wrote {html}\n")
         return 0
     view = _show(args, (nominal, calibrated, calibration, q), None)
+    out.write(_joint_errors_line(args, nominal))
     out.write(f"meshcat: {view.url} (127.0.0.1 only; layers: {', '.join(view.layer_names)}); Ctrl-C to stop\n")
     out.flush()
     try:
@@ -124,12 +125,28 @@ def _show(args, scene: tuple, html: Path | None):
         nominal, calibrated, calibration=calibration, q=q,
         offset=float(getattr(args, "offset", 0.0) or 0.0), html=html,
         open=bool(getattr(args, "open", False)) and html is None,
+        joint_errors=_joint_errors(Path(args.calibrated), nominal),
     )
     if getattr(args, "animate", False):
         view.animate(demo_motion(nominal), dt=1 / 30, repetitions=1)
         if html is not None:
             view.save_html(html)  # again, with the animation
     return view
+
+
+def _joint_errors(calibrated: Path, nominal):
+    """The ``joint_errors.json`` beside ``calibrated`` (its result folder's), on the nominal robot's gravity,
+    or ``None`` (a rigid model)."""
+    from ..exports.joint_errors_file import JOINT_ERRORS_JSON, read_joint_errors
+
+    path = calibrated.parent / JOINT_ERRORS_JSON
+    return read_joint_errors(path, nominal) if path.is_file() else None
+
+
+def _joint_errors_line(args, nominal) -> str:
+    errors = _joint_errors(Path(args.calibrated), nominal)
+    return "" if errors is None else (f"the calibrated robot is shown at its model angles: the readings plus the "
+                                      f"joint errors ({errors.terms}) of joint_errors.json\n")
 
 
 def _write_page(args, scene: tuple, html: Path) -> None:

@@ -51,6 +51,7 @@ import pinocchio as pin
 from ..errors import RobotModelError
 from ..geometry.spatial import perpendicular_basis, translation
 from ..reports import colors
+from ..robot.joint_errors import JointErrors
 from ..robot.load import load_robot
 from ..robot.model import Robot
 from ._meshes import robot_geometry, visualizer_class
@@ -100,6 +101,8 @@ class SideBySide:
         offset: Shift of the nominal robot along y [m].
         q: (n,) readings shown [rad].
         server: The local meshcat server, or ``None`` for a recorded (static) scene.
+        joint_errors: The calibrated model's joint errors (``joint_errors.json``), or ``None``: the
+            calibrated robot is shown at its model angles ``q + Δ(q)``, the nominal at the readings.
     """
 
     viewer: object
@@ -111,6 +114,7 @@ class SideBySide:
     offset: float
     q: np.ndarray
     server: LocalServer | None = None
+    joint_errors: JointErrors | None = None
 
     @property
     def layer_names(self) -> tuple[str, ...]:
@@ -138,8 +142,9 @@ class SideBySide:
     def _moving_transforms(self, q: np.ndarray) -> dict[str, np.ndarray]:
         """Scene path -> (4, 4) transform of every node that moves with the readings."""
         out: dict[str, np.ndarray] = {}
-        for viz, robot in ((self.nominal, self.nominal_robot), (self.calibrated, self.calibrated_robot)):
-            pin.forwardKinematics(viz.model, viz.data, robot.full_configuration(q))
+        angles = q if self.joint_errors is None else self.joint_errors.model_angles(q)[0]
+        for viz, robot, at in ((self.nominal, self.nominal_robot, q), (self.calibrated, self.calibrated_robot, angles)):
+            pin.forwardKinematics(viz.model, viz.data, robot.full_configuration(at))
             pin.updateGeometryPlacements(viz.model, viz.data, viz.visual_model, viz.visual_data)
             for k, obj in enumerate(viz.visual_model.geometryObjects):
                 transform = viz.visual_data.oMg[k].homogeneous.copy()
@@ -147,6 +152,7 @@ class SideBySide:
                 out[viz.getViewerNodeName(obj, pin.GeometryType.VISUAL)] = transform
         cal = self.calibration
         if cal is not None:
+            q = cal.model_angles(q)[0]
             joint_frames = cal.chain.joint_frames(q[None])[0]
             for name, frame in zip(cal.robot.joint_names, joint_frames):
                 out[f"axes/{name}"] = frame
@@ -264,6 +270,7 @@ def show_side_by_side(
     offset: float = 0.0,
     html: str | Path | None = None,
     open: bool = False,
+    joint_errors: JointErrors | None = None,
 ) -> SideBySide:
     """Both robots in one meshcat scene.
 
@@ -280,6 +287,8 @@ def show_side_by_side(
         html: Record the scene and write it as a static page to this path;
             no server is started. ``None``: serve it on 127.0.0.1.
         open: Open the live page in a web browser (serving only).
+        joint_errors: The calibrated robot's joint errors (``exports.read_joint_errors``): it is shown at
+            its model angles.
 
     Raises:
         RobotModelError: unreadable URDF, missing meshes, different chains.
@@ -304,6 +313,9 @@ def show_side_by_side(
     server = LocalServer() if html is None else None
     try:
         view = _build(nominal_robot, calibrated_robot, package_dirs, calibration, q, offset, legend, server)
+        if joint_errors is not None:
+            view.joint_errors = joint_errors
+            view.display(view.q)
     except BaseException:
         if server is not None:
             server.close()
