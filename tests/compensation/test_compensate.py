@@ -146,11 +146,11 @@ def test_couplings_are_the_readings_the_controller_commands(tmp_path):
     np.testing.assert_allclose(got, wanted, atol=1e-9)
 
 
-def test_joint_error_terms_it_cannot_apply_are_refused(tmp_path, nominal_folders):
+def test_a_joint_errors_file_the_report_does_not_name_is_refused(tmp_path, nominal_folders):
     folder = nominal_result(tmp_path / "r", "kr5")
     (folder / "joint_errors.json").write_text("{}")
     path = _csv(tmp_path / "j.csv", [["a", 0, -90, 90, 0, 30, 0]], ["name", *KR5])
-    with pytest.raises(ResultDirectoryError, match="joint_errors.json: joint-error terms"):
+    with pytest.raises(ResultDirectoryError, match="joint_errors.json: report.json names no joint errors"):
         compensate(folder, path)
 
 

@@ -18,7 +18,7 @@ Per target, in the program's run order:
    the S and T of those readings: an axis near 0 may change sides, and T says which).
 
 The controllers' kinematics are ``model.Arm``: readings -> model angles (``joint_map``, the
-couplings today; joint-error terms plug in there) -> Pinocchio.
+couplings, then a result's joint errors: ``model.JointErrorMap``) -> Pinocchio.
 """
 
 from __future__ import annotations
@@ -28,17 +28,17 @@ from pathlib import Path
 
 import numpy as np
 
-from ..exports.result_dir import CalibrationResult, ResultDirectoryError, load_nominal, load_result
+from ..exports.result_dir import CalibrationResult, load_nominal, load_result
 from ..exports.urdf import MEASURED_POINT
 from . import kuka
 from .ik import TOLERANCE_M, TOLERANCE_RAD, singularity_distance, solve_ik
-from .model import Arm, LinearJointMap, tool_placements
+from .model import Arm, JointErrorMap, LinearJointMap, tool_placements
 from .poses import pose_change
 from .programs import read_targets
 from .table import COMPENSATED, SKIPPED, UNCHANGED, Compensation
 from .targets import JOINTS, POSE, Target, TargetFileError, TargetProgram, TargetRefusedError
 
-__all__ = ["BRANCH_LIMIT", "JOINT_ERRORS_JSON", "LIMIT_MARGIN", "SINGULARITY_MARGIN", "compensate",
+__all__ = ["BRANCH_LIMIT", "LIMIT_MARGIN", "SINGULARITY_MARGIN", "compensate",
            "controller_arms"]
 
 #: Distance kept from every joint limit [rad]: the margin of ``pincal plan`` (``plan_campaign``).
@@ -47,25 +47,21 @@ LIMIT_MARGIN = np.deg2rad(2.0)
 SINGULARITY_MARGIN = np.deg2rad(2.0)
 #: Farthest a joint may move from the nominal solution [rad]: beyond, the solution is on another branch.
 BRANCH_LIMIT = np.deg2rad(10.0)
-#: The file of configuration-dependent joint errors a result folder may hold (not read yet).
-JOINT_ERRORS_JSON = "joint_errors.json"
 
 
 def controller_arms(result: CalibrationResult, nominal: str | Path | None = None) -> tuple[Arm, Arm]:
     """(calibrated, nominal): the result's model and the nominal controller's, both driven by readings.
 
     Both map readings to model angles through the result's couplings (a controller's own
-    kinematics include them); the calibrated one is where joint-error terms would compose.
+    kinematics include them); the calibrated one then adds the result's joint errors (``joint_errors.json``).
 
     Raises:
         ResultDirectoryError: the nominal robot cannot be found (``load_nominal``), the couplings
-            are malformed, or the folder holds joint-error terms this pincal cannot apply.
+            are malformed.
     """
-    if (result.directory / JOINT_ERRORS_JSON).exists():
-        raise ResultDirectoryError(result.directory / JOINT_ERRORS_JSON, "joint-error terms: this version of "
-                                   "pincal cannot apply them, and without them the compensation would be wrong")
     joint_map = LinearJointMap.of_couplings(result.couplings, result.robot.n_joints)
-    return Arm(result.robot, joint_map), Arm(load_nominal(result, nominal), joint_map)
+    calibrated = joint_map if result.joint_errors is None else JointErrorMap(joint_map, result.joint_errors)
+    return Arm(result.robot, calibrated), Arm(load_nominal(result, nominal), joint_map)
 
 
 @dataclass(frozen=True, eq=False)

@@ -26,9 +26,10 @@ import pinocchio as pin
 from ..errors import PincalError
 from ..geometry.spatial import skew
 from ..measurements.value import Coupling
+from ..robot.joint_errors import JointErrors
 from ..robot.model import Robot
 
-__all__ = ["Arm", "JointMap", "LinearJointMap", "TCPFrameError", "tool_placements"]
+__all__ = ["Arm", "JointErrorMap", "JointMap", "LinearJointMap", "TCPFrameError", "tool_placements"]
 
 
 class TCPFrameError(PincalError):
@@ -43,6 +44,38 @@ class TCPFrameError(PincalError):
         self.frame = frame
         self.reason = reason
         super().__init__(f"--tcp {frame}: {reason}")
+
+
+@dataclass(frozen=True, eq=False)
+class JointErrorMap:
+    """``base``'s angles ``a`` plus the joint errors' ``Δ(a)`` (``robot.joint_errors``: compliance under the
+    payload identified with, harmonics): the calibrated arm of a result identified with them.
+
+    Attributes:
+        base: The couplings' map (readings -> the angles the joint errors are functions of).
+        errors: The joint error model of the result.
+    """
+
+    base: JointMap
+    errors: JointErrors
+
+    def angles(self, readings: np.ndarray) -> np.ndarray:
+        a = self.base.angles(readings)
+        return self.errors.model_angles(a)[0]
+
+    def jacobian(self, readings: np.ndarray) -> np.ndarray:
+        """``(I + ∂Δ/∂a) ∂a/∂readings``; ``∂Δ/∂a`` by central differences (step ``_STEP`` rad: Δ is
+        smooth, its second derivative of the order of Δ itself, so the error is ~1e-15)."""
+        a = self.base.angles(readings)
+        n = len(a)
+        steps = np.vstack([a + _STEP * np.eye(n), a - _STEP * np.eye(n)])
+        delta = self.errors.delta(steps)
+        d = (delta[:n] - delta[n:]).T / (2 * _STEP)  # (n, n): column k is ∂Δ/∂a_k
+        return (np.eye(n) + d) @ self.base.jacobian(readings)
+
+
+#: Central-difference step of ``JointErrorMap.jacobian`` [rad].
+_STEP = 1e-6
 
 
 class JointMap(Protocol):
