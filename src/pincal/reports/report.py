@@ -266,9 +266,12 @@ def plan_table(result: PlanResult) -> str:
         kind = f"uniform ±{result.noise * 1e3:.4g} mm"
     else:
         kind = f"Gaussian σ {result.noise * 1e3:.4g} mm"
+    swept = len(result.joint_names) - len(set(p.no_sweep))
+    sweeps = ("no sweep" if swept == 0 else f"{swept} sweeps of {p.points} points over {arc}, other joints "
+              f"locked at {lock}")
+    base = f"{p.base_points} base points" if p.base == "plane" else "no base rows"
     lines = [
-        f"pincal plan: {result.robot}: {p.points} points a sweep over {arc}, other joints locked at {lock}; "
-        f"{p.base_points} base points, {p.poses} poses ({result.rows} rows)",
+        f"pincal plan: {result.robot}: {sweeps}; {base}, {p.poses} poses ({result.rows} rows)",
         f"device noise: {kind} per coordinate (σ {result.sigma * 1e3:.4g} mm)",
         f"predicted calibrated position error over {len(result.error.per_pose)} random configurations: "
         f"RMS {result.error.rms * 1e3:.4g} mm, expected max {result.error.expected_max * 1e3:.4g} mm",

@@ -304,12 +304,7 @@ def show_side_by_side(
             f"chain joints {list(calibrated_robot.joint_names)} differ from the nominal "
             f"robot's {list(nominal_robot.joint_names)}",
         )
-    legend = (
-        f'<b style="color:{colors.hex_color(colors.NOMINAL_COLOR)}">nominal</b> (translucent) vs '
-        f'<b style="color:{colors.hex_color(colors.CALIBRATED_COLOR)}">calibrated</b>'
-        + (f" &middot; nominal shifted {offset:+.3g} m along y" if offset else "")
-        + " &middot; collision meshes"
-    )
+    legend = _legend(offset, joint_errors is not None)
     server = LocalServer() if html is None else None
     try:
         view = _build(nominal_robot, calibrated_robot, package_dirs, calibration, q, offset, legend, server)
@@ -325,6 +320,17 @@ def show_side_by_side(
     elif open:
         view.viewer.open()
     return view
+
+
+def _legend(offset: float, joint_errors: bool) -> str:
+    """The page's legend: which robot is which, the shift, the model angles of a calibration with joint errors."""
+    return (
+        f'<b style="color:{colors.hex_color(colors.NOMINAL_COLOR)}">nominal</b> (translucent) vs '
+        f'<b style="color:{colors.hex_color(colors.CALIBRATED_COLOR)}">calibrated</b>'
+        + (" at its model angles (joint errors)" if joint_errors else "")
+        + (f" &middot; nominal shifted {offset:+.3g} m along y" if offset else "")
+        + " &middot; collision meshes"
+    )
 
 
 def _build(nominal_robot, calibrated_robot, package_dirs, calibration, q, offset, legend, server) -> SideBySide:
