@@ -46,7 +46,8 @@ square one.
 
 Joint errors last (``--joint-error-seeds`` seeds, default 20; ``benchmarks/joint_errors.py``):
 the UR5 and KR5 compliant under a 2 kg payload, 80 poses, the compliance fit against its
-prediction and against the rigid fit, and the compliance z-scores.
+prediction and against the rigid fit, the compliance z-scores, and ``--joint-errors auto``'s
+choice on the compliant and the rigid campaign of every seed.
 
 Run: ``python benchmarks/accuracy.py [--seeds N] [--variant-seeds N] [--jobs J] [--out FILE]``
 (several minutes); the stored output is ``benchmarks/results/accuracy.txt``.

@@ -11,15 +11,24 @@ For the UR5 and the KR5 (URDF inertials) and each seed:
    ``compliance`` and the payload (the fit's torques are the nominal robot's, at the start's point);
 4. at 500 held-out configurations in the joint limits, in the device frame: the RMS position error
    of each fit against the truth, and pincal's predicted RMS of the compliance fit (its covariance);
-   the compliance z-scores ``(fitted - truth) / std`` of every fitted compliance (joints 2-6).
+   the compliance z-scores ``(fitted - truth) / std`` of every fitted compliance (joints 2-6);
+5. ``--joint-errors auto`` on both campaigns of the seed, the compliant truth's and the rigid one's
+   (the control: the same truth geometry, poses and noise, rigid joints), as ``pincal identify
+   --joint-errors auto --payload 2`` runs it (``choose_joint_errors``, ``AUTO_FOLDS`` folds, the payload
+   to the candidates with compliance, no ``--noise``): the candidate chosen and each one's
+   cross-validated RMS. A wrong pick: anything but ``none`` on the rigid arm, anything but
+   ``compliance`` on the compliant one.
 
-Run: ``python benchmarks/joint_errors.py [--seeds N] [--jobs J] [--out FILE]`` (seconds); the stored
-output is ``benchmarks/results/joint_errors.txt``. ``benchmarks/accuracy.py`` prints the same table.
+Run: ``python benchmarks/joint_errors.py [--seeds N] [--jobs J] [--out FILE]`` (about 1.5 min for 20
+seeds on two cores); the stored output is ``benchmarks/results/joint_errors.txt``.
+``benchmarks/accuracy.py`` prints the same tables.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import functools
 import sys
 import time
 import warnings
@@ -29,13 +38,15 @@ from pathlib import Path
 
 import numpy as np
 
+from pincal.cli.identify import AUTO_FOLDS
 from pincal.errors import PincalWarning
 from pincal.pipeline import calibrate
-from pincal.robot.joint_errors import JointErrors, JointErrorTerms, Payload, error_basis
+from pincal.robot.joint_errors import AUTO_CANDIDATES, JointErrors, JointErrorTerms, Payload, error_basis
 from pincal.robot.load import load_robot
 from pincal.simulation import CampaignPlan, perturb_robot, simulate
 from pincal.simulation.simulate import targets_in_last
 from pincal.util.output import atomic_file
+from pincal.validation.model_choice import choose_joint_errors
 
 ROBOTS = ("ur5", "kr5")
 POSES = 80
@@ -56,6 +67,17 @@ def _robot(name):
 
 
 @dataclass(frozen=True)
+class Pick:
+    """``--joint-errors auto`` on one campaign: the candidate chosen, and per candidate of
+    ``AUTO_CANDIDATES`` (in order) its cross-validated RMS and standard error [m] (``nan``: it failed)."""
+
+    chosen: str  # str(terms)
+    rms: tuple[float, ...]
+    se: tuple[float, ...]
+    failed: tuple[str, ...]  # why, or ""
+
+
+@dataclass(frozen=True)
 class Seed:
     """One seed: held-out RMS errors [m] and the fitted compliances' z-scores."""
 
@@ -68,6 +90,8 @@ class Seed:
     z: tuple[float, ...]  # (fitted - truth) / std
     converged: bool
     control: float  # the same poses and noise of the rigid truth, fitted rigid: measured / predicted RMS
+    auto_rigid: Pick  # --joint-errors auto on the rigid truth's campaign (the control's)
+    auto_compliant: Pick  # on the compliant truth's campaign
 
 
 def _plan(nominal) -> CampaignPlan:
@@ -87,6 +111,23 @@ def _rms(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.sum((a - b) ** 2, axis=1))))
 
 
+def _auto(meas, nominal) -> Pick:
+    """``pincal identify MEAS --joint-errors auto --payload 2`` (no other option): the CLI's
+    calibration defaults, ``AUTO_FOLDS`` folds of seed 0, the payload to the candidates with compliance.
+    The rows are numbered as the file's lines would be: the folds then leave out the rows a main run
+    rejected as outliers, as from a file (a simulated campaign's rows all say line 0)."""
+    meas = dataclasses.replace(meas, source_lines=np.arange(1, len(meas) + 1))
+    def run_with(terms):
+        return functools.partial(calibrate, robot=nominal, joint_errors=terms,
+                                 payload=PAYLOAD if terms.compliance else None)
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PincalWarning)
+        choice = choose_joint_errors(meas, run_with, AUTO_FOLDS)
+    return Pick(str(choice.best.terms), tuple(c.rms for c in choice.candidates),
+                tuple(c.se for c in choice.candidates), tuple(c.failed for c in choice.candidates))
+
+
 def run_seed(name: str, seed: int) -> Seed:
     """One seed of one robot (see the module docstring)."""
     nominal = _robot(name)
@@ -100,7 +141,8 @@ def run_seed(name: str, seed: int) -> Seed:
         warnings.simplefilter("ignore", PincalWarning)
         rigid = calibrate(meas, nominal, noise=NOISE)
         ours = calibrate(meas, nominal, noise=NOISE, joint_errors=TERMS, payload=PAYLOAD)
-        control = calibrate(simulate(truth, plan, seed=30_000 + seed).measurements, nominal, noise=NOISE)
+        rigid_meas = simulate(truth, plan, seed=30_000 + seed).measurements
+        control = calibrate(rigid_meas, nominal, noise=NOISE)
     q = rng.uniform(nominal.lower, nominal.upper, (HELD_OUT, nominal.n_joints))
     dev = campaign.device_in_root
     rigid_points = (truth.chain().points(q, campaign.points_in_last[0]) - dev[:3, 3]) @ dev[:3, :3]
@@ -116,6 +158,7 @@ def run_seed(name: str, seed: int) -> Seed:
         names=tuple(fit.basis.names[m] for m in cols), truth=tuple(values), std=tuple(fit.std[cols]),
         z=tuple((fit.coef[cols] - values) / fit.std[cols]), converged=ours.refinement.fit.converged,
         control=_rms(control.predict_device(q), rigid_points) / control.refinement.predicted_position_error(q).rms,
+        auto_rigid=_auto(rigid_meas, nominal), auto_compliant=_auto(meas, nominal),
     )
 
 
@@ -170,8 +213,65 @@ def table(results: dict[str, list[Seed]], seeds: int) -> list[str]:
     return lines
 
 
+#: The candidate each arm should get: its truth's model.
+RIGHT = {"rigid": "none", "compliant": "compliance"}
+
+
+def _margin(pick: Pick, right: str) -> float:
+    """How far the right candidate's CV RMS is above the lowest, in the lowest's standard errors
+    (``choose_joint_errors`` keeps it at 1 or less, when no simpler one is within too)."""
+    names = [str(t) for t in AUTO_CANDIDATES]
+    best = int(np.nanargmin(pick.rms))
+    return (pick.rms[names.index(right)] - pick.rms[best]) / pick.se[best]
+
+
+def _auto_lines(name: str, arm: str, picks: list[Pick]) -> tuple[list[str], int]:
+    """One robot and arm's row (picks per candidate, wrong picks, median CV RMS per candidate [mm], the
+    right candidate's margin), and its wrong picks."""
+    names = [str(t) for t in AUTO_CANDIDATES]
+    counts = [sum(p.chosen == n for p in picks) for n in names]
+    wrong = sum(p.chosen != RIGHT[arm] for p in picks)
+    rms = np.array([p.rms for p in picks]) * 1e3
+    margin = np.array([_margin(p, RIGHT[arm]) for p in picks])
+    lowest = int(np.sum(margin == 0))
+    failed = sum(any(p.failed) for p in picks)
+    row = (f"{name:<5} {arm:<10}|" + "".join(f"{c:>6}" for c in counts) + f" |{wrong:>6} |"
+           + "".join(f"{np.nanmedian(rms[:, m]):>10.4f}" for m in range(len(names)))
+           + f" |{lowest:>7}{np.median(margin):>7.2f}{margin.max():>7.2f} |{failed:>4}")
+    return [row], wrong
+
+
+def auto_table(results: dict[str, list[Seed]], seeds: int) -> list[str]:
+    """The ``--joint-errors auto`` section: per robot and arm, how often each candidate was chosen."""
+    short = {"none": "none", "compliance": "compl", "harmonics": "harm", "compliance,harmonics": "c+h"}
+    names = [short[str(t)] for t in AUTO_CANDIDATES]
+    head = (f"{'robot arm':<16}|" + "".join(f"{n:>6}" for n in names) + f" |{'wrong':>6} |"
+            + "".join(f"{n:>10}" for n in names) + f" |{'lowest':>7}{'margin':>7}{'max':>7} |fail")
+    lines = [f"joint errors, --joint-errors auto on both campaigns of each seed above (the compliant truth's; the "
+             f"rigid truth's, the control's: same geometry, poses and noise): choose_joint_errors as pincal identify "
+             f"--joint-errors auto --payload {PAYLOAD.mass:g} runs it ({AUTO_FOLDS}-fold cross-validation, "
+             "the payload to the candidates with compliance, no --noise; the simplest within one standard error of "
+             f"the lowest CV RMS chosen); {seeds} seeds",
+             "seeds choosing each candidate | wrong picks (rigid: not none; compliant: not compliance) | median CV "
+             "RMS [mm] of each candidate | lowest: seeds where the right candidate's CV RMS was the lowest; margin: "
+             "its CV RMS over the lowest, in the lowest's standard errors (chosen at <= 1), median and max | "
+             "fail: seeds where a candidate failed",
+             head, "-" * len(head)]
+    wrong = {}
+    for name, runs in results.items():
+        for arm in RIGHT:
+            rows, wrong[name, arm] = _auto_lines(name, arm, [getattr(r, f"auto_{arm}") for r in runs])
+            lines += rows
+    rigid = max(w for (_, arm), w in wrong.items() if arm == "rigid")
+    compliant = max(w for (_, arm), w in wrong.items() if arm == "compliant")
+    lines.append(f"targets: rigid arm none, at most one wrong pick a robot {_yes(rigid <= 1)} (worst {rigid} of "
+                 f"{seeds}); compliant arm compliance on every seed {_yes(compliant == 0)} (worst {compliant} of "
+                 f"{seeds})")
+    return lines
+
+
 def joint_error_lines(seeds: int, jobs: int = 1) -> list[str]:
-    """The table of ``seeds`` seeds a robot (``jobs`` worker processes)."""
+    """The tables of ``seeds`` seeds a robot (``jobs`` worker processes): the fits, then ``auto``'s choices."""
     tasks = [(name, s) for name in ROBOTS for s in range(seeds)]
     if jobs > 1:
         with ProcessPoolExecutor(jobs) as pool:
@@ -181,7 +281,7 @@ def joint_error_lines(seeds: int, jobs: int = 1) -> list[str]:
     results: dict[str, list[Seed]] = {}
     for (name, _), run in zip(tasks, runs):
         results.setdefault(name, []).append(run)
-    return table(results, seeds)
+    return table(results, seeds) + [""] + auto_table(results, seeds)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -192,7 +292,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     start = time.perf_counter()
     lines = ["pincal joint error benchmark (benchmarks/joint_errors.py; also the last section of accuracy.py)",
-             f"python benchmarks/joint_errors.py --seeds {args.seeds}", ""]
+             f"made by: python benchmarks/joint_errors.py --seeds {args.seeds} --jobs {args.jobs}"
+             + (f" --out {args.out}" if args.out else ""), ""]
     lines += joint_error_lines(args.seeds, args.jobs)
     text = "\n".join(lines + ["", f"({time.perf_counter() - start:.0f} s)"]) + "\n"
     print(text, end="")
