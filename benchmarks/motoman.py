@@ -11,7 +11,10 @@ calibration 0.070 mm held out, 0.069 mm on the training rows), nothing tuned to 
   motion and the reflector's point fitted, the nominal kinematics kept);
 - (b) ``pipeline.calibrate`` as ``pincal identify --dh dh_classic.csv`` runs it: rows weighted by
   the file's sigma, E found parked and held, outliers tested;
-- (c) the same, the sigma column left out (every point weighed the same).
+- (c) the same, the sigma column left out (every point weighed the same);
+- (d), (e) (b) with joint errors (``--joint-errors``): compliance (inertia-free: a DH table has no
+  inertials), and compliance with the first harmonic of each joint; (f) what ``--joint-errors auto``
+  chooses on the training rows (5-fold cross-validation).
 
 The file is read by ``read_measurements``, its sigma column with it.
 
@@ -28,6 +31,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import argparse  # noqa: E402
 import dataclasses  # noqa: E402
+import functools  # noqa: E402
 import sys  # noqa: E402
 import tempfile  # noqa: E402
 import time  # noqa: E402
@@ -41,7 +45,9 @@ from pincal.identification.registration import register_chain  # noqa: E402
 from pincal.measurements import read_measurements  # noqa: E402
 from pincal.pipeline import calibrate  # noqa: E402
 from pincal.robot.dh_table import load_robot_from_dh  # noqa: E402
+from pincal.robot.joint_errors import parse_joint_errors  # noqa: E402
 from pincal.util.output import atomic_file  # noqa: E402
+from pincal.validation.model_choice import choose_joint_errors, model_choice_table  # noqa: E402
 
 SAMPLE = Path("/work/shared/samples/motoman-leica-grid")
 #: The README's reference fit [m]: nominal (registration and point fitted), calibrated held out, training rows.
@@ -52,13 +58,25 @@ def _rms(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.sum((a - b) ** 2, axis=1))))
 
 
-def _calibrate(train, robot):
+def _calibrate(train, robot, terms="none"):
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", PincalWarning)
         start = time.perf_counter()
-        cal = calibrate(train, robot)
+        cal = calibrate(train, robot, joint_errors=parse_joint_errors(terms))
         elapsed = time.perf_counter() - start
     return cal, elapsed, [str(w.message) for w in caught]
+
+
+@functools.cache
+def _auto_choice(train, robot):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PincalWarning)
+        return choose_joint_errors(train, lambda t: functools.partial(calibrate, robot=robot, joint_errors=t), 5)
+
+
+def _auto(train, robot) -> str:
+    """The terms ``--joint-errors auto`` keeps on ``train`` (the choice made once)."""
+    return str(_auto_choice(train, robot).best.terms)
 
 
 def run(sample: Path) -> list[str]:
@@ -84,9 +102,13 @@ def run(sample: Path) -> list[str]:
         f"   {REFERENCE['nominal'] * 1e3:.3f} held out",
     ]
     notes = []
-    for label, rows_of in (("(b) pincal, weighted by the file's sigma", train),
-                           ("(c) pincal, unweighted (sigma left out)", dataclasses.replace(train, sigma=None))):
-        cal, elapsed, caught = _calibrate(rows_of, robot)
+    for label, rows_of, terms in (("(b) pincal, weighted by the file's sigma", train, "none"),
+                                  ("(c) pincal, unweighted (sigma left out)", dataclasses.replace(train, sigma=None),
+                                   "none"),
+                                  ("(d) (b) with compliance (inertia-free)", train, "compliance"),
+                                  ("(e) (b) with compliance,harmonics", train, "compliance,harmonics"),
+                                  ("(f) (b) with --joint-errors auto: " + _auto(train, robot), train, "auto")):
+        cal, elapsed, caught = _calibrate(rows_of, robot, _auto(train, robot) if terms == "auto" else terms)
         fit = cal.refinement.fit
         errors = (_rms(cal.predict_device(train.q, train.target), train.points),
                   _rms(cal.predict_device(test.q, test.target), test.points))
@@ -103,7 +125,7 @@ def run(sample: Path) -> list[str]:
             f"rejected rows: {len(cal.rejected_lines)}; {factor}predicted RMS at the held-out configurations "
             f"{predicted * 1e3:.4f} mm (sigma {fit.sigma_source})"
             + (f"; warnings: {len(caught)}" if caught else ""))
-    return lines + ["", "notes:", *notes]
+    return lines + ["", "notes:", *notes, "", model_choice_table(_auto_choice(train, robot))]
 
 
 def main(argv: list[str] | None = None) -> int:

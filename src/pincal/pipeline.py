@@ -84,7 +84,7 @@ def calibrate(
 
     cal = identify_without(rejected)
     basis = None if joint_errors is None or joint_errors.none else \
-        error_basis(robot, joint_errors, payload, cal.points_in_last[0])
+        error_basis(robot, joint_errors, payload, cal.points_in_last[0], tuple(p.joint for p in cal.parked))
     return _refined(meas, cal, rejected, identify_without, reject_outliers,
                     functools.partial(refine, joint_errors=basis, noise=noise, noise_kind=noise_kind))
 

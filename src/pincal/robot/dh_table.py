@@ -413,4 +413,4 @@ def load_robot_from_dh(
     table = read_dh_table(path, convention)
     urdf = write_table_urdf(table, out_urdf)
     robot = load_robot(urdf, tip=TIP_LINK if tip is None else tip)
-    return dataclasses.replace(robot, name=table.source.stem)
+    return dataclasses.replace(robot, name=table.source.stem, placeholder_inertials=True)

@@ -36,6 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from .dh_table import embedded_table
 from .model import Robot
 
 __all__ = [
@@ -149,7 +150,11 @@ def parse_joint_errors(text: str) -> JointErrorTerms | str:
 
 
 def has_inertials(robot: Robot) -> bool:
-    """Whether the URDF gives the chain's links masses (beyond the first joint)."""
+    """Whether the URDF gives the chain's links masses (beyond the first joint). A URDF built from a
+    DH table has none: its small inertials are placeholders (``Robot.placeholder_inertials``; read back
+    from a file, its embedded table says so)."""
+    if robot.placeholder_inertials or embedded_table(robot.urdf_path) is not None:
+        return False
     return any(robot.model.inertias[j].mass > 0 for j in robot.joint_ids[1:])
 
 
@@ -264,10 +269,12 @@ class JointErrorBasis:
 
 
 def error_basis(robot: Robot, terms: JointErrorTerms, payload: Payload | None = None,
-                point_in_last: np.ndarray | None = None) -> JointErrorBasis:
+                point_in_last: np.ndarray | None = None, parked: tuple[int, ...] = ()) -> JointErrorBasis:
     """The columns of ``terms`` on ``robot``.
 
-    ``compliance`` on a URDF without inertials takes the inertia-free form.
+    ``compliance`` on a URDF without inertials takes the inertia-free form. A joint ``parked`` at
+    one reading for the whole campaign gets no harmonics: at one reading they are a constant, its
+    zero offset (its compliance stays: its torque still varies with the others).
 
     Raises:
         ValueError: a payload with the inertia-free form or without compliance (nothing to combine it
@@ -297,7 +304,7 @@ def error_basis(robot: Robot, terms: JointErrorTerms, payload: Payload | None = 
                 still.append(names[j])
     elif compliance == "free":
         kinds = _free_columns(robot)
-    for j in range(robot.n_joints):
+    for j in (j for j in range(robot.n_joints) if j not in parked):
         for k in range(1, terms.harmonics + 1):
             kinds += [("harmonic sin", j, k), ("harmonic cos", j, k)]
     return basis_of_kinds(robot, terms, payload, point_in_last, kinds, tuple(still))

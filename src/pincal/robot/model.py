@@ -49,6 +49,8 @@ class Robot:
             for xacro input, else ``urdf_path``.
         xacro_args: The ``name:=value`` arguments the xacro file was expanded
             with, as ``(name, value)`` pairs in the order given (empty for a URDF).
+        placeholder_inertials: The URDF's inertials are placeholders, not the robot's (a URDF
+            built from a DH table): no gravity can be computed from them.
     """
 
     name: str
@@ -62,6 +64,7 @@ class Robot:
     upper: np.ndarray
     source_path: Path | None = None
     xacro_args: tuple[tuple[str, str], ...] = ()
+    placeholder_inertials: bool = False
 
     def __post_init__(self):
         if self.source_path is None:
@@ -108,7 +111,7 @@ class Robot:
         return Robot(
             self.name, self.urdf_path, self.package_dirs, model, self.joint_names,
             self.joint_ids, self.tip_frame, self.lower.copy(), self.upper.copy(),
-            self.source_path, self.xacro_args,
+            self.source_path, self.xacro_args, self.placeholder_inertials,
         )
 
 
