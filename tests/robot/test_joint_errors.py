@@ -13,6 +13,7 @@ from pincal.robot.joint_errors import (
     Payload,
     error_basis,
     gravity_torques,
+    has_inertials,
     parse_joint_errors,
 )
 
@@ -152,3 +153,17 @@ def test_a_payload_needs_compliance_on_the_urdf_inertials():
             error_basis(nominal, terms, payload)
     with pytest.raises(ValueError, match="needs the measured point"):
         error_basis(nominal, JointErrorTerms("inertials"), Payload(2.0))
+
+
+def test_a_dh_table_robot_has_placeholder_inertials_not_inertials(tmp_path):
+    """The URDF a DH table builds carries small placeholder masses (Pinocchio needs some): compliance on them
+    would be a torque of nothing, so it takes the inertia-free form, even once that URDF file is gone."""
+    from pincal.robot.dh_table import load_robot_from_dh
+
+    table = tmp_path / "arm.csv"
+    table.write_text("joint,d,theta,a,alpha\nj1,0.4,0,0.1,1.5707963\nj2,0,0,0.5,0\nj3,0,0,0.1,1.5707963\n")
+    arm = load_robot_from_dh(table, out_urdf=tmp_path / "arm.urdf")
+    assert any(arm.model.inertias[j].mass > 0 for j in arm.joint_ids)  # the placeholders
+    (tmp_path / "arm.urdf").unlink()
+    assert not has_inertials(arm)
+    assert error_basis(arm, JointErrorTerms("inertials")).terms.compliance == "free"
