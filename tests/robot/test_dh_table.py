@@ -169,7 +169,7 @@ def test_cli_simulate_identify_reaches_the_predicted_accuracy(tmp_path, table, c
 
 def test_plan_and_view_take_a_table(tmp_path, capsys):
     assert main(["plan", "--dh", str(DATA / "ur5_modified.csv"), "--dh-convention", "modified", "--points", "12"]) == 0
-    assert "ur5_modified: 12 points" in capsys.readouterr().out
+    assert "ur5_modified: 6 sweeps of 12 points" in capsys.readouterr().out
     pytest.importorskip("meshcat")
     built = _built(tmp_path, "kr5_classic_mm_deg.csv", "classic")
     page = tmp_path / "view.html"

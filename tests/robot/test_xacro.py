@@ -114,7 +114,7 @@ def test_cli_plan_on_a_xacro(workspace, monkeypatch, capsys):
                "--points", "12", "--base-points", "12"])
     out = capsys.readouterr().out
     assert rc == 0
-    assert out.startswith("pincal plan: arm: 12 points a sweep")
+    assert re.match(r"pincal plan: arm: \d+ sweeps of 12 points over", out)
     assert re.search(r"^j3 +12 ", out, re.M)
 
 
