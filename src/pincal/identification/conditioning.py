@@ -50,7 +50,9 @@ def check_conditioning(cal: Calibration) -> list[str]:
         if abs(scale - 1.0) > max(SCALE_SIGMAS * std, MIN_SCALE_ERROR):
             messages.append(
                 f"joint {name!r} turns {scale:.5f} times its reading (± {std:.1e}): "
-                "an encoder-scale or gear-ratio error, which the geometric model cannot absorb"
+                "an encoder-scale or gear-ratio error, which the geometric model cannot absorb, or the joint "
+                "bending under a gravity torque that changes along the sweep (pincal identify --joint-errors "
+                "compliance models that)"
             )
     for message in messages:
         warnings.warn(message, PincalWarning, stacklevel=3)
