@@ -25,7 +25,7 @@ def test_the_package_imports_nothing_heavy_and_keeps_every_public_name():
         "    assert name == '__version__' or getattr(importlib.import_module(mod), name) is obj, name\n"
         "print(len(pincal.__all__), sorted(pincal.__all__) == sorted(set(pincal.__all__)))\n"
     )
-    assert out.splitlines() == ["[]", "34 True"]
+    assert out.splitlines() == ["[]", "37 True"]
 
 
 def test_refine_and_identify_stay_the_functions_whatever_is_imported_first():

@@ -33,6 +33,9 @@ _LAZY = {
     "Line": ".geometry.lines",
     "Plane": ".geometry.lines",
     "Robot": ".robot.model",
+    "JointErrors": ".robot.joint_errors",
+    "JointErrorTerms": ".robot.joint_errors",
+    "Payload": ".robot.joint_errors",
     "load_robot": ".robot.load",
     "Measurements": ".measurements",
     "join_files": ".measurements.join",
@@ -68,6 +71,8 @@ __all__ = [
     "IdentificationError",
     "identify",
     "join_files",
+    "JointErrors",
+    "JointErrorTerms",
     "Line",
     "load_robot",
     "MeasurementFileError",
@@ -77,6 +82,7 @@ __all__ = [
     "perturb_robot",
     "PincalError",
     "PincalWarning",
+    "Payload",
     "plan_calibration",
     "Plane",
     "read_fixture",
@@ -131,6 +137,7 @@ if TYPE_CHECKING:  # for type checkers and IDEs: the names as plain imports
     from .pipeline import calibrate, write_outputs
     from .planning.plan import plan_calibration
     from .refinement.result import Refinement, refine
+    from .robot.joint_errors import JointErrors, JointErrorTerms, Payload
     from .robot.load import load_robot
     from .robot.model import Robot
     from .simulation.simulate import CampaignPlan, perturb_robot, simulate

@@ -27,10 +27,15 @@ from .files import (
     ur_kinematics_yaml,
     write_exports,
 )
+from .joint_errors_file import JOINT_ERRORS_JSON, JointErrorsFileError, read_joint_errors, write_joint_errors
 from .result_dir import CalibrationResult, ResultDirectoryError, load_result
 from .ur import UR_ENTRIES, URKinematics, ur_forward, ur_kinematics
 
 __all__ = [
+    "JOINT_ERRORS_JSON",
+    "JointErrorsFileError",
+    "read_joint_errors",
+    "write_joint_errors",
     "CalibrationResult",
     "ResultDirectoryError",
     "load_result",

@@ -13,6 +13,16 @@ from .dh_table import (
     table_urdf,
     write_table_urdf,
 )
+from .joint_errors import (
+    JointErrorBasis,
+    JointErrors,
+    JointErrorTerms,
+    Payload,
+    error_basis,
+    gravity_torques,
+    has_inertials,
+    parse_joint_errors,
+)
 from .load import ARM_LOADERS, UR_E_SERIES, load_robot, parse_urdf_xml, robot_names
 from .model import UR_JOINTS, Robot, is_universal_robot, nominal_axes
 from .packages import (
@@ -39,6 +49,14 @@ __all__ = [
     "absolute_mesh_uris",
     "ARM_LOADERS",
     "BASE_LINK",
+    "JointErrorBasis",
+    "JointErrors",
+    "JointErrorTerms",
+    "Payload",
+    "error_basis",
+    "gravity_torques",
+    "has_inertials",
+    "parse_joint_errors",
     "chain_to",
     "check_not_xacro",
     "check_xacro_allowed",
