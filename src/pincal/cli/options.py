@@ -164,11 +164,13 @@ def couplings_of(args, robot) -> list:
         raise PincalError(f"--coupling: {e}") from None
 
 
-def add_joint_errors(parser: argparse.ArgumentParser, auto: bool = True) -> None:
-    """``--joint-errors TERMS`` and ``--payload KG[@X,Y,Z]`` (``robot.joint_errors``)."""
+def add_joint_errors(parser: argparse.ArgumentParser, auto: bool = True, simulated: bool = False) -> None:
+    """``--joint-errors TERMS`` and ``--payload KG[@X,Y,Z]`` (``robot.joint_errors``); ``simulated``: of the
+    arm ``pincal simulate`` measures."""
+    what = "the simulated arm's joint errors" if simulated else "joint errors identified with the geometry"
     parser.add_argument(
         "--joint-errors", default="none", metavar="TERMS",
-        help="joint errors identified with the geometry: none (default, rigid joints), compliance (under the "
+        help=f"{what}: none (default, rigid joints), compliance (under the "
         "gravity of the URDF's inertials and --payload; inertia-free without inertials), compliance:free, "
         "harmonics[:K] (of each joint's angle, K = 1 by default), comma-separated"
         + (", or auto (each candidate cross-validated, the simplest within the noise of the best kept)" if auto

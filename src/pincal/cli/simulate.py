@@ -113,7 +113,7 @@ def _add_joint_errors(parser: argparse.ArgumentParser) -> None:
     g = parser.add_argument_group(
         "joint errors", "an arm whose joints turn by their reading plus compliance under gravity and harmonics "
         "(the model of pincal identify --joint-errors; the torques are the nominal URDF's inertials and --payload)")
-    add_joint_errors(g, auto=False)
+    add_joint_errors(g, auto=False, simulated=True)
     g.add_argument("--compliance", metavar="JOINT=C[,JOINT=C...]",
                    help=f"joint compliances [rad/Nm] (the others 0; --joint-errors compliance alone: "
                    f"{DEFAULT_COMPLIANCE:g} on every joint whose torque varies)")
