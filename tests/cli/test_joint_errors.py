@@ -187,3 +187,11 @@ def test_an_edited_joint_errors_file_is_refused_by_validate(compliant, tmp_path,
     argv = ["validate", str(out), str(compliant / "held.csv"), "--json", str(tmp_path / "v.json")]
     assert says in _refused(capsys, argv, tmp_path, tmp_path / "v.json")
 
+
+
+def test_simulating_compliance_needs_real_inertials(tmp_path, capsys):
+    """A DH table's URDF holds placeholder masses: no gravity to bend the simulated arm with."""
+    table = tmp_path / "arm.csv"
+    table.write_text("joint,d,theta,a,alpha\nj1,0.4,0,0.1,1.5707963\nj2,0,0,0.5,0\nj3,0,0,0.1,1.5707963\n")
+    argv = ["simulate", "--dh", str(table), "--out", str(tmp_path / "m.csv"), "--compliance", "2=1e-5"]
+    assert "arm has no inertials" in _refused(capsys, argv, tmp_path, tmp_path / "m.csv")

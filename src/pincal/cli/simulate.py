@@ -124,7 +124,7 @@ def _add_joint_errors(parser: argparse.ArgumentParser) -> None:
 
 def _joint_errors(args, robot, plan):
     """The simulated arm's ``JointErrors`` (on the nominal robot's gravity, as identify models it), or ``None``."""
-    from ..robot.joint_errors import JointErrors, JointErrorTerms, error_basis
+    from ..robot.joint_errors import JointErrors, JointErrorTerms, error_basis, has_inertials
     from ..simulation import targets_in_last
 
     named, payload = joint_error_options(args)
@@ -137,6 +137,9 @@ def _joint_errors(args, robot, plan):
     if named.compliance == "free" or (args.joint_errors != "none" and str(named) != str(terms)):
         raise PincalError(f"--joint-errors {args.joint_errors}: the arm's values give {terms} (--compliance, "
                           "--harmonics); the simulated arm takes compliance on the URDF's inertials")
+    if terms.compliance and not has_inertials(robot):
+        raise PincalError(f"--compliance: {robot.name} has no inertials (a DH table's are placeholders): "
+                          "the simulated arm's gravity torques need the URDF's")
     if terms.none:
         if payload is not None:
             raise PincalError("--payload: the arm has no compliance (give --compliance or --joint-errors compliance)")
