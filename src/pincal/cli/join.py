@@ -53,7 +53,8 @@ def add_parser(sub) -> None:
                        "units: a wrong angle unit, a point missing or extra, a mirrored device frame are refused. "
                        "Or, with --bag, pair each point of a ROS bag with the joint state at its stamp "
                        "(interpolated), refuse points taken in motion, and label sweeps (one joint changing between "
-                       "consecutive rest positions) and poses.")
+                       "consecutive rest positions) and poses; the nominal model proves it too: joint states in "
+                       "degrees and a mirrored device frame are refused.")
     p.add_argument("joints", type=Path, nargs="?", metavar="JOINTS.csv", help="joint log: one row per measured point")
     p.add_argument("points", type=Path, nargs="?", metavar="POINTS.txt", help="point export: one point per line")
     p.add_argument("--out", required=True, type=Path, metavar="MEAS.csv", help="measurement file to write")
@@ -109,12 +110,18 @@ def _run_bag(args, robot) -> int:
     )
     commit_outputs()
     held = ", ".join(f"{label} {count}" for label, count in joined.held())
-    print(f"wrote {args.out} ({len(joined)} rows: {held}; joined by stamp, device frame {joined.frame!r})")
+    print(f"wrote {args.out} ({len(joined)} rows: {held}; joined by stamp, device frame {joined.frame!r}"
+          f"{_registered(joined.nominal_rms)})")
     if joined.ignored_joints:
         print(f"note: joints not in the chain ignored: {', '.join(joined.ignored_joints)}")
     if joined.dropped:
         print(f"dropped {len(joined.dropped)} points taken while the robot moved (--drop-moving; listed in the file)")
     return 0
+
+
+def _registered(rms: float | None) -> str:
+    """"; the nominal robot registers ... within X mm RMS" for ``rms`` [m], or "" when not checked."""
+    return "" if rms is None else f"; the nominal robot registers to the points within {rms * 1e3:.3g} mm RMS"
 
 
 def outputs(args) -> list[Output]:
@@ -140,7 +147,6 @@ def run(args) -> int:
     joined = join_files(args.joints, args.points, args.out, robot, length_unit=args.length_unit or "m",
                         angle_unit=args.angle_unit or "rad", force=args.force, couplings=couplings_of(args, robot))
     commit_outputs()
-    fit = "" if joined.nominal_rms is None else \
-        f"; the nominal robot registers to the points within {joined.nominal_rms * 1e3:.3g} mm RMS"
-    print(f"wrote {args.out} ({len(joined)} rows, joined by {'name' if joined.by_name else 'order'}{fit})")
+    print(f"wrote {args.out} ({len(joined)} rows, joined by {'name' if joined.by_name else 'order'}"
+          f"{_registered(joined.nominal_rms)})")
     return 0

@@ -24,6 +24,13 @@ The bag is read by ``bag.read_bag``; this module pairs, labels and writes:
   driver publishes each reflector it measures on a topic of its own): a
   ``target`` column, each target named after the last name of its topic
   (``/tracker/smr1`` is ``smr1``) unless a name is given.
+- **Proof.** Given the nominal model, it is registered to the robot's points
+  as the file join's is (``join_check.prove``; not the base points): beyond
+  ``NOMINAL_RMS`` readings that register only as degrees (a driver that does
+  not publish radians, with angles small enough to pass the limits) and a
+  mirrored device frame are refused, naming the joint topic or the point
+  topics and frame; no cause found, a ``PincalWarning`` with the RMS (another
+  robot's readings, JointState names mapped to the wrong chain joints).
 
 Numbers are written as Python writes a float (the shortest text that reads
 back to the same value), metres and radians, and the file is the one
@@ -44,15 +51,18 @@ import numpy as np
 
 from ..errors import BagError, PincalError, format_stamp
 from ..util.output import check_writable
+from ..util.units import ANGLE_UNITS
 from .bag import BagRecording, JointStates, StampedPoints, read_bag
 from .checks import LOCK_TOLERANCE, joint_limits
 from .device_files import SourceFile, printable, read_only
 from .directives import format_coupling
 from .join import LIMIT_SLACK, MAX_SPAN_REACHES, MIN_SPAN_REACHES, JoinedMeasurements, write_joined
+from .join_check import MIN_ROWS, prove
 from .sweeps import MIN_POINTS
 from .value import Coupling
 
 if TYPE_CHECKING:
+    from ..geometry.kinematics import SerialChain
     from ..robot.model import Robot
 
 __all__ = ["MAX_SPEED", "STAMP_TOLERANCE", "BagJoin", "DroppedPoint", "configuration_labels", "join_bag",
@@ -242,7 +252,11 @@ def _check_limits(path: Path, topic: str, stamps: np.ndarray, model: np.ndarray,
                        f"limits [{lo[j]:.4g}, {hi[j]:.4g}] rad by more than {LIMIT_SLACK:g} rad: {hint}")
 
 
-def _check_span(path: Path, points: np.ndarray, stamps: np.ndarray, topics: list[str], reach: float) -> None:
+def _check_span(rec: BagRecording, base: StampedPoints, stamps: np.ndarray, which: np.ndarray, points: np.ndarray,
+                reach: float) -> None:
+    """Refuse a cloud (the ``base`` points and the robot's ``points`` (M, 3) [m]) not the robot's size."""
+    path, topics = Path(rec.source.path), [base.topic] * len(base) + [rec.points[k].topic for k in which]
+    points, stamps = np.vstack([base.points, points]), np.concatenate([base.stamps, stamps])
     lo, hi = points.min(axis=0), points.max(axis=0)
     span = float(np.linalg.norm(hi - lo))
     if MIN_SPAN_REACHES * reach <= span <= MAX_SPAN_REACHES * reach:
@@ -251,6 +265,34 @@ def _check_span(path: Path, points: np.ndarray, stamps: np.ndarray, topics: list
     bound = f"more than {MAX_SPAN_REACHES:g}" if span > MAX_SPAN_REACHES * reach else f"less than {MIN_SPAN_REACHES:g}"
     raise BagError(path, topics[k], int(stamps[k]), f"the points span {span:.6g} m, {bound} x the robot's reach "
                    f"{reach:.4g} m (this point the farthest): ROS points are metres; are these this robot's points?")
+
+
+def _check_registration(rec: BagRecording, which: np.ndarray, points: np.ndarray, model: np.ndarray,
+                        chain: SerialChain) -> float | None:
+    """The RMS [m] of the nominal ``chain`` registered to the robot's ``points`` (M, 3) [m] at ``model`` (M, n)
+    [rad], targets ``which`` (M,) (module docstring), or None with fewer than ``MIN_ROWS`` points.
+
+    Raises:
+        BagError: The readings register only as degrees (the joint topic named), or the points only
+            mirrored (the point topics and their frame named).
+    """
+    if len(points) < MIN_ROWS:
+        return None
+    proof = prove(chain, model, model * ANGLE_UNITS["deg"], np.ones(len(points), dtype=bool), which,
+                  len(rec.points), points)
+    if proof.proved:
+        return proof.rms
+    path = Path(rec.source.path)
+    if proof.other_unit is not None:
+        raise BagError(path, rec.states.topic, None, f"{proof.off()}; {proof.in_other_unit('deg')}: the joint "
+                       "states are in degrees, and ROS publishes radians: fix the driver's joint states")
+    topics = ", ".join(c.topic for c in rec.points)
+    if proof.mirrored is not None:
+        raise BagError(path, topics, None, f"{proof.off()}; {proof.reflection()}: publish the points of "
+                       f"{printable(rec.frame)!r} (header.frame_id) in a right-handed frame (x × y = z)")
+    proof.warn(f"{path}: {topics}", "joint states in degrees, a mirrored device frame",
+               f"check the robot model, and that the names on {rec.states.topic} are the chain's joints", stacklevel=3)
+    return proof.rms
 
 
 def join_bag(
@@ -266,6 +308,7 @@ def join_bag(
     lock_tolerance: float = LOCK_TOLERANCE,
     couplings: Sequence[Coupling] = (),
     comments: tuple[str, ...] = (),
+    chain: SerialChain | None = None,
 ) -> BagJoin:
     """Pair the points of ``rec`` with its joint states into a v2 measurement file (module docstring).
 
@@ -282,10 +325,12 @@ def join_bag(
         couplings: The controller's couplings (``# coupling:`` written; the checks and the labels
             on the model's angles).
         comments: Free comment lines to write first (no line breaks).
+        chain: The nominal model (root frame) the join is proved against (module docstring), or None.
 
     Raises:
         BagError: A point with no joint state near its stamp, taken in motion (not ``drop_moving``),
-            a reading beyond the limits, a cloud not the robot's size, a target name that is not one.
+            a reading beyond the limits, a cloud not the robot's size, a target name that is not one,
+            (``chain``) readings in degrees, a mirrored device frame.
         ValueError: ``targets`` of another length than the point topics; non-positive tolerances.
     """
     if not (tolerance > 0 and max_speed > 0 and lock_tolerance >= 0):
@@ -297,20 +342,16 @@ def join_bag(
     _check_limits(Path(rec.source.path), rec.states.topic, stamps, model, joint_names, lower, upper)
     base = rec.base if rec.base is not None else StampedPoints("", np.empty(0, dtype=np.int64), np.empty((0, 3)), "")
     if reach is not None:
-        topics = [base.topic] * len(base) + [rec.points[k].topic for k in which]
-        _check_span(Path(rec.source.path), np.vstack([base.points, points]), np.concatenate([base.stamps, stamps]),
-                    topics, float(reach))
+        _check_span(rec, base, stamps, which, points, float(reach))
+    rms = None if chain is None else _check_registration(rec, which, points, model, chain)
     labels = configuration_labels(model, joint_names, lock_tolerance)
-    sources = (SourceFile(f"{rec.source.path} topic {rec.states.topic}", rec.source.sha256),
-               SourceFile(f"{rec.source.path} topic{'s' if len(rec.points) + (rec.base is not None) > 1 else ''} "
-                          + ", ".join(_point_roles(rec, names)), rec.source.sha256))
     return BagJoin(
-        joint_names, "m", "rad", False, len(names) > 1, sources,
+        joint_names, "m", "rad", False, len(names) > 1, _sources(rec, names),
         _rows(labels, [names[k] for k in which] if len(names) > 1 else None, q, points, base.points),
         read_only(np.vstack([np.full((len(base), len(joint_names)), np.nan), q])),
         read_only(np.vstack([base.points, points])),
         tuple(comments) + _notes(rec, dropped, tolerance, max_speed),
-        tuple(format_coupling(c, joint_names) for c in couplings),
+        tuple(format_coupling(c, joint_names) for c in couplings), rms,
         frame=rec.frame, dropped=dropped, ignored_joints=rec.states.ignored_joints
     )
 
@@ -344,9 +385,13 @@ def _targets(rec: BagRecording, targets: Sequence[str] | None) -> list[str]:
     return names
 
 
-def _point_roles(rec: BagRecording, names: Sequence[str]) -> list[str]:
+def _sources(rec: BagRecording, names: Sequence[str]) -> tuple[SourceFile, SourceFile]:
+    """(the joint readings, the points) as the file's ``# source:`` lines name them: the bag and its topics."""
     roles = [c.topic + (f" (target {n})" if len(names) > 1 else "") for c, n in zip(rec.points, names)]
-    return roles + ([f"{rec.base.topic} (base)"] if rec.base is not None else [])
+    roles += [f"{rec.base.topic} (base)"] if rec.base is not None else []
+    return (SourceFile(f"{rec.source.path} topic {rec.states.topic}", rec.source.sha256),
+            SourceFile(f"{rec.source.path} topic{'s' if len(roles) > 1 else ''} " + ", ".join(roles),
+                       rec.source.sha256))
 
 
 def _notes(rec: BagRecording, dropped: tuple[DroppedPoint, ...], tolerance: float,
@@ -387,7 +432,8 @@ def join_bag_file(
     Raises:
         OutputExistsError: ``out`` exists and not ``force``.
         PincalError: ``out`` is the bag; rosbags not installed.
-        BagError: See :func:`read_bag` and :func:`join_bag`.
+        BagError: See :func:`read_bag` and :func:`join_bag` (proved against ``robot``'s nominal model:
+            nothing is written when refused).
     """
     out = check_writable(out, force)
     if out.exists() and Path(bag).exists() and os.path.samefile(out, bag):
@@ -395,6 +441,6 @@ def join_bag_file(
     rec = read_bag(bag, robot.joint_names, joint_topic, point_topics, base_topic)
     joined = join_bag(rec, targets=targets, lower=robot.lower, upper=robot.upper, reach=robot.reach,
                       tolerance=tolerance, max_speed=max_speed, drop_moving=drop_moving, couplings=couplings,
-                      comments=(f"robot: {printable(robot.name)}",))
+                      comments=(f"robot: {printable(robot.name)}",), chain=robot.chain())
     write_joined(out, joined)
     return joined

@@ -26,6 +26,10 @@ what it says, and the cause is looked for, in order:
 Each is refused (exit 2): the file, the line, the cause and the fix, in one
 line. A residual that stays large with no known cause is reported by the
 caller as a warning with the RMS (the model may be far off the robot).
+
+``prove`` registers and looks for the causes that need no pairing by order
+(1 and 3), a ``Proof``: the file join's ``check_registration`` and the bag
+join (``bag_join``, paired by stamp) each word its refusals from it.
 """
 
 from __future__ import annotations
@@ -43,8 +47,8 @@ from .device_files import JointLog, PointExport
 if TYPE_CHECKING:
     from ..geometry.kinematics import SerialChain
 
-__all__ = ["NOMINAL_RMS", "Fit", "PairingFault", "check_pairing", "check_registration", "find_pairing_fault",
-           "register"]
+__all__ = ["MIN_ROWS", "NOMINAL_RMS", "Fit", "PairingFault", "Proof", "check_pairing", "check_registration",
+           "find_pairing_fault", "prove", "register"]
 
 _UNIT_WORDS = {"rad": "radians", "deg": "degrees"}
 
@@ -305,6 +309,78 @@ def check_pairing(log: JointLog, points: PointExport, q: np.ndarray, scale: floa
         f"({again}); remove it from the export" + (" and measure that row's point again" if also else ""))
 
 
+@dataclass(frozen=True, eq=False)
+class Proof:
+    """The nominal robot registered to the joined rows, and the cause found when it is off.
+
+    Attributes:
+        fit: The registration of the readings in their declared unit.
+        other_unit: Read in the other angle unit, the registration when it is within ``NOMINAL_RMS``
+            and ten times better than ``fit`` (the readings are in that unit), else None.
+        mirrored: The best reflection when it registers within ``NOMINAL_RMS`` (the device frame is
+            mirrored), else None; looked for only when ``fit`` is off and ``other_unit`` None.
+    """
+
+    fit: Fit
+    other_unit: Fit | None = None
+    mirrored: Fit | None = None
+
+    @property
+    def rms(self) -> float:
+        """RMS [m] of the registration in the declared unit."""
+        return self.fit.rms
+
+    @property
+    def proved(self) -> bool:
+        """The nominal robot registers within ``NOMINAL_RMS``."""
+        return self.fit.rms <= NOMINAL_RMS
+
+    def off(self) -> str:
+        """How far off the registration is, in words."""
+        return (f"the nominal robot registered to the joined points is off by {self.fit.rms * 1e3:.4g} mm RMS (a "
+                f"model is off its robot by millimetres; beyond {NOMINAL_RMS * 1e3:g} mm the join is wrong)")
+
+    def in_other_unit(self, unit: str) -> str:
+        """The ``other_unit`` cause in words, ``unit`` the other unit (``rad`` or ``deg``)."""
+        return f"read as {_UNIT_WORDS[unit]} the joint readings register to {self.other_unit.rms * 1e3:.3g} mm"
+
+    def reflection(self) -> str:
+        """The ``mirrored`` cause in words."""
+        return (f"the best rigid fit is a reflection (determinant -1, {self.mirrored.rms * 1e3:.3g} mm RMS): the "
+                "device frame is mirrored (left-handed: two axes swapped or one flipped)")
+
+    def warn(self, where: str, causes: str, advice: str, stacklevel: int = 2) -> None:
+        """A ``PincalWarning``: ``where`` is off, none of ``causes`` fits, written as joined; ``advice``
+        (``stacklevel`` as ``warnings.warn`` counts it from the caller)."""
+        warnings.warn(PincalWarning(f"{where}: {self.off()}, and no known cause fits ({causes}): written as joined; "
+                                    f"{advice}"), stacklevel=stacklevel + 1)
+
+
+def prove(chain: SerialChain, q: np.ndarray, q_other: np.ndarray, usable: np.ndarray, target: np.ndarray,
+          n_targets: int, measured: np.ndarray) -> Proof:
+    """The nominal robot ``chain`` registered to the ``usable`` rows, and the cause when beyond ``NOMINAL_RMS``.
+
+    Args:
+        chain: The nominal model (root frame).
+        q: (N, n) the rows' model angles read in the declared unit [rad].
+        q_other: (N, n) the same readings read in the other angle unit [rad].
+        usable: (N,) the rows with every reading.
+        target: (N,) target index of each row, 0..n_targets-1.
+        n_targets: T.
+        measured: (N, 3) each row's measured point [m].
+    """
+    frames = _frames(chain, q, usable)[usable]
+    target, measured = target[usable], measured[usable]
+    fit = register(frames, target, n_targets, measured)
+    if fit.rms <= NOMINAL_RMS:
+        return Proof(fit)
+    in_other = register(_frames(chain, q_other, usable)[usable], target, n_targets, measured)
+    if in_other.rms <= NOMINAL_RMS and in_other.rms * 10 <= fit.rms:
+        return Proof(fit, other_unit=in_other)
+    mirrored = register(frames, target, n_targets, measured, mirrored=True)
+    return Proof(fit, mirrored=mirrored if mirrored.rms <= NOMINAL_RMS else None)
+
+
 def check_registration(log: JointLog, points: PointExport, order: np.ndarray, model: np.ndarray,
                         units: tuple[str, str], chain: SerialChain) -> float | None:
     """Refuse a join the nominal robot ``chain`` does not register to, naming the cause (module docstring);
@@ -315,34 +391,24 @@ def check_registration(log: JointLog, points: PointExport, order: np.ndarray, mo
     if usable.sum() < MIN_ROWS:
         return None
     target, n_targets = _targets(log)
-    measured = points.coordinates[order] * LENGTH_UNITS[units[0]]
-    frames = _frames(chain, model * ANGLE_UNITS[units[1]], usable)
-    fit = register(frames[usable], target[usable], n_targets, measured[usable])
-    if fit.rms <= NOMINAL_RMS:
-        return fit.rms
-    said = (f"the nominal robot registered to the joined points is off by {fit.rms * 1e3:.4g} mm RMS (a model is "
-            f"off its robot by millimetres; beyond {NOMINAL_RMS * 1e3:g} mm the join is wrong)")
     other = "deg" if units[1] == "rad" else "rad"
-    frames_other = _frames(chain, model * ANGLE_UNITS[other], usable)
-    in_other = register(frames_other[usable], target[usable], n_targets, measured[usable])
-    if in_other.rms <= NOMINAL_RMS and in_other.rms * 10 <= fit.rms:
+    proof = prove(chain, model * ANGLE_UNITS[units[1]], model * ANGLE_UNITS[other], usable, target, n_targets,
+                  points.coordinates[order] * LENGTH_UNITS[units[0]])
+    if proof.proved:
+        return proof.rms
+    if proof.other_unit is not None:
         first = int(np.flatnonzero(usable)[0])
         raise MeasurementUnitsError(
             log.source.path, int(log.lines[first]),
-            f"{said}; read as {_UNIT_WORDS[other]} the joint readings register to {in_other.rms * 1e3:.3g} mm: "
-            f"they are {_UNIT_WORDS[other]}: pass --angle-unit {other}")
+            f"{proof.off()}; {proof.in_other_unit(other)}: they are {_UNIT_WORDS[other]}: pass --angle-unit {other}")
     # A reflection and a pairing fault exclude each other (each leaves the other's fit far off): the one
     # registration first, the search after.
-    mirrored = register(frames[usable], target[usable], n_targets, measured[usable], mirrored=True)
-    if mirrored.rms > NOMINAL_RMS and log.names is None and len(log) == len(points):
+    if proof.mirrored is None and log.names is None and len(log) == len(points):
         check_pairing(log, points, model * ANGLE_UNITS[units[1]], LENGTH_UNITS[units[0]], chain)
-    if mirrored.rms <= NOMINAL_RMS:
+    if proof.mirrored is not None:
         raise MeasurementFileError(
             points.source.path, int(points.lines[0]),
-            f"{said}; the best rigid fit is a reflection (determinant -1, {mirrored.rms * 1e3:.3g} mm RMS): the "
-            "device frame is mirrored (left-handed: two axes swapped or one flipped): export the points in a "
-            "right-handed frame (x × y = z)")
-    warnings.warn(PincalWarning(
-        f"{points.source.path}: {said}, and no known cause fits (angle unit, a point missing or extra, a "
-        "mirrored frame): written as joined; check the robot model and the pairing"), stacklevel=3)
-    return fit.rms
+            f"{proof.off()}; {proof.reflection()}: export the points in a right-handed frame (x × y = z)")
+    proof.warn(points.source.path, "angle unit, a point missing or extra, a mirrored frame",
+               "check the robot model and the pairing", stacklevel=3)
+    return proof.rms
