@@ -187,7 +187,7 @@ def joint_error_options(args, robot=None):
     Raises:
         PincalError: an unknown term, a mass not above zero, a payload without compliance on inertials.
     """
-    from ..robot.joint_errors import JointErrorTerms, Payload, error_basis, parse_joint_errors
+    from ..robot.joint_errors import JointErrorTerms, Payload, check_payload, parse_joint_errors
 
     try:
         terms = parse_joint_errors(args.joint_errors)
@@ -199,9 +199,9 @@ def joint_error_options(args, robot=None):
             payload = Payload.parse(args.payload)
         except ValueError as e:
             raise PincalError(f"--payload: {e}") from None
-    if robot is not None and payload is not None:
+    if robot is not None:
         try:
-            error_basis(robot, terms if terms != "auto" else JointErrorTerms("inertials"), payload, np.zeros(3))
+            check_payload(robot, JointErrorTerms("inertials") if terms == "auto" else terms, payload)
         except ValueError as e:
-            raise PincalError(str(e) if str(e).startswith("--payload") else f"--payload: {e}") from None
+            raise PincalError(str(e)) from None
     return terms, payload

@@ -223,7 +223,7 @@ def _joint_errors(args, robot, plan):
     try:
         basis = error_basis(robot, terms, payload, targets_in_last(robot, plan)[0])
     except ValueError as e:
-        raise PincalError(str(e) if str(e).startswith("--payload") else f"--joint-errors {terms}: {e}") from None
+        raise PincalError(f"--joint-errors {terms}: {e}") from None
     print(f"joint errors planned for: {basis.terms}" + ("" if payload is None else f", payload {payload}")
           + f" ({basis.size} coefficients)")
     return basis

@@ -153,10 +153,12 @@ def _joint_errors(args, robot, plan):
         name = robot.joint_names[j]
         if kind == "compliance":
             coef.append(compliance.get(name, 0.0) if compliance else DEFAULT_COMPLIANCE)
+        elif not harmonics:  # --joint-errors harmonics:K alone
+            coef.append(DEFAULT_HARMONIC / k)
         else:
-            values = harmonics.get(name)
+            values = harmonics.get(name, [])
             at = 2 * (k - 1) + (kind == "harmonic cos")
-            coef.append(DEFAULT_HARMONIC / k if not harmonics else values[at] if values and at < len(values) else 0.0)
+            coef.append(values[at] if at < len(values) else 0.0)
     return JointErrors(basis, np.array(coef))
 
 

@@ -97,13 +97,16 @@ def run(args: argparse.Namespace, out: TextIO | None = None) -> int:
         if len(q) != nominal.n_joints:
             raise PincalError(f"--q: {len(q)} values for {nominal.n_joints} joints")
         q = np.deg2rad(np.asarray(q, dtype=float))
+    errors = _joint_errors(Path(args.calibrated), nominal)
+    note = "" if errors is None else (f"the calibrated robot is shown at its model angles: the readings plus the "
+                                      f"joint errors ({errors.terms}) of joint_errors.json\n")
     html = getattr(args, "html", None)
     if html is not None:
-        _write_page(args, (nominal, calibrated, calibration, q), Path(html))
-        out.write(_joint_errors_line(args, nominal) + f"wrote {html}\n")
+        _write_page(args, (nominal, calibrated, calibration, q, errors), Path(html))
+        out.write(note + f"wrote {html}\n")
         return 0
-    view = _show(args, (nominal, calibrated, calibration, q), None)
-    out.write(_joint_errors_line(args, nominal))
+    view = _show(args, (nominal, calibrated, calibration, q, errors), None)
+    out.write(note)
     out.write(f"meshcat: {view.url} (127.0.0.1 only; layers: {', '.join(view.layer_names)}); Ctrl-C to stop\n")
     out.flush()
     try:
@@ -116,16 +119,16 @@ def run(args: argparse.Namespace, out: TextIO | None = None) -> int:
 
 
 def _show(args, scene: tuple, html: Path | None):
-    """The scene (nominal, calibrated robots, calibration, readings) served, or recorded for the
-    page ``html``; animated with ``--animate``."""
+    """The scene (nominal, calibrated robots, calibration, readings, joint errors) served, or recorded for
+    the page ``html``; animated with ``--animate``."""
     from ..viewer import demo_motion, show_side_by_side
 
-    nominal, calibrated, calibration, q = scene
+    nominal, calibrated, calibration, q, errors = scene
     view = show_side_by_side(
         nominal, calibrated, calibration=calibration, q=q,
         offset=float(getattr(args, "offset", 0.0) or 0.0), html=html,
         open=bool(getattr(args, "open", False)) and html is None,
-        joint_errors=_joint_errors(Path(args.calibrated), nominal),
+        joint_errors=errors,
     )
     if getattr(args, "animate", False):
         view.animate(demo_motion(nominal), dt=1 / 30, repetitions=1)
@@ -141,12 +144,6 @@ def _joint_errors(calibrated: Path, nominal):
 
     path = calibrated.parent / JOINT_ERRORS_JSON
     return read_joint_errors(path, nominal) if path.is_file() else None
-
-
-def _joint_errors_line(args, nominal) -> str:
-    errors = _joint_errors(Path(args.calibrated), nominal)
-    return "" if errors is None else (f"the calibrated robot is shown at its model angles: the readings plus the "
-                                      f"joint errors ({errors.terms}) of joint_errors.json\n")
 
 
 def _write_page(args, scene: tuple, html: Path) -> None:

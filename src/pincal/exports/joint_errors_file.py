@@ -22,10 +22,10 @@ import numpy as np
 from ..errors import PincalError
 from ..robot.joint_errors import (
     MOMENTS,
+    JointErrorBasis,
     JointErrors,
     JointErrorTerms,
     Payload,
-    basis_of_kinds,
     parse_joint_errors,
 )
 from ..robot.model import Robot
@@ -143,8 +143,8 @@ def read_joint_errors(path: str | Path, robot: Robot) -> JointErrors:
     point = None if payload is None else (data["payload"].get("point_in_last_link_m"))
     if payload is not None and payload.point is None and point is None:
         raise JointErrorsFileError(path, "'payload': at the measured point, but no 'point_in_last_link_m'")
-    basis = basis_of_kinds(robot, terms, payload, None if point is None else _vector(point, "point_in_last_link_m"),
-                           kinds)
+    basis = JointErrorBasis(robot, terms, payload, None if point is None else _vector(point, "point_in_last_link_m"),
+                            kinds)
     return JointErrors(basis, np.array(coef, dtype=float))
 
 

@@ -269,8 +269,7 @@ def _predict(
 ) -> PlanResult:
     """The prediction from noise-free measurements ``meas`` of the nominal robot (root = device frame)."""
     cal = _about(robot, meas, plan)
-    model = AxisModel.from_calibration(cal) if errors is None else AxisModel.from_calibration(cal, errors)
-    fit = fit_model(model, meas, noise=noise, noise_kind=noise_kind, iterate=False)
+    fit = fit_model(AxisModel.from_calibration(cal, errors), meas, noise=noise, noise_kind=noise_kind, iterate=False)
     rng = np.random.default_rng(seed)
     q_eval = rng.uniform(robot.lower, robot.upper, (n_eval, robot.n_joints))
     unc = Uncertainty.of(fit, cal, evaluation=q_eval)

@@ -43,7 +43,7 @@ from ..geometry.kinematics import undo_readings
 from ..geometry.lines import Line, Plane
 from ..geometry.spatial import cross3, norm3, perpendicular_basis, turn_columns
 from ..identification.calibration import Calibration
-from ..robot.joint_errors import JointErrorBasis, JointErrors
+from ..robot.joint_errors import JointErrorBasis
 from ..util.arrays import distinct
 
 __all__ = ["AxisModel", "parameter_names"]
@@ -135,10 +135,6 @@ class AxisModel:
         """The parameter indices of the joint error coefficients."""
         start = 4 * self.n_joints + 3 * self.n_targets
         return slice(start, start + self.n_errors)
-
-    def joint_errors(self) -> JointErrors | None:
-        """The joint error model at these coefficients, or ``None`` (rigid joints)."""
-        return None if self.errors is None else JointErrors(self.errors, self.error_coef.copy())
 
     def model_angles(self, q: np.ndarray, values: np.ndarray | None = None) -> np.ndarray:
         """(N, n) the model's joint angles at readings ``q`` (N, n) [rad]: ``q + Δ(q)``

@@ -41,7 +41,7 @@ from .model import Robot
 
 __all__ = [
     "AUTO_CANDIDATES", "MOMENTS", "JointErrorBasis", "JointErrorTerms", "JointErrors", "Payload",
-    "basis_of_kinds", "column_name", "error_basis", "gravity_torques", "has_inertials", "parse_joint_errors",
+    "check_payload", "column_name", "error_basis", "gravity_torques", "has_inertials", "parse_joint_errors",
 ]
 
 #: Configurations that decide which inertia-free columns are independent, and their seed.
@@ -220,7 +220,6 @@ class JointErrorBasis:
         point_in_last: (3,) the measured point in the last joint frame [m] (a payload there).
         kinds: (m,) per column ``("compliance", j, 0)``, ``("harmonic sin"|"harmonic cos", j, k)``
             or ``("gravity", j, 4 b + k)`` (inertia-free: body b's k-th regressor column).
-        names: (m,) ``"joint: compliance"``, ``"joint: harmonic 2 sin"``, ``"joint: gravity <body> m·x"``.
         without_torque: Joints given no compliance column: their torque never varies.
     """
 
@@ -229,8 +228,17 @@ class JointErrorBasis:
     payload: Payload | None
     point_in_last: np.ndarray | None
     kinds: tuple[tuple[str, int, int], ...]
-    names: tuple[str, ...]
     without_torque: tuple[str, ...] = ()
+
+    def __post_init__(self):
+        object.__setattr__(self, "kinds", tuple(tuple(k) for k in self.kinds))
+        if self.point_in_last is not None:
+            object.__setattr__(self, "point_in_last", np.asarray(self.point_in_last, dtype=float))
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """(m,) ``"joint: compliance"``, ``"joint: harmonic 2 sin"``, ``"joint: gravity <body> m·x"``."""
+        return tuple(column_name(self.robot.joint_names, kind) for kind in self.kinds)
 
     @property
     def owner(self) -> np.ndarray:
@@ -277,21 +285,14 @@ def error_basis(robot: Robot, terms: JointErrorTerms, payload: Payload | None = 
     zero offset (its compliance stays: its torque still varies with the others).
 
     Raises:
-        ValueError: a payload with the inertia-free form or without compliance (nothing to combine it
-            with), a payload at the measured point without one given.
+        ValueError: a payload ``terms`` cannot take (``check_payload``), a payload at the measured point
+            without one given.
     """
     names = robot.joint_names
+    check_payload(robot, terms, payload)
     compliance = terms.compliance
-    if payload is not None and compliance == "inertials" and not has_inertials(robot):
-        raise ValueError(f"--payload: {robot.source_path.name} has no inertials to combine it with (leave "
-                         "--payload out: the inertia-free compliance takes any payload as unknown mass moments)")
-    if payload is not None and compliance != "inertials":
-        raise ValueError(f"--payload is used by compliance with the URDF's inertials alone, not by --joint-errors "
-                         f"{terms}")
     if compliance == "inertials" and not has_inertials(robot):
         compliance = "free"
-    if payload is not None and payload.point is None and point_in_last is None:
-        raise ValueError("a payload at the measured point needs the measured point")
     terms = dataclasses.replace(terms, compliance=compliance)
     kinds, still = [], []
     if compliance == "inertials":
@@ -307,16 +308,23 @@ def error_basis(robot: Robot, terms: JointErrorTerms, payload: Payload | None = 
     for j in (j for j in range(robot.n_joints) if j not in parked):
         for k in range(1, terms.harmonics + 1):
             kinds += [("harmonic sin", j, k), ("harmonic cos", j, k)]
-    return basis_of_kinds(robot, terms, payload, point_in_last, kinds, tuple(still))
+    return JointErrorBasis(robot, terms, payload, point_in_last, kinds, tuple(still))
 
 
-def basis_of_kinds(robot: Robot, terms: JointErrorTerms, payload: Payload | None, point_in_last: np.ndarray | None,
-                   kinds, without_torque: tuple[str, ...] = ()) -> JointErrorBasis:
-    """The basis of the columns ``kinds`` (as ``JointErrorBasis.kinds``), named; what a file records."""
-    labels = [column_name(robot.joint_names, kind) for kind in kinds]
-    point = None if point_in_last is None else np.asarray(point_in_last, dtype=float)
-    return JointErrorBasis(robot, terms, payload, point, tuple(tuple(k) for k in kinds), tuple(labels),
-                           tuple(without_torque))
+def check_payload(robot: Robot, terms: JointErrorTerms, payload: Payload | None) -> None:
+    """Refuse a payload ``terms`` on ``robot`` cannot take: only compliance on the URDF's inertials takes one.
+
+    Raises:
+        ValueError: a payload without compliance, or with it on a URDF without inertials.
+    """
+    if payload is None:
+        return
+    if terms.compliance == "inertials" and not has_inertials(robot):
+        raise ValueError(f"--payload: {robot.source_path.name} has no inertials to combine it with (leave "
+                         "--payload out: the inertia-free compliance takes any payload as unknown mass moments)")
+    if terms.compliance != "inertials":
+        raise ValueError(f"--payload is used by compliance with the URDF's inertials alone, not by --joint-errors "
+                         f"{terms}")
 
 
 def column_name(joint_names: tuple[str, ...], kind: tuple[str, int, int]) -> str:

@@ -307,10 +307,8 @@ def show_side_by_side(
     legend = _legend(offset, joint_errors is not None)
     server = LocalServer() if html is None else None
     try:
-        view = _build(nominal_robot, calibrated_robot, package_dirs, calibration, q, offset, legend, server)
-        if joint_errors is not None:
-            view.joint_errors = joint_errors
-            view.display(view.q)
+        view = _build(nominal_robot, calibrated_robot, package_dirs, calibration, q, offset, legend, server,
+                      joint_errors)
     except BaseException:
         if server is not None:
             server.close()
@@ -333,7 +331,8 @@ def _legend(offset: float, joint_errors: bool) -> str:
     )
 
 
-def _build(nominal_robot, calibrated_robot, package_dirs, calibration, q, offset, legend, server) -> SideBySide:
+def _build(nominal_robot, calibrated_robot, package_dirs, calibration, q, offset, legend, server,
+           joint_errors=None) -> SideBySide:
     """The scene of ``show_side_by_side`` on a recording window (forwarding to ``server`` if any)."""
     meshcat = import_meshcat()
     visualizer = visualizer_class()
@@ -373,7 +372,7 @@ def _build(nominal_robot, calibrated_robot, package_dirs, calibration, q, offset
     else:
         q0 = np.asarray(q, dtype=float)
     view = SideBySide(viewer, vizs[0], vizs[1], nominal_robot, calibrated_robot, calibration,
-                      float(offset), q0, server)
+                      float(offset), q0, server, joint_errors)
     view.display(q0)
     return view
 
